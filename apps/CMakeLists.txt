@@ -1,0 +1,2 @@
+add_executable(moodflow moodflow/main.cpp moodflow/commands.cpp)
+target_link_libraries(moodflow PRIVATE moodflow_nodes moodflow_engine CLI11::CLI11 fmt::fmt spdlog::spdlog)

@@ -1,0 +1,158 @@
+// The `moodflow` subcommands: run, validate, nodes, dot. SIGINT/SIGTERM during a run stop the sources,
+// drain what is in flight and close every node (sinks flush) before exit; a second signal exits at once.
+#include "commands.hpp"
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include "moodflow/graph.hpp"
+#include "moodflow/registry.hpp"
+#include "moodflow/runtime.hpp"
+
+namespace moodflow::app {
+namespace {
+
+std::atomic<bool> g_interrupt{false};
+std::atomic<int> g_signal{0};
+
+void on_signal(int sig) {
+  if (g_interrupt.exchange(true)) _exit(128 + sig);  // second signal: leave now
+  g_signal.store(sig);
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+std::optional<std::vector<Override>> parse_overrides(const std::vector<std::string>& sets) {
+  std::vector<Override> out;
+  for (const auto& s : sets) {
+    auto o = parse_override(s);
+    if (!o) {
+      std::fprintf(stderr, "error: %s\n", o.status().message().c_str());
+      return std::nullopt;
+    }
+    out.push_back(*o);
+  }
+  return out;
+}
+
+std::optional<Graph> load(const std::string& path, const std::vector<std::string>& sets) {
+  auto ov = parse_overrides(sets);
+  if (!ov) return std::nullopt;
+  Diagnostics d;
+  auto g = load_graph_file(path, *ov, d);
+  std::fputs(d.format().c_str(), stderr);
+  return g;
+}
+
+std::string short_file(const std::string& f) {
+  const auto p = f.rfind("/nodes/");
+  return p == std::string::npos ? f : f.substr(p + 1);
+}
+
+}  // namespace
+
+int cmd_run(const RunArgs& a) {
+  auto g = load(a.graph, a.sets);
+  if (!g) return 2;
+  install_signal_handlers();
+  RunOptions opt;
+  opt.threads = a.threads;
+  opt.interrupt = &g_interrupt;
+  opt.trace_path = a.trace;
+  RunReport rep = run_graph(*g, opt);
+  if (a.stats) std::fputs(rep.stats.table().c_str(), stderr);
+  for (const auto& e : rep.errors) std::fprintf(stderr, "%s\n", e.format().c_str());
+  if (!a.trace.empty()) std::fprintf(stderr, "trace written to %s\n", a.trace.c_str());
+  if (!rep.errors.empty()) return 1;
+  if (rep.interrupted) {
+    std::fprintf(stderr, "interrupted: sources stopped, in-flight packets drained, every node closed\n");
+    return 128 + g_signal.load();
+  }
+  return 0;
+}
+
+int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::string>& sets) {
+  int bad = 0;
+  for (const auto& path : graphs) {
+    auto g = load(path, sets);
+    if (g) {
+      std::printf("%s: ok (%zu nodes, %zu connections, mode %s)\n", path.c_str(), g->nodes.size(), g->edges.size(),
+                  std::string(to_string(g->mode)).c_str());
+    } else {
+      ++bad;
+    }
+  }
+  return bad ? 2 : 0;
+}
+
+int cmd_nodes(const std::string& type) {
+  const auto& reg = Registry::instance();
+  if (type.empty()) {
+    for (const auto* s : reg.all()) std::printf("%-20s %s\n", s->type.c_str(), std::string(s->doc).c_str());
+    return 0;
+  }
+  const NodeSpec* s = reg.find(type);
+  if (s == nullptr) {
+    std::vector<std::string_view> names;
+    for (const auto* x : reg.all()) names.push_back(x->type);
+    const std::string dym = did_you_mean(type, names);
+    std::fprintf(stderr, "error: unknown node type '%s'%s\n", type.c_str(),
+                 dym.empty() ? "" : fmt::format(" (did you mean '{}'?)", dym).c_str());
+    return 2;
+  }
+  std::string out = fmt::format("{}\n  {}\n\n  file:   {}\n", s->type, s->doc, short_file(s->file));
+  std::string kind = s->is_source() ? (s->traits.clock == SourceClock::kDevice ? "source (device clock)"
+                                                                               : "source (media clock; paced in live mode)")
+                                    : (s->outputs.empty() ? "sink" : "filter");
+  out += fmt::format("  kind:   {}{}\n", kind, s->traits.cheap ? ", cheap (runs inline on its producer's thread)" : "");
+  if (!s->is_source()) out += fmt::format("  sync:   {} (default; `sync = ...` in a graph overrides)\n", to_string(s->traits.sync));
+  out += "\nInputs:\n";
+  if (s->inputs.empty()) out += "  (none)\n";
+  for (const auto& p : s->inputs) {
+    out += fmt::format("  {:<16} {:<16} {}{}\n", p.name, p.type, p.doc, p.optional ? " (optional)" : "");
+  }
+  out += "\nOutputs (what it emits):\n";
+  if (s->outputs.empty()) out += "  (none)\n";
+  for (const auto& p : s->outputs) {
+    std::string t(p.type);
+    if (!p.same_as.empty()) t = fmt::format("as '{}'", p.same_as);
+    out += fmt::format("  {:<16} {:<16} {}\n", p.name, t, p.doc);
+  }
+  out += "\nParameters:\n";
+  if (s->params.empty()) out += "  (none)\n";
+  for (const auto& p : s->params) {
+    out += fmt::format("  {:<16} {:<12} default {:<12} {:<22} {}\n", p.name, to_string(p.type), p.default_text(),
+                       p.constraint().empty() ? "" : "range " + p.constraint(), p.doc);
+  }
+  out += "\nEvery node also takes: id, type, in = { input = \"node.output\" }, sync = \"exact|nearest|latest\",\n"
+         "on_error = \"stop|drop\", inline = true|false.\n";
+  std::fputs(out.c_str(), stdout);
+  return 0;
+}
+
+int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out) {
+  auto g = load(graph, sets);
+  if (!g) return 2;
+  const std::string text = to_dot(*g);
+  if (out.empty()) {
+    std::fputs(text.c_str(), stdout);
+    return 0;
+  }
+  std::FILE* f = std::fopen(out.c_str(), "w");
+  if (f == nullptr || std::fputs(text.c_str(), f) < 0 || std::fclose(f) != 0) {
+    std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace moodflow::app

@@ -1,0 +1,47 @@
+// moodflow: the command line. Parses arguments (CLI11) and hands each subcommand to commands.cpp.
+#include <CLI/CLI.hpp>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"moodflow: a real-time streaming dataflow engine for expressive facial animation"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "moodflow 0.1.0");
+
+  moodflow::app::RunArgs run;
+  auto* r = app.add_subcommand("run", "Run a graph file until its sources end (Ctrl-C drains and stops)");
+  r->add_option("graph", run.graph, "graph file (TOML)")->required();
+  r->add_option("--set", run.sets, "override: node_id.param=value or a graph setting (mode=live)")
+      ->type_name("KEY=VALUE");
+  r->add_flag("--stats", run.stats, "print per-node statistics at the end");
+  r->add_option("--trace", run.trace, "write a Chrome trace JSON (Perfetto, chrome://tracing)")->type_name("FILE");
+  r->add_option("--threads", run.threads, "worker threads (default: the graph's `threads`)")->check(CLI::Range(1, 64));
+
+  std::vector<std::string> vgraphs, vsets;
+  auto* v = app.add_subcommand("validate", "Validate graph files without opening any node or device");
+  v->add_option("graphs", vgraphs, "graph files")->required();
+  v->add_option("--set", vsets, "override, as for run")->type_name("KEY=VALUE");
+
+  std::string type;
+  auto* n = app.add_subcommand("nodes", "List node types, or describe one: ports, parameters, what it emits");
+  n->add_option("type", type, "node type");
+
+  std::string dgraph, dout;
+  std::vector<std::string> dsets;
+  auto* d = app.add_subcommand("dot", "Print a graph as Graphviz dot");
+  d->add_option("graph", dgraph, "graph file")->required();
+  d->add_option("--set", dsets, "override, as for run")->type_name("KEY=VALUE");
+  d->add_option("-o,--output", dout, "write to this file instead of stdout");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  if (*r) return moodflow::app::cmd_run(run);
+  if (*v) return moodflow::app::cmd_validate(vgraphs, vsets);
+  if (*n) return moodflow::app::cmd_nodes(type);
+  if (*d) return moodflow::app::cmd_dot(dgraph, dsets, dout);
+  return 2;
+}

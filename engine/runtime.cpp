@@ -1,0 +1,687 @@
+// The scheduler. Each source runs on a thread of its own (it may block on a device); every other node
+// runs on a small worker pool, or inline on its producer's thread when it is cheap. Threads meet only at
+// moodycamel queues: one lock-free queue per connected input (single producer: a node is never
+// re-entered) and the pool's blocking ready-queue, whose idle workers sleep on a semaphore.
+// A node is scheduled at most once at a time: state 0 idle, 1 scheduled/running, 2 running and notified
+// again. Timestamp bounds are published after packets, so a consumer that reads a bound has every packet
+// below it. Replay back-pressure throttles sources (never intermediate nodes, so nothing blocks a worker);
+// when throttling would deadlock (every node idle, every source waiting) the full queues grow, counted.
+#include <algorithm>
+#include <condition_variable>
+#include <concurrentqueue/blockingconcurrentqueue.h>
+#include <concurrentqueue/concurrentqueue.h>
+#include <cstdio>
+#include <filesystem>
+#include <fmt/format.h>
+#include <mutex>
+#include <spdlog/spdlog.h>
+#include <thread>
+
+#include "input_sync.hpp"
+#include "moodflow/clock.hpp"
+#include "moodflow/registry.hpp"
+#include "moodflow/runtime.hpp"
+
+namespace moodflow {
+
+void ProcessContext::emit_packet(int output, Packet&& p) noexcept {
+  if (output < 0 || static_cast<std::size_t>(output) >= outs_.size()) {
+    if (error_.is_ok()) error_ = internal_error("emit on a port the node did not declare in MOODFLOW_NODE_SPEC");
+    return;
+  }
+  OutputState& o = outs_[static_cast<std::size_t>(output)];
+  const Timestamp t = p.timestamp();
+  if (t == ts::kUnset || t < o.bound || t > ts::kMax) {
+    if (error_.is_ok()) {
+      error_ = internal_error(fmt::format(
+          "output '{}': packet timestamp {} is not after the stream's previous one (bound {}); timestamps "
+          "must increase on every stream",
+          spec_.outputs[static_cast<std::size_t>(output)].name, t == ts::kUnset ? std::string("unset") : std::to_string(t),
+          o.bound));
+    }
+    return;
+  }
+  o.bound = t + 1;
+  p.stamp(entry_ns_ != 0 ? entry_ns_ : p.entry_ns(), o.seq++);
+  emitted_++;
+  sink_.deliver(output, std::move(p));
+}
+
+std::string NodeError::format() const {
+  std::string where;
+  if (pos.line > 0) {
+    where = fmt::format("{}:{}:{}: ", pos.file, pos.line, pos.col);
+  } else if (!pos.file.empty()) {
+    where = pos.file + ": ";
+  }
+  std::string when = timestamp == ts::kUnset ? std::string() : fmt::format(" at t={:.6f} s", ts::to_seconds(timestamp));
+  std::string what = phase == "process" ? std::string() : fmt::format(" {} failed:", phase);
+  return fmt::format("{}error: node '{}' ({}){}:{} {}", where, node_id, type, when, what, status.to_string());
+}
+
+namespace {
+
+using detail::QEntry;
+using detail::SyncInput;
+
+struct NodeRt;
+class Runtime;
+
+struct Stream {
+  explicit Stream(const Edge& e) : q(64), tok(q), capacity(e.capacity), policy(e.policy) {}
+  moodycamel::ConcurrentQueue<QEntry> q;
+  moodycamel::ProducerToken tok;
+  std::atomic<Timestamp> bound{ts::kMin};
+  std::atomic<std::int64_t> depth{0};
+  std::atomic<std::int64_t> capacity;
+  EdgePolicy policy;
+  NodeRt* consumer = nullptr;
+};
+
+struct TraceEvent {
+  std::int32_t node;
+  std::int64_t start_ns;
+  std::int64_t dur_ns;
+  Timestamp ts;
+};
+struct TraceBuffer {
+  std::string name;
+  std::vector<TraceEvent> events;
+  std::uint64_t lost = 0;
+};
+thread_local TraceBuffer* tls_trace = nullptr;
+thread_local int tls_inline_depth = 0;
+
+struct NodeRt final : EmitSink {
+  NodeRt(Runtime& r, int i, const GraphNode& g, RunMode mode)
+      : rt(r), index(i), gn(g), outs(g.spec->outputs.size()), ctx(*g.spec, outs, *this, mode) {}
+  void deliver(int output, Packet&& p) noexcept override;
+
+  Runtime& rt;
+  int index;
+  const GraphNode& gn;
+  std::unique_ptr<Node> node;
+  std::vector<std::unique_ptr<Stream>> streams;  // per input; null when unconnected
+  std::vector<SyncInput> sync;
+  std::vector<Packet> set;
+  std::vector<OutputState> outs;
+  std::vector<Timestamp> published;
+  std::vector<std::vector<Stream*>> targets;  // per output
+  ProcessContext ctx;
+  std::atomic<int> state{0};
+  bool finished = false;  // touched only by the thread running the node
+  bool opened = false;
+  NodeStats stats;
+  std::vector<NodeRt*> pending;  // consumers to notify after this call
+  // sources
+  std::vector<Stream*> reachable;
+  bool paced = false;
+  Timestamp pace_ts0 = ts::kUnset;
+  std::int64_t pace_wall0 = 0;
+  std::thread thread;
+  std::uint64_t warned = 0;
+};
+
+class Runtime {
+ public:
+  Runtime(const Graph& g, const RunOptions& o) : g_(g), opt_(o), live_(g.mode != RunMode::kReplay) {}
+  RunReport run();
+
+  // --- used by NodeRt ---
+  void notify(NodeRt* c) {
+    int s = c->state.load(std::memory_order_acquire);
+    for (;;) {
+      if (s == 0) {
+        if (c->state.compare_exchange_weak(s, 1, std::memory_order_acq_rel)) {
+          active_.fetch_add(1, std::memory_order_acq_rel);
+          dispatch(c);
+          return;
+        }
+      } else if (s == 1) {
+        if (c->state.compare_exchange_weak(s, 2, std::memory_order_acq_rel)) return;
+      } else {
+        return;
+      }
+    }
+  }
+  void space_available() {
+    if (waiting_sources_.load(std::memory_order_acquire) > 0) {
+      std::lock_guard lk(space_mu_);
+      space_cv_.notify_all();
+    }
+  }
+  bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
+  const std::atomic<bool>* stop_flag() const noexcept { return &stop_; }
+  bool collect() const noexcept { return opt_.stats || tracing_; }
+  std::int64_t now() const noexcept { return monotonic_now_ns(); }
+  int in_flight() const noexcept { return g_.in_flight; }
+  bool live() const noexcept { return live_; }
+
+ private:
+  void dispatch(NodeRt* c) {
+    if (c->gn.run_inline && tls_inline_depth < 16) {
+      ++tls_inline_depth;
+      run_node(c);
+      --tls_inline_depth;
+    } else {
+      ready_.enqueue(c);
+    }
+  }
+  void run_node(NodeRt* c) {
+    for (;;) {
+      c->state.store(1, std::memory_order_seq_cst);
+      work(c);
+      int expected = 1;
+      if (c->state.compare_exchange_strong(expected, 0, std::memory_order_acq_rel)) {
+        active_.fetch_sub(1, std::memory_order_acq_rel);
+        return;
+      }
+    }
+  }
+  void work(NodeRt* c);
+  void drain(NodeRt* c);
+  void process_set(NodeRt* c, Timestamp t, std::int64_t entry);
+  Status call(NodeRt* c, bool finish_call);
+  void record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call = true);
+  void handle_error(NodeRt* c, Status st, Timestamp t, const char* phase);
+  void finish_node(NodeRt* c, bool call_finish);
+  void publish(NodeRt* c);
+  void source_loop(NodeRt* c);
+  bool wait_for_space(NodeRt* c);
+  void worker_loop(int i);
+  TraceBuffer* register_thread(std::string name);
+  void request_stop() { stop_.store(true, std::memory_order_relaxed); }
+  void record_error(NodeRt* c, const Status& st, Timestamp t, const char* phase) {
+    std::lock_guard lk(err_mu_);
+    errors_.push_back({c->gn.id, c->gn.spec->type, c->gn.pos, t, st, phase});
+  }
+  void node_finished() {
+    if (finished_count_.fetch_add(1, std::memory_order_acq_rel) + 1 == static_cast<int>(nodes_.size())) {
+      std::lock_guard lk(done_mu_);
+      done_cv_.notify_all();
+    }
+  }
+  bool build();
+  void open_all();
+  void close_all();
+  void write_trace();
+
+  friend struct NodeRt;
+  const Graph& g_;
+  RunOptions opt_;
+  bool live_;
+  bool tracing_ = false;
+  std::vector<std::unique_ptr<NodeRt>> nodes_;
+  moodycamel::BlockingConcurrentQueue<NodeRt*> ready_;
+  std::vector<std::thread> workers_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> active_{0};
+  std::atomic<int> finished_count_{0};
+  std::atomic<int> waiting_sources_{0};
+  std::atomic<int> running_sources_{0};
+  std::atomic<std::uint64_t> grows_{0};
+  std::mutex space_mu_;
+  std::condition_variable space_cv_;
+  std::mutex done_mu_;
+  std::condition_variable done_cv_;
+  std::mutex err_mu_;
+  std::vector<NodeError> errors_;
+  std::mutex trace_mu_;
+  std::vector<std::unique_ptr<TraceBuffer>> traces_;
+  std::int64_t t_start_ = 0;
+};
+
+void NodeRt::deliver(int output, Packet&& p) noexcept {
+  const bool source = gn.spec->is_source();
+  if (source && paced) {
+    const std::int64_t now = monotonic_now_ns();
+    if (pace_ts0 == ts::kUnset) {
+      pace_ts0 = p.timestamp();
+      pace_wall0 = now;
+    }
+    const std::int64_t due = pace_wall0 + (p.timestamp() - pace_ts0) * 1000;
+    // Sleep in slices so that a stop request is seen within 20 ms.
+    for (std::int64_t t = now; t < due && !rt.stop_requested(); t = monotonic_now_ns()) {
+      sleep_until_ns(std::min(due, t + 20'000'000));
+    }
+  }
+  if (p.entry_ns() == 0) p.stamp(monotonic_now_ns(), p.seq());
+  if (source && rt.live() && rt.in_flight() > 0) {
+    std::int64_t queued = 0;
+    for (const Stream* s : reachable) queued += s->depth.load(std::memory_order_relaxed);
+    if (queued >= rt.in_flight()) {
+      stats.source_drops++;
+      return;  // the bound has advanced: downstream does not wait for it
+    }
+  }
+  stats.emitted++;
+  const std::int64_t enq = rt.collect() ? monotonic_now_ns() : 0;
+  auto& tg = targets[static_cast<std::size_t>(output)];
+  for (std::size_t k = 0; k < tg.size(); ++k) {
+    Stream* s = tg[k];
+    s->depth.fetch_add(1, std::memory_order_relaxed);
+    if (k + 1 < tg.size()) {
+      s->q.enqueue(s->tok, QEntry{p, enq});
+    } else {
+      s->q.enqueue(s->tok, QEntry{std::move(p), enq});
+    }
+    if (std::find(pending.begin(), pending.end(), s->consumer) == pending.end()) pending.push_back(s->consumer);
+  }
+}
+
+void Runtime::publish(NodeRt* c) {
+  for (std::size_t o = 0; o < c->outs.size(); ++o) {
+    const Timestamp b = c->outs[o].bound;
+    if (b <= c->published[o]) continue;
+    c->published[o] = b;
+    for (Stream* s : c->targets[o]) {
+      s->bound.store(b, std::memory_order_release);
+      if (std::find(c->pending.begin(), c->pending.end(), s->consumer) == c->pending.end()) {
+        c->pending.push_back(s->consumer);
+      }
+    }
+  }
+  // Notify in a copy-free way: pending may be appended to by inline runs of *other* nodes only.
+  for (std::size_t i = 0; i < c->pending.size(); ++i) notify(c->pending[i]);
+  c->pending.clear();
+}
+
+void Runtime::drain(NodeRt* c) {
+  for (std::size_t i = 0; i < c->streams.size(); ++i) {
+    Stream* s = c->streams[i].get();
+    if (s == nullptr) continue;
+    SyncInput& in = c->sync[i];
+    const Timestamp b = s->bound.load(std::memory_order_acquire);
+    QEntry e;
+    while (s->q.try_dequeue_from_producer(s->tok, e)) in.push(std::move(e));
+    if (b > in.bound) in.bound = b;
+    if (c->finished) {
+      // A finished (or failed) node discards what still arrives, so its producers are never held up.
+      const auto n = static_cast<std::int64_t>(in.queue.size());
+      in.queue.clear();
+      if (n) s->depth.fetch_sub(n, std::memory_order_acq_rel);
+      space_available();
+      continue;
+    }
+    if (live_ && s->policy != EdgePolicy::kBlock) {
+      const std::size_t keep = s->policy == EdgePolicy::kLatest ? 1 : static_cast<std::size_t>(s->capacity.load());
+      std::int64_t dropped = 0;
+      while (in.queue.size() > keep) {
+        in.queue.pop_front();
+        dropped++;
+      }
+      if (dropped) {
+        c->stats.dropped += static_cast<std::uint64_t>(dropped);
+        s->depth.fetch_sub(dropped, std::memory_order_acq_rel);
+      }
+    }
+    c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
+  }
+}
+
+void Runtime::work(NodeRt* c) {
+  drain(c);
+  if (c->finished) return;
+  Timestamp t = ts::kUnset;
+  std::int64_t entry = 0;
+  const bool collect_wait = collect();
+  const std::int64_t now0 = collect_wait ? now() : 0;
+  auto on_pop = [&](int i, const QEntry& e) {
+    Stream* s = c->streams[static_cast<std::size_t>(i)].get();
+    const std::int64_t before = s->depth.fetch_sub(1, std::memory_order_acq_rel);
+    if (before >= s->capacity.load(std::memory_order_relaxed)) space_available();
+    if (collect_wait && e.enq_ns) c->stats.wait_ns.record(std::max<std::int64_t>(0, now() - e.enq_ns));
+  };
+  (void)now0;
+  while (!c->finished && detail::next_input_set(c->sync, c->gn.sync, live_, c->set.data(), t, entry, on_pop)) {
+    process_set(c, t, entry);
+  }
+  if (!c->finished && detail::inputs_finished(c->sync, c->gn.sync)) finish_node(c, true);
+}
+
+Status Runtime::call(NodeRt* c, bool finish_call) {
+  try {
+    return finish_call ? c->node->finish(c->ctx) : c->node->process(c->ctx);
+  } catch (const std::exception& e) {
+    return internal_error(fmt::format("exception: {}", e.what()));
+  } catch (...) {
+    return internal_error("unknown exception");
+  }
+}
+
+void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call) {
+  if (is_call) {
+    c->stats.calls++;
+    if (opt_.stats) c->stats.compute_ns.record(t1 - t0);
+  }
+  if (tracing_ && tls_trace != nullptr) {
+    if (tls_trace->events.size() < tls_trace->events.capacity()) {
+      tls_trace->events.push_back({c->index, t0, t1 - t0, t});
+    } else {
+      tls_trace->lost++;
+    }
+  }
+}
+
+void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
+  c->ctx.begin(t, c->set.data(), entry);
+  const std::int64_t t0 = collect() ? now() : 0;
+  Status st = call(c, false);
+  const std::int64_t t1 = collect() ? now() : 0;
+  record(c, t0, t1, t);
+  Status e = c->ctx.take_error();
+  if (st.is_ok() && !e.is_ok()) st = std::move(e);
+  for (auto& p : c->set) p = Packet{};
+  if (!st.is_ok()) handle_error(c, std::move(st), t, "process");
+  if (!c->finished) {
+    for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
+  }
+  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(now() - entry);
+  publish(c);
+}
+
+void Runtime::handle_error(NodeRt* c, Status st, Timestamp t, const char* phase) {
+  if (st.is_end_of_stream()) {
+    finish_node(c, false);
+    return;
+  }
+  if (c->gn.on_error == ErrorPolicy::kDrop) {
+    c->stats.errors_dropped++;
+    if (c->warned++ < 5 || c->warned % 1000 == 0) {
+      NodeError ne{c->gn.id, c->gn.spec->type, c->gn.pos, t, st, phase};
+      spdlog::warn("{} (dropped, on_error = \"drop\"; {} so far)", ne.format(), c->stats.errors_dropped);
+    }
+    return;
+  }
+  record_error(c, st, t, phase);
+  request_stop();
+  finish_node(c, false);
+}
+
+void Runtime::finish_node(NodeRt* c, bool call_finish) {
+  if (c->finished) return;
+  if (call_finish) {
+    c->ctx.begin(ts::kUnset, nullptr, 0);
+    const std::int64_t t0 = collect() ? now() : 0;
+    Status st = call(c, true);
+    const std::int64_t t1 = collect() ? now() : 0;
+    record(c, t0, t1, ts::kUnset, false);
+    Status e = c->ctx.take_error();
+    if (st.is_ok() && !e.is_ok()) st = std::move(e);
+    if (!st.is_ok() && !st.is_end_of_stream()) {
+      record_error(c, st, ts::kUnset, "finish");
+      request_stop();
+    }
+  }
+  c->finished = true;
+  for (auto& o : c->outs) o.bound = ts::kDone;
+  publish(c);
+  // Release what is still queued (a failed node's inputs, a nearest/latest node's secondaries).
+  drain(c);
+  for (auto& s : c->sync) s.last = Packet{};
+  node_finished();
+}
+
+bool Runtime::wait_for_space(NodeRt* c) {
+  auto full = [&] {
+    for (const Stream* s : c->reachable) {
+      if (s->depth.load(std::memory_order_acquire) >= s->capacity.load(std::memory_order_relaxed)) return true;
+    }
+    return false;
+  };
+  if (!full()) return true;
+  std::unique_lock lk(space_mu_);
+  waiting_sources_.fetch_add(1, std::memory_order_acq_rel);
+  while (full() && !stop_requested()) {
+    space_cv_.wait_for(lk, std::chrono::milliseconds(5));
+    if (full() && active_.load(std::memory_order_acquire) == 0 &&
+        waiting_sources_.load(std::memory_order_acquire) == running_sources_.load(std::memory_order_acquire)) {
+      // Every node is idle and every source waits: only more room can make progress (e.g. a join whose
+      // other input is still behind, fed by this same source). Grow the full queues, and count it.
+      for (Stream* s : c->reachable) {
+        if (s->depth.load() >= s->capacity.load()) {
+          s->capacity.store(s->capacity.load() * 2);
+          grows_.fetch_add(1);
+        }
+      }
+    }
+  }
+  waiting_sources_.fetch_sub(1, std::memory_order_acq_rel);
+  return !stop_requested();
+}
+
+void Runtime::source_loop(NodeRt* c) {
+  tls_trace = register_thread("source " + c->gn.id);
+  while (!stop_requested()) {
+    if (!live_ && !wait_for_space(c)) break;
+    c->ctx.begin(ts::kUnset, nullptr, 0);
+    const std::int64_t t0 = collect() ? now() : 0;
+    Status st = call(c, false);
+    const std::int64_t t1 = collect() ? now() : 0;
+    record(c, t0, t1, ts::kUnset);
+    Status e = c->ctx.take_error();
+    if (st.is_ok() && !e.is_ok()) st = std::move(e);
+    if (!st.is_ok()) {
+      if (st.is_end_of_stream()) break;
+      if (c->gn.on_error == ErrorPolicy::kDrop) {
+        handle_error(c, std::move(st), ts::kUnset, "process");
+      } else {
+        record_error(c, st, c->outs.empty() ? ts::kUnset : c->outs[0].bound - 1, "process");
+        request_stop();
+        publish(c);
+        break;
+      }
+    }
+    publish(c);
+  }
+  active_.fetch_add(1);  // the finish below may run consumers inline
+  finish_node(c, true);
+  active_.fetch_sub(1);
+  running_sources_.fetch_sub(1, std::memory_order_acq_rel);
+  {
+    std::lock_guard lk(space_mu_);
+    space_cv_.notify_all();
+  }
+}
+
+void Runtime::worker_loop(int i) {
+  tls_trace = register_thread(fmt::format("worker {}", i));
+  NodeRt* c = nullptr;
+  for (;;) {
+    ready_.wait_dequeue(c);
+    if (c == nullptr) return;
+    run_node(c);
+  }
+}
+
+TraceBuffer* Runtime::register_thread(std::string name) {
+  if (!tracing_) return nullptr;
+  auto b = std::make_unique<TraceBuffer>();
+  b->name = std::move(name);
+  b->events.reserve(opt_.trace_events_per_thread);
+  std::lock_guard lk(trace_mu_);
+  traces_.push_back(std::move(b));
+  return traces_.back().get();
+}
+
+bool Runtime::build() {
+  const std::size_t n = g_.nodes.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const GraphNode& gn = g_.nodes[i];
+    auto c = std::make_unique<NodeRt>(*this, static_cast<int>(i), gn, g_.mode);
+    c->ctx.set_stop_flag(&stop_);
+    c->streams.resize(gn.spec->inputs.size());
+    c->sync.resize(gn.spec->inputs.size());
+    c->set.resize(gn.spec->inputs.size());
+    c->published.assign(gn.spec->outputs.size(), ts::kMin);
+    c->targets.resize(gn.spec->outputs.size());
+    c->stats.id = gn.id;
+    c->stats.type = gn.spec->type;
+    c->stats.is_source = gn.spec->is_source();
+    c->stats.is_sink = gn.spec->outputs.empty();
+    c->paced = gn.spec->is_source() &&
+               (g_.mode == RunMode::kPaced || (g_.mode == RunMode::kLive && gn.spec->traits.clock == SourceClock::kMedia));
+    nodes_.push_back(std::move(c));
+  }
+  for (const Edge& e : g_.edges) {
+    NodeRt* to = nodes_[static_cast<std::size_t>(e.to_node)].get();
+    auto s = std::make_unique<Stream>(e);
+    s->consumer = to;
+    nodes_[static_cast<std::size_t>(e.from_node)]->targets[static_cast<std::size_t>(e.from_output)].push_back(s.get());
+    to->sync[static_cast<std::size_t>(e.to_input)].connected = true;
+    to->streams[static_cast<std::size_t>(e.to_input)] = std::move(s);
+  }
+  for (auto& c : nodes_) {
+    std::size_t consumers = 0;
+    for (auto& t : c->targets) consumers += t.size();
+    c->pending.reserve(consumers + 1);
+    if (!c->gn.spec->is_source()) continue;
+    // Every queue downstream of the source (back-pressure and in-flight limits look at these).
+    std::vector<NodeRt*> frontier{c.get()};
+    std::vector<bool> seen(n, false);
+    while (!frontier.empty()) {
+      NodeRt* x = frontier.back();
+      frontier.pop_back();
+      for (auto& t : x->targets) {
+        for (Stream* s : t) {
+          c->reachable.push_back(s);
+          if (!seen[static_cast<std::size_t>(s->consumer->index)]) {
+            seen[static_cast<std::size_t>(s->consumer->index)] = true;
+            frontier.push_back(s->consumer);
+          }
+        }
+      }
+    }
+  }
+  return true;
+}
+
+void Runtime::open_all() {
+  for (int i : g_.topo_order) {
+    NodeRt* c = nodes_[static_cast<std::size_t>(i)].get();
+    Status st;
+    try {
+      c->node = c->gn.spec->make();
+      std::string dir = std::filesystem::path(g_.path).parent_path().string();
+      OpenContext oc(*c->gn.spec, c->gn.params, c->gn.id, g_.mode, dir);
+      std::vector<bool> conn;
+      for (const auto& s : c->sync) conn.push_back(s.connected);
+      oc.set_connected(std::move(conn));
+      st = c->node->open(oc);
+    } catch (const std::exception& e) {
+      st = internal_error(fmt::format("exception: {}", e.what()));
+    }
+    c->opened = true;  // close() is called on every node whose open() was called
+    if (!st.is_ok()) {
+      record_error(c, st, ts::kUnset, "open");
+      return;
+    }
+  }
+}
+
+void Runtime::close_all() {
+  for (int i : g_.topo_order) {
+    NodeRt* c = nodes_[static_cast<std::size_t>(i)].get();
+    if (!c->opened || !c->node) continue;
+    Status st;
+    try {
+      st = c->node->close();
+    } catch (const std::exception& e) {
+      st = internal_error(fmt::format("exception: {}", e.what()));
+    }
+    if (!st.is_ok()) record_error(c, st, ts::kUnset, "close");
+  }
+}
+
+void Runtime::write_trace() {
+  std::FILE* f = std::fopen(opt_.trace_path.c_str(), "w");
+  if (f == nullptr) {
+    errors_.push_back({"", "", {opt_.trace_path, 0, 0}, ts::kUnset, io_error("cannot write the trace file"), "trace"});
+    return;
+  }
+  std::fputs("{\"displayTimeUnit\":\"ns\",\"traceEvents\":[\n", f);
+  bool first = true;
+  auto sep = [&] {
+    if (!first) std::fputs(",\n", f);
+    first = false;
+  };
+  for (std::size_t tid = 0; tid < traces_.size(); ++tid) {
+    sep();
+    std::fprintf(f, R"({"name":"thread_name","ph":"M","pid":1,"tid":%zu,"args":{"name":"%s"}})", tid + 1,
+                 traces_[tid]->name.c_str());
+  }
+  for (std::size_t tid = 0; tid < traces_.size(); ++tid) {
+    for (const auto& ev : traces_[tid]->events) {
+      const auto& gn = g_.nodes[static_cast<std::size_t>(ev.node)];
+      sep();
+      std::fprintf(f, R"({"name":"%s","cat":"%s","ph":"X","pid":1,"tid":%zu,"ts":%.3f,"dur":%.3f)", gn.id.c_str(),
+                   gn.spec->type.c_str(), tid + 1, static_cast<double>(ev.start_ns - t_start_) / 1000.0,
+                   static_cast<double>(ev.dur_ns) / 1000.0);
+      if (ev.ts != ts::kUnset) std::fprintf(f, R"(,"args":{"media_ts_us":%lld})", static_cast<long long>(ev.ts));
+      std::fputs("}", f);
+    }
+  }
+  std::fputs("\n]}\n", f);
+  if (std::fclose(f) != 0) {
+    errors_.push_back({"", "", {opt_.trace_path, 0, 0}, ts::kUnset, io_error("writing the trace file failed"), "trace"});
+  }
+}
+
+RunReport Runtime::run() {
+  RunReport rep;
+  tracing_ = !opt_.trace_path.empty();
+  t_start_ = now();
+  build();
+  open_all();
+  if (errors_.empty()) {
+    const int threads = std::max(1, opt_.threads > 0 ? opt_.threads : g_.threads);
+    for (int i = 0; i < threads; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
+    int sources = 0;
+    for (auto& c : nodes_) sources += c->gn.spec->is_source() ? 1 : 0;
+    running_sources_.store(sources);
+    // Nodes with nothing connected finish at once; the rest wait for packets.
+    for (auto& c : nodes_) {
+      if (!c->gn.spec->is_source()) notify(c.get());
+    }
+    for (auto& c : nodes_) {
+      if (c->gn.spec->is_source()) {
+        NodeRt* p = c.get();
+        c->thread = std::thread([this, p] { source_loop(p); });
+      }
+    }
+    {
+      std::unique_lock lk(done_mu_);
+      while (finished_count_.load() < static_cast<int>(nodes_.size())) {
+        done_cv_.wait_for(lk, std::chrono::milliseconds(20));
+        if (opt_.interrupt != nullptr && opt_.interrupt->load() && !stop_requested()) {
+          rep.interrupted = true;
+          request_stop();
+        }
+      }
+    }
+    for (auto& c : nodes_) {
+      if (c->thread.joinable()) c->thread.join();
+    }
+    for (std::size_t i = 0; i < workers_.size(); ++i) ready_.enqueue(nullptr);
+    for (auto& w : workers_) w.join();
+  }
+  close_all();
+  rep.stats.wall_ns = now() - t_start_;
+  rep.stats.capacity_grows = grows_.load();
+  for (auto& c : nodes_) rep.stats.nodes.push_back(c->stats);
+  if (tracing_) {
+    for (auto& b : traces_) rep.stats.trace_events_lost += b->lost;
+    write_trace();
+  }
+  rep.errors = errors_;
+  return rep;
+}
+
+}  // namespace
+
+RunReport run_graph(const Graph& graph, const RunOptions& options) {
+  Runtime rt(graph, options);
+  return rt.run();
+}
+
+}  // namespace moodflow

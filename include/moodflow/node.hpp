@@ -1,0 +1,296 @@
+// Node: the unit of work. A node declares its ports and parameters as data (MOODFLOW_NODE_SPEC), opens
+// its resources in open() (may allocate, may fail), handles one timestamp-synchronised input set per
+// process() call (never re-entered; should not allocate in steady state), may emit last packets in
+// finish() when every input has ended, and flushes and releases in close() (called once, also after an
+// error). Errors are Status values; an exception escaping a node is caught by the engine and reported
+// as the node's error.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "moodflow/packet.hpp"
+#include "moodflow/params.hpp"
+#include "moodflow/ports.hpp"
+#include "moodflow/status.hpp"
+
+namespace moodflow {
+
+class Node;
+
+enum class RunMode { kReplay, kLive, kPaced };
+std::string_view to_string(RunMode m) noexcept;
+
+// How a node with several inputs forms its input set at timestamp t (t is always the primary input's
+// packet, the first connected input, for kNearest and kLatest).
+//  kExact   : the packets of every input stamped exactly t (absent where a stream has none at t); waits
+//             until each input's timestamp bound has passed t.
+//  kNearest : primary at t, each other input's packet nearest in time to t (waits until that is settled).
+//  kLatest  : primary at t, each other input's most recent packet at or before t. Replay: settled (waits
+//             for the bound to pass t, so it is deterministic); live: whatever has arrived, never waits.
+enum class SyncPolicy { kExact, kNearest, kLatest };
+std::string_view to_string(SyncPolicy p) noexcept;
+
+// Where a source's timestamps come from. Media sources (files, generators) are paced by the engine in
+// live and paced modes; device sources (cameras, microphones) are paced by their hardware.
+enum class SourceClock { kMedia, kDevice };
+
+struct NodeTraits {
+  bool cheap = false;  // may run inline on its producer's thread (a hop of a few ns, no queue)
+  SourceClock clock = SourceClock::kMedia;
+  SyncPolicy sync = SyncPolicy::kExact;  // default input policy (a graph file may override it)
+};
+
+struct PortSpec {
+  std::string_view name;
+  std::string_view type;  // PacketTypeTraits<T>::kName, "any" for AnyPacket
+  std::string_view doc;
+  std::string_view same_as;  // Out<AnyPacket>: forwards the type of this input
+  bool optional = false;
+  const void* key = nullptr;  // address of the static In/Out object
+};
+
+struct ParamSpec {
+  std::string_view name;
+  ParamType type = ParamType::kString;
+  ParamValue def;
+  bool required = false;
+  Range range{};
+  bool has_range = false;
+  std::string_view choices;  // kChoice: "a|b|c"
+  std::string_view doc;
+  const void* key = nullptr;
+  // "1 .. 10000", "sleep|spin", "" when unconstrained
+  std::string constraint() const;
+  // The default as a graph file would write it ("64", "\"sleep\"", "required").
+  std::string default_text() const;
+};
+
+struct NodeSpec {
+  std::string type;
+  std::string_view doc;
+  std::string file;  // the node's source file (for the every-file-registered test)
+  std::vector<PortSpec> inputs;
+  std::vector<PortSpec> outputs;
+  std::vector<ParamSpec> params;
+  NodeTraits traits;
+  std::function<std::unique_ptr<Node>()> make;
+
+  bool is_source() const noexcept { return inputs.empty(); }
+  int input_index(const void* key) const noexcept;
+  int output_index(const void* key) const noexcept;
+  int param_index(const void* key) const noexcept;
+  int input_index(std::string_view name) const noexcept;
+  int output_index(std::string_view name) const noexcept;
+  int param_index(std::string_view name) const noexcept;
+};
+
+class SpecBuilder {
+ public:
+  explicit SpecBuilder(NodeSpec& s) : s_(s) {}
+  template <class T>
+  void add(const In<T>& p) {
+    s_.inputs.push_back({p.name, PacketTypeTraits<T>::kName, p.doc, {}, p.optional(), &p});
+  }
+  template <class T>
+  void add(const Out<T>& p) {
+    s_.outputs.push_back({p.name, PacketTypeTraits<T>::kName, p.doc, p.same_as, false, &p});
+  }
+  template <class T>
+  void add(const Param<T>& p) {
+    ParamSpec ps;
+    ps.name = p.name;
+    ps.type = Param<T>::Traits::kType;
+    if (!p.required) ps.def = to_value<T>(p.def);
+    ps.required = p.required;
+    ps.range = p.range;
+    ps.has_range = p.has_range;
+    ps.choices = p.choices;
+    ps.doc = p.doc;
+    ps.key = &p;
+    s_.params.push_back(std::move(ps));
+  }
+  template <class... A>
+  void add_all(const A&... a) {
+    (add(a), ...);
+  }
+
+ private:
+  template <class T, class D>
+  static ParamValue to_value(const D& d) {
+    if constexpr (std::is_same_v<D, std::monostate>) {
+      return typename Param<T>::Value{};
+    } else if constexpr (std::is_same_v<D, std::string_view>) {
+      return std::string(d);
+    } else {
+      return d;
+    }
+  }
+  NodeSpec& s_;
+};
+
+// Declares the node's ports and parameters, in the order `moodflow nodes TYPE` lists them.
+#define MOODFLOW_NODE_SPEC(...) \
+  static void describe(::moodflow::SpecBuilder& b) { b.add_all(__VA_ARGS__); }
+
+// What a node sees in open(): its validated parameters and where it sits in the graph.
+class OpenContext {
+ public:
+  OpenContext(const NodeSpec& spec, const std::vector<ParamValue>& values, std::string node_id, RunMode mode,
+              std::string graph_dir)
+      : spec_(spec), values_(values), id_(std::move(node_id)), mode_(mode), graph_dir_(std::move(graph_dir)) {}
+
+  template <class T>
+  const typename Param<T>::Value& param(const Param<T>& p) const {
+    return std::get<typename Param<T>::Value>(values_[static_cast<std::size_t>(spec_.param_index(&p))]);
+  }
+  const std::string& node_id() const noexcept { return id_; }
+  RunMode mode() const noexcept { return mode_; }
+  // The directory of the graph file (relative paths in parameters resolve against the working directory).
+  const std::string& graph_dir() const noexcept { return graph_dir_; }
+  // Is this input connected in the graph? (Optional inputs may be left unconnected.)
+  template <class T>
+  bool connected(const In<T>& p) const noexcept {
+    const int i = spec_.input_index(&p);
+    return i >= 0 && static_cast<std::size_t>(i) < connected_.size() && connected_[static_cast<std::size_t>(i)];
+  }
+  void set_connected(std::vector<bool> c) { connected_ = std::move(c); }
+
+ private:
+  const NodeSpec& spec_;
+  const std::vector<ParamValue>& values_;
+  std::string id_;
+  RunMode mode_;
+  std::string graph_dir_;
+  std::vector<bool> connected_;
+};
+
+// Where emitted packets go: the runtime's edges, or a test harness's buffers.
+class EmitSink {
+ public:
+  virtual ~EmitSink() = default;
+  virtual void deliver(int output, Packet&& p) noexcept = 0;
+};
+
+struct OutputState {
+  Timestamp bound = ts::kMin;  // the next packet on this output must have timestamp >= bound
+  std::uint64_t seq = 0;
+};
+
+// What a node sees in process() and finish(): one input set and its outputs. Used by one thread at a
+// time; emit() allocates nothing beyond what the payload itself needs.
+class ProcessContext {
+ public:
+  ProcessContext(const NodeSpec& spec, std::vector<OutputState>& outs, EmitSink& sink, RunMode mode)
+      : spec_(spec), outs_(outs), sink_(sink), mode_(mode) {}
+
+  // The input set's timestamp (ts::kUnset in a source's process()).
+  Timestamp timestamp() const noexcept { return ts_; }
+  RunMode mode() const noexcept { return mode_; }
+  bool stop_requested() const noexcept { return stop_ != nullptr && stop_->load(std::memory_order_relaxed); }
+
+  template <class T>
+  const T* get(const In<T>& port) const noexcept {
+    const Packet* p = packet(port);
+    if (p == nullptr) return nullptr;
+    if constexpr (std::is_same_v<T, AnyPacket>) {
+      return nullptr;
+    } else {
+      return p->get_if<T>();
+    }
+  }
+  // The packet on `port` in this input set, or nullptr where the input has none at this timestamp.
+  template <class T>
+  const Packet* packet(const In<T>& port) const noexcept {
+    const int i = spec_.input_index(&port);
+    if (i < 0 || inputs_ == nullptr || inputs_[i].empty()) return nullptr;
+    return &inputs_[i];
+  }
+  const Packet* packet(int input) const noexcept {
+    return (inputs_ == nullptr || inputs_[input].empty()) ? nullptr : &inputs_[input];
+  }
+
+  // Emits a value at the input set's timestamp (sources: pass one). Allocates the payload.
+  template <class T>
+  void emit(const Out<T>& port, T value) {
+    emit_at(port, std::move(value), ts_);
+  }
+  template <class T>
+  void emit_at(const Out<T>& port, T value, Timestamp t) {
+    emit_packet(spec_.output_index(&port), Packet::make<T>(t, std::move(value)));
+  }
+  // Emits a pooled payload (no allocation in steady state).
+  template <class T>
+  void emit(const Out<T>& port, Writable<T>&& w) {
+    emit_packet(spec_.output_index(&port), std::move(w).to_packet(ts_));
+  }
+  template <class T>
+  void emit_at(const Out<T>& port, Writable<T>&& w, Timestamp t) {
+    emit_packet(spec_.output_index(&port), std::move(w).to_packet(t));
+  }
+  // Forwards an existing packet (shares its payload) at the input set's timestamp.
+  template <class T>
+  void forward(const Out<T>& port, const Packet& p) {
+    emit_packet(spec_.output_index(&port), p.at(ts_));
+  }
+  // Promises that nothing more will be emitted on `port` before `bound` (so joins downstream can settle).
+  template <class T>
+  void advance(const Out<T>& port, Timestamp bound) noexcept {
+    auto& o = outs_[static_cast<std::size_t>(spec_.output_index(&port))];
+    if (bound > o.bound) o.bound = bound;
+  }
+  // Sources: the monotonic time (ns) the next emitted packets entered the world (e.g. a driver's capture
+  // timestamp); defaults to the time of emission.
+  void set_entry_ns(std::int64_t ns) noexcept { entry_ns_ = ns; }
+
+  // Engine and harness use.
+  void emit_packet(int output, Packet&& p) noexcept;
+  void begin(Timestamp t, Packet* inputs, std::int64_t entry_ns) noexcept {
+    ts_ = t;
+    inputs_ = inputs;
+    entry_ns_ = entry_ns;
+  }
+  void set_stop_flag(const std::atomic<bool>* stop) noexcept { stop_ = stop; }
+  Status take_error() { return std::exchange(error_, Status::ok()); }
+  std::size_t emitted() const noexcept { return emitted_; }
+
+ private:
+  const NodeSpec& spec_;
+  std::vector<OutputState>& outs_;
+  EmitSink& sink_;
+  RunMode mode_;
+  Timestamp ts_ = ts::kUnset;
+  Packet* inputs_ = nullptr;
+  std::int64_t entry_ns_ = 0;
+  const std::atomic<bool>* stop_ = nullptr;
+  Status error_;
+  std::size_t emitted_ = 0;
+};
+
+class Node {
+ public:
+  virtual ~Node() = default;
+  virtual Status open(OpenContext& ctx) {
+    (void)ctx;
+    return Status::ok();
+  }
+  // Sources: produce the next packet(s) (may block briefly on a device, should check stop_requested());
+  // return Status::end_of_stream() when there is no more. Others: handle the input set at ctx.timestamp().
+  virtual Status process(ProcessContext& ctx) = 0;
+  // Every input has ended: emit what is still held back (e.g. a decoder's lag). Default: nothing.
+  virtual Status finish(ProcessContext& ctx) {
+    (void)ctx;
+    return Status::ok();
+  }
+  // Flush and release; called once for every opened node, also after errors and interrupts.
+  virtual Status close() { return Status::ok(); }
+};
+
+}  // namespace moodflow

@@ -1,0 +1,273 @@
+// Packet: an immutable, shared, reference-counted payload with a media timestamp (int64 µs, monotonic
+// per stream), the steady-clock time it entered the graph (for latency) and a sequence number.
+// Copying a Packet adds a reference (atomic, no allocation). PacketPool<T> recycles payloads so that a
+// source or node allocates nothing per packet in steady state. Packets are safe to share across threads;
+// a payload is never written after it has been emitted.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <limits>
+#include <mutex>
+#include <new>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace moodflow {
+
+// Media time in microseconds.
+using Timestamp = std::int64_t;
+
+namespace ts {
+inline constexpr Timestamp kUnset = std::numeric_limits<Timestamp>::min();
+inline constexpr Timestamp kMin = kUnset + 1;  // the bound of a stream nothing has been sent on
+inline constexpr Timestamp kMax = std::numeric_limits<Timestamp>::max() - 1;
+inline constexpr Timestamp kDone = std::numeric_limits<Timestamp>::max();  // bound after end of stream
+inline constexpr Timestamp from_seconds(double s) { return static_cast<Timestamp>(s * 1e6 + (s >= 0 ? 0.5 : -0.5)); }
+inline constexpr double to_seconds(Timestamp t) { return static_cast<double>(t) * 1e-6; }
+}  // namespace ts
+
+// Every payload type that crosses a port names itself once, with MOODFLOW_PACKET_TYPE(T, "Name").
+// The name is what graph validation compares; the tag's address identifies T at run time.
+template <class T>
+struct PacketTypeTraits;  // specialised by MOODFLOW_PACKET_TYPE
+
+template <class T>
+inline constexpr char kPacketTypeTag = 0;
+
+#define MOODFLOW_PACKET_TYPE(T, NAME)                       \
+  template <>                                               \
+  struct moodflow::PacketTypeTraits<T> {                    \
+    static constexpr std::string_view kName = NAME;         \
+  }
+
+namespace detail {
+
+class PayloadBase {
+ public:
+  explicit PayloadBase(const void* tag) noexcept : tag_(tag) {}
+  PayloadBase(const PayloadBase&) = delete;
+  PayloadBase& operator=(const PayloadBase&) = delete;
+  void add_ref() noexcept { refs_.fetch_add(1, std::memory_order_relaxed); }
+  void release() noexcept {
+    if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) recycle();
+  }
+  const void* tag() const noexcept { return tag_; }
+  std::uint32_t refs() const noexcept { return refs_.load(std::memory_order_acquire); }
+  void reset_refs() noexcept { refs_.store(1, std::memory_order_relaxed); }
+
+ protected:
+  virtual ~PayloadBase() = default;
+  virtual void recycle() noexcept = 0;
+
+ private:
+  std::atomic<std::uint32_t> refs_{1};
+  const void* tag_;
+};
+
+template <class T>
+class PoolCore;
+
+template <class T>
+class Payload final : public detail::PayloadBase {
+ public:
+  template <class... A>
+  explicit Payload(PoolCore<T>* pool, A&&... a)
+      : PayloadBase(&kPacketTypeTag<T>), value(std::forward<A>(a)...), pool_(pool) {}
+  T value;
+
+ private:
+  void recycle() noexcept override;
+  PoolCore<T>* pool_;
+};
+
+// Free list shared by a PacketPool and every payload it handed out; it lives until the last of them.
+template <class T>
+class PoolCore {
+ public:
+  explicit PoolCore(std::size_t max_free) : max_free_(max_free) { free_.reserve(max_free); }
+  Payload<T>* acquire() {
+    {
+      std::lock_guard lock(mu_);
+      if (!free_.empty()) {
+        Payload<T>* p = free_.back();
+        free_.pop_back();
+        p->reset_refs();
+        return p;
+      }
+    }
+    refs_.fetch_add(1, std::memory_order_relaxed);
+    return new Payload<T>(this);
+  }
+  void give_back(Payload<T>* p) noexcept {
+    {
+      std::lock_guard lock(mu_);
+      if (!closed_ && free_.size() < max_free_) {
+        free_.push_back(p);
+        return;
+      }
+    }
+    delete_payload(p);
+  }
+  void close() noexcept {
+    std::vector<Payload<T>*> drop;
+    {
+      std::lock_guard lock(mu_);
+      closed_ = true;
+      drop.swap(free_);
+    }
+    for (auto* p : drop) delete_payload(p);
+    unref();
+  }
+
+ private:
+  void delete_payload(Payload<T>* p) noexcept {
+    delete p;
+    unref();
+  }
+  void unref() noexcept {
+    if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
+  }
+  std::mutex mu_;
+  std::vector<Payload<T>*> free_;
+  std::size_t max_free_;
+  bool closed_ = false;
+  std::atomic<std::size_t> refs_{1};  // the owning PacketPool + every payload alive
+};
+
+template <class T>
+void Payload<T>::recycle() noexcept {
+  if (pool_ != nullptr) {
+    pool_->give_back(this);
+  } else {
+    delete this;
+  }
+}
+
+}  // namespace detail
+
+template <class T>
+class Writable;
+
+class Packet {
+ public:
+  Packet() noexcept = default;
+  Packet(const Packet& o) noexcept : p_(o.p_), ts_(o.ts_), entry_ns_(o.entry_ns_), seq_(o.seq_) {
+    if (p_) p_->add_ref();
+  }
+  Packet(Packet&& o) noexcept : p_(std::exchange(o.p_, nullptr)), ts_(o.ts_), entry_ns_(o.entry_ns_), seq_(o.seq_) {}
+  Packet& operator=(const Packet& o) noexcept {
+    if (this != &o) {
+      Packet tmp(o);
+      swap(tmp);
+    }
+    return *this;
+  }
+  Packet& operator=(Packet&& o) noexcept {
+    Packet tmp(std::move(o));
+    swap(tmp);
+    return *this;
+  }
+  ~Packet() {
+    if (p_) p_->release();
+  }
+  void swap(Packet& o) noexcept {
+    std::swap(p_, o.p_);
+    std::swap(ts_, o.ts_);
+    std::swap(entry_ns_, o.entry_ns_);
+    std::swap(seq_, o.seq_);
+  }
+
+  bool empty() const noexcept { return p_ == nullptr; }
+  template <class T>
+  bool holds() const noexcept {
+    return p_ != nullptr && p_->tag() == &kPacketTypeTag<T>;
+  }
+  // Precondition: holds<T>(). Ports are type-checked when the graph is validated.
+  template <class T>
+  const T& get() const noexcept {
+    return static_cast<const detail::Payload<T>*>(p_)->value;
+  }
+  // nullptr unless holds<T>().
+  template <class T>
+  const T* get_if() const noexcept {
+    return holds<T>() ? &get<T>() : nullptr;
+  }
+
+  Timestamp timestamp() const noexcept { return ts_; }
+  std::int64_t entry_ns() const noexcept { return entry_ns_; }
+  std::uint64_t seq() const noexcept { return seq_; }
+  // The same payload at another timestamp.
+  Packet at(Timestamp t) const noexcept {
+    Packet p(*this);
+    p.ts_ = t;
+    return p;
+  }
+  // Engine use: stamp the time the packet entered the graph and its sequence number.
+  void stamp(std::int64_t entry_ns, std::uint64_t seq) noexcept {
+    entry_ns_ = entry_ns;
+    seq_ = seq;
+  }
+  void set_timestamp(Timestamp t) noexcept { ts_ = t; }
+  // How many Packets share the payload (for tests).
+  std::uint32_t use_count() const noexcept { return p_ ? p_->refs() : 0; }
+
+  // Allocates one payload. In steady-state paths prefer PacketPool<T>.
+  template <class T, class... A>
+  static Packet make(Timestamp t, A&&... a) {
+    return Packet(new detail::Payload<T>(nullptr, std::forward<A>(a)...), t);
+  }
+
+ private:
+  template <class T>
+  friend class Writable;
+  Packet(detail::PayloadBase* p, Timestamp t) noexcept : p_(p), ts_(t) {}
+  detail::PayloadBase* p_ = nullptr;
+  Timestamp ts_ = ts::kUnset;
+  std::int64_t entry_ns_ = 0;
+  std::uint64_t seq_ = 0;
+};
+
+// A payload owned by one writer until it is turned into a Packet (by emitting it). Not thread-safe.
+template <class T>
+class Writable {
+ public:
+  Writable() noexcept = default;
+  explicit Writable(detail::Payload<T>* p) noexcept : p_(p) {}
+  Writable(Writable&& o) noexcept : p_(std::exchange(o.p_, nullptr)) {}
+  Writable& operator=(Writable&& o) noexcept {
+    std::swap(p_, o.p_);
+    return *this;
+  }
+  Writable(const Writable&) = delete;
+  Writable& operator=(const Writable&) = delete;
+  ~Writable() {
+    if (p_) p_->release();
+  }
+  T* operator->() noexcept { return &p_->value; }
+  T& operator*() noexcept { return p_->value; }
+  explicit operator bool() const noexcept { return p_ != nullptr; }
+  Packet to_packet(Timestamp t) && noexcept { return Packet(std::exchange(p_, nullptr), t); }
+
+ private:
+  detail::Payload<T>* p_ = nullptr;
+};
+
+// Recycles payloads of type T. acquire() allocates only when no recycled payload is free (so not in
+// steady state); a recycled payload keeps its previous contents (and their capacity) for the writer to
+// overwrite. acquire() is called by one thread at a time; payloads may be released on any thread.
+template <class T>
+class PacketPool {
+ public:
+  explicit PacketPool(std::size_t max_free = 64) : core_(new detail::PoolCore<T>(max_free)) {}
+  PacketPool(const PacketPool&) = delete;
+  PacketPool& operator=(const PacketPool&) = delete;
+  ~PacketPool() { core_->close(); }
+  Writable<T> acquire() { return Writable<T>(core_->acquire()); }
+
+ private:
+  detail::PoolCore<T>* core_;
+};
+
+}  // namespace moodflow

@@ -1,0 +1,64 @@
+// Tracing and statistics, always on and cheap: each node's compute time, queue wait, queue depth, drops
+// and (at sinks) end-to-end latency go into fixed-size log-linear histograms written by the one thread
+// that runs the node (no atomics, no allocation). Optional Chrome trace JSON (Perfetto, chrome://tracing).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace moodflow {
+
+// Log-linear histogram of non-negative int64 values (ns): 32 sub-buckets per power of two, so a reported
+// quantile is within ~3% of the true value. 16 KiB, fixed; record() is a few instructions.
+class Histogram {
+ public:
+  void record(std::int64_t v) noexcept;
+  void merge(const Histogram& o) noexcept;
+  std::uint64_t count() const noexcept { return count_; }
+  std::int64_t max() const noexcept { return max_; }
+  std::int64_t min() const noexcept { return count_ ? min_ : 0; }
+  double mean() const noexcept { return count_ ? static_cast<double>(sum_) / static_cast<double>(count_) : 0.0; }
+  // q in [0, 1]; 0 when empty.
+  std::int64_t quantile(double q) const noexcept;
+
+ private:
+  static constexpr int kSubBits = 5;
+  static constexpr int kSub = 1 << kSubBits;
+  static constexpr int kBuckets = (64 - kSubBits) * kSub + kSub;
+  static int bucket_of(std::uint64_t v) noexcept;
+  static std::int64_t bucket_mid(int b) noexcept;
+  std::array<std::uint64_t, kBuckets> counts_{};
+  std::uint64_t count_ = 0;
+  std::int64_t sum_ = 0;
+  std::int64_t max_ = 0;
+  std::int64_t min_ = INT64_MAX;
+};
+
+struct NodeStats {
+  std::string id;
+  std::string type;
+  bool is_source = false;
+  bool is_sink = false;
+  std::uint64_t calls = 0;           // process() calls
+  std::uint64_t emitted = 0;         // packets emitted
+  std::uint64_t dropped = 0;         // packets dropped on this node's input queues (live/paced policies)
+  std::uint64_t source_drops = 0;    // packets a source dropped at its in-flight limit
+  std::uint64_t errors_dropped = 0;  // input sets dropped by on_error = "drop"
+  std::int64_t max_queue_depth = 0;
+  Histogram compute_ns;     // process() duration
+  Histogram wait_ns;        // time from a packet entering this node's queue to its process() starting
+  Histogram latency_ns;     // sinks: now - the input set's entry time (end-to-end latency)
+};
+
+struct RunStats {
+  std::vector<NodeStats> nodes;
+  std::int64_t wall_ns = 0;
+  std::uint64_t capacity_grows = 0;  // replay: edges grown to resolve a back-pressure deadlock
+  std::uint64_t trace_events_lost = 0;
+  // A fixed-width table, one row per node.
+  std::string table() const;
+};
+
+}  // namespace moodflow

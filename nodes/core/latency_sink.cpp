@@ -1,0 +1,76 @@
+// latency_sink: measures end-to-end latency (now − the time the packet entered the graph) per packet,
+// prints p50/p99/max at close and optionally writes every sample as CSV. Records into a buffer sized in
+// open(): process() allocates nothing.
+#include <cstdio>
+#include <fmt/format.h>
+
+#include "moodflow/clock.hpp"
+#include "moodflow/registry.hpp"
+#include "moodflow/trace.hpp"
+
+namespace moodflow {
+
+class LatencySink final : public Node {
+ public:
+  static constexpr std::string_view kDoc =
+      "Measures end-to-end latency of every packet; prints p50/p99/max at the end, optionally writes a CSV.";
+  static constexpr In<AnyPacket> kIn{"in", "any packet"};
+  static constexpr Param<Path> kCsv{"csv", "", "write `timestamp_us,seq,latency_us` per packet here (\"\": no file)"};
+  static constexpr Param<std::int64_t> kMax{"max_samples", 1'000'000, Range{1, 1e9}, "samples kept for the CSV"};
+  static constexpr Param<bool> kQuiet{"quiet", false, "do not print the summary"};
+  MOODFLOW_NODE_SPEC(kIn, kCsv, kMax, kQuiet);
+
+  Status open(OpenContext& ctx) override {
+    id_ = ctx.node_id();
+    csv_ = ctx.param(kCsv);
+    quiet_ = ctx.param(kQuiet);
+    if (!csv_.empty()) {
+      file_ = std::fopen(csv_.c_str(), "w");
+      if (file_ == nullptr) return io_error(fmt::format("cannot write '{}'", csv_));
+      samples_.reserve(static_cast<std::size_t>(ctx.param(kMax)));
+    }
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    const Packet* p = ctx.packet(kIn);
+    if (p == nullptr) return Status::ok();
+    const std::int64_t lat = monotonic_now_ns() - p->entry_ns();
+    hist_.record(lat);
+    if (file_ != nullptr && samples_.size() < samples_.capacity()) samples_.push_back({p->timestamp(), p->seq(), lat});
+    return Status::ok();
+  }
+  Status close() override {
+    if (!quiet_ && hist_.count() > 0) {
+      std::fprintf(stderr, "%s\n",
+                   fmt::format("latency_sink '{}': {} packets, latency p50 {:.1f} us, p99 {:.1f} us, max {:.1f} us",
+                               id_, hist_.count(), hist_.quantile(0.5) / 1e3, hist_.quantile(0.99) / 1e3,
+                               static_cast<double>(hist_.max()) / 1e3)
+                       .c_str());
+    }
+    if (file_ == nullptr) return Status::ok();
+    std::fputs("timestamp_us,seq,latency_us\n", file_);
+    for (const auto& s : samples_) {
+      std::fprintf(file_, "%lld,%llu,%.3f\n", static_cast<long long>(s.ts), static_cast<unsigned long long>(s.seq),
+                   static_cast<double>(s.lat) / 1e3);
+    }
+    const bool bad = std::fclose(file_) != 0;
+    file_ = nullptr;
+    return bad ? io_error(fmt::format("writing '{}' failed", csv_)) : Status::ok();
+  }
+
+ private:
+  struct Sample {
+    Timestamp ts;
+    std::uint64_t seq;
+    std::int64_t lat;
+  };
+  std::string id_, csv_;
+  bool quiet_ = false;
+  std::FILE* file_ = nullptr;
+  std::vector<Sample> samples_;
+  Histogram hist_;
+};
+
+MOODFLOW_REGISTER_NODE(latency_sink, LatencySink);
+
+}  // namespace moodflow

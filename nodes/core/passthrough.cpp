@@ -1,0 +1,23 @@
+// passthrough: forwards every packet unchanged (shares the payload). Cheap: runs inline on its
+// producer's thread unless the graph says `inline = false`.
+#include "moodflow/registry.hpp"
+
+namespace moodflow {
+
+class Passthrough final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "Forwards every packet unchanged (the payload is shared, not copied).";
+  static constexpr NodeTraits kTraits{.cheap = true};
+  static constexpr In<AnyPacket> kIn{"in", "any packet"};
+  static constexpr Out<AnyPacket> kOut{"out", "the same packet", "in"};
+  MOODFLOW_NODE_SPEC(kIn, kOut);
+
+  Status process(ProcessContext& ctx) override {
+    if (const Packet* p = ctx.packet(kIn)) ctx.forward(kOut, *p);
+    return Status::ok();
+  }
+};
+
+MOODFLOW_REGISTER_NODE(passthrough, Passthrough);
+
+}  // namespace moodflow

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs every system package moodflow needs to build, test and run its demo (Debian bookworm, as root).
+# This is the one place that names system packages. Idempotent: re-running installs nothing new.
+# Peers used only by the benchmarks (oneTBB, GStreamer) are installed by bench/install-peers.sh.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  cmake g++ make ccache pkg-config git
+  # engine
+  libeigen3-dev libconcurrentqueue-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libfmt-dev
+  nlohmann-json3-dev
+  # media / vision
+  libopencv-dev
+  # tests and benches
+  libgtest-dev libgmock-dev libbenchmark-dev python3
+)
+
+if [ "$(id -u)" -ne 0 ]; then
+  echo "install-deps.sh: run as root (it calls apt-get)" >&2
+  exit 1
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps.sh: all ${#packages[@]} packages already installed"
+  exit 0
+fi
+
+echo "install-deps.sh: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}"
