@@ -23,10 +23,16 @@ bool Diagnostics::has_errors() const noexcept {
 }
 
 std::string Diagnostics::format() const {
+  // Files (and --set overrides) in the order they were first reported; within a file, by position.
+  std::vector<std::string> files;
+  for (const auto& d : items_) {
+    if (std::find(files.begin(), files.end(), d.pos.file) == files.end()) files.push_back(d.pos.file);
+  }
+  auto rank = [&](const std::string& f) { return std::find(files.begin(), files.end(), f) - files.begin(); };
   std::vector<const Diagnostic*> v;
   for (const auto& d : items_) v.push_back(&d);
-  std::stable_sort(v.begin(), v.end(), [](const Diagnostic* a, const Diagnostic* b) {
-    if (a->pos.file != b->pos.file) return a->pos.file < b->pos.file;
+  std::stable_sort(v.begin(), v.end(), [&](const Diagnostic* a, const Diagnostic* b) {
+    if (a->pos.file != b->pos.file) return rank(a->pos.file) < rank(b->pos.file);
     if (a->pos.line != b->pos.line) return a->pos.line < b->pos.line;
     return a->pos.col < b->pos.col;
   });

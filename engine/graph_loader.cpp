@@ -40,7 +40,12 @@ struct NodeDecl {
   std::string id;
   std::string type;
   SourcePos type_pos;
-  std::vector<std::pair<std::string, ValueRef>> params;  // in file order; overrides replace
+  struct ParamDecl {
+    std::string key;
+    SourcePos key_pos;
+    ValueRef value;
+  };
+  std::vector<ParamDecl> params;  // in file order; overrides replace
   std::vector<InputDecl> inputs;
   std::optional<ValueRef> sync, on_error, run_inline;
 };
@@ -93,7 +98,15 @@ std::vector<std::string_view> split_choices(std::string_view c) {
 }
 
 std::string suggestion(std::string_view word, const std::vector<std::string_view>& candidates) {
-  const std::string s = did_you_mean(word, candidates);
+  std::string s = did_you_mean(word, candidates);
+  if (s.empty() && word.size() >= 3) {
+    for (auto c : candidates) {
+      if (c.substr(0, word.size()) == word) {
+        s = std::string(c);
+        break;
+      }
+    }
+  }
   return s.empty() ? std::string() : fmt::format(" (did you mean '{}'?)", s);
 }
 
@@ -126,7 +139,7 @@ class Loader {
     NodeDecl d;
     d.id = "node";
     d.pos = {file_, 1, 1};
-    for (auto&& [k, v] : doc_) d.params.push_back({std::string(k.str()), ValueRef{&v, pos_of(k.source())}});
+    for (auto&& [k, v] : doc_) d.params.push_back({std::string(k.str()), pos_of(k.source()), ValueRef{&v, pos_of(v)}});
     GraphNode n;
     n.spec = &spec;
     validate_params(d, n);
@@ -201,7 +214,7 @@ class Loader {
       } else if (key == "inline") {
         d.run_inline = ValueRef{&v, pos_of(v)};
       } else {
-        d.params.push_back({key, ValueRef{&v, kp}});
+        d.params.push_back({key, kp, ValueRef{&v, pos_of(v)}});
       }
     }
     if (d.id.empty() && !t.contains("id")) diags_.error(d.pos, "node has no 'id'");
@@ -254,11 +267,12 @@ class Loader {
       } else if (key == "id" || key == "type" || key == "in") {
         diags_.error(pos, fmt::format("'{}' cannot be overridden from the command line", key));
       } else {
-        auto p = std::find_if(it->params.begin(), it->params.end(), [&](const auto& kv) { return kv.first == key; });
+        auto p = std::find_if(it->params.begin(), it->params.end(), [&](const auto& kv) { return kv.key == key; });
         if (p != it->params.end()) {
-          p->second = ref;
+          p->value = ref;
+          p->key_pos = pos;
         } else {
-          it->params.push_back({key, ref});
+          it->params.push_back({key, pos, ref});
         }
       }
     }
@@ -448,13 +462,16 @@ class Loader {
       if (n.spec == nullptr) continue;
       n.input_edges.assign(n.spec->inputs.size(), -1);
       n.output_edges.assign(n.spec->outputs.size(), {});
-      for (const auto& in : d.inputs) connect(g, ids, static_cast<int>(ni), in);
+      for (const auto& in : d.inputs) {
+        attempted_[static_cast<long>(ni)].insert(in.port);
+        connect(g, ids, static_cast<int>(ni), in);
+      }
     }
     for (auto& n : g.nodes) {
       if (n.spec == nullptr) continue;
       for (std::size_t i = 0; i < n.spec->inputs.size(); ++i) {
         const PortSpec& p = n.spec->inputs[i];
-        if (n.input_edges[i] < 0 && !p.optional) {
+        if (n.input_edges[i] < 0 && !p.optional && !attempted_[&n - g.nodes.data()].count(std::string(p.name))) {
           diags_.error(n.pos, fmt::format("node '{}' ({}): input '{}' ({}) is not connected; add in = {{ {} = "
                                           "\"node.output\" }}",
                                           n.id, n.spec->type, p.name, p.type, p.name));
@@ -477,10 +494,10 @@ class Loader {
     std::vector<std::string_view> names;
     for (const auto& p : s.params) names.push_back(p.name);
     for (const auto& k : kNodeKeys) names.push_back(k);
-    for (const auto& [key, ref] : d.params) {
-      const int pi = s.param_index(std::string_view(key));
+    for (const auto& [key, key_pos, ref] : d.params) {
+      const int pi = s.find_param(key);
       if (pi < 0) {
-        diags_.error(ref.pos, fmt::format("node '{}' ({}) has no parameter '{}'{}", d.id, s.type, key,
+        diags_.error(key_pos, fmt::format("node '{}' ({}) has no parameter '{}'{}", d.id, s.type, key,
                                           suggestion(key, names)));
         continue;
       }
@@ -503,7 +520,7 @@ class Loader {
 
   void connect(Graph& g, const std::map<std::string, int>& ids, int ni, const InputDecl& in) {
     GraphNode& n = g.nodes[static_cast<std::size_t>(ni)];
-    const int ii = n.spec->input_index(std::string_view(in.port));
+    const int ii = n.spec->find_input(in.port);
     if (ii < 0) {
       std::vector<std::string_view> names;
       for (const auto& p : n.spec->inputs) names.push_back(p.name);
@@ -571,7 +588,7 @@ class Loader {
     }
     const GraphNode& src = g.nodes[static_cast<std::size_t>(it->second)];
     if (src.spec == nullptr) return;  // already reported
-    const int oi = src.spec->output_index(std::string_view(src_port));
+    const int oi = src.spec->find_output(src_port);
     if (oi < 0) {
       std::vector<std::string_view> names;
       for (const auto& p : src.spec->outputs) names.push_back(p.name);
@@ -623,7 +640,7 @@ class Loader {
       for (const auto& p : node.spec->outputs) {
         std::string t(p.type);
         if (!p.same_as.empty()) {
-          const int ii = node.spec->input_index(p.same_as);
+          const int ii = node.spec->find_input(p.same_as);
           const int ei = ii >= 0 ? node.input_edges[static_cast<std::size_t>(ii)] : -1;
           if (ei >= 0) {
             const Edge& e = g.edges[static_cast<std::size_t>(ei)];
@@ -697,6 +714,7 @@ class Loader {
   std::vector<std::unique_ptr<toml::table>> override_docs_;
   std::map<std::string, ValueRef> graph_keys_;
   std::vector<NodeDecl> decls_;
+  std::map<long, std::set<std::string>> attempted_;  // per node: inputs named in `in` (resolved or not)
 };
 
 }  // namespace

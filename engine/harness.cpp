@@ -21,7 +21,7 @@ struct NodeHarness::Impl final : EmitSink {
     emitted[static_cast<std::size_t>(output)].push_back(std::move(p));
   }
   int in(std::string_view name) const {
-    const int i = spec.input_index(name);
+    const int i = spec.find_input(name);
     if (i < 0) throw std::invalid_argument(fmt::format("node type '{}' has no input '{}'", spec.type, name));
     return i;
   }
@@ -99,7 +99,9 @@ Status NodeHarness::run() {
     Status e = m.ctx.take_error();
     for (auto& p : m.set) p = Packet{};
     m.processed.push_back(t);
-    for (auto& o : m.outs) o.bound = std::max(o.bound, t + 1);
+    if (!m.spec.traits.holds_back) {
+      for (auto& o : m.outs) o.bound = std::max(o.bound, t + 1);
+    }
     if (!st.is_ok()) return st;
     if (!e.is_ok()) return e;
   }
@@ -123,13 +125,13 @@ Status NodeHarness::finish() {
 Status NodeHarness::close() { return impl_->node->close(); }
 
 std::vector<Packet>& NodeHarness::output(std::string_view name) {
-  const int i = impl_->spec.output_index(name);
+  const int i = impl_->spec.find_output(name);
   if (i < 0) throw std::invalid_argument(fmt::format("node type '{}' has no output '{}'", impl_->spec.type, name));
   return impl_->emitted[static_cast<std::size_t>(i)];
 }
 
 Timestamp NodeHarness::output_bound(std::string_view name) const {
-  const int i = impl_->spec.output_index(name);
+  const int i = impl_->spec.find_output(name);
   return i < 0 ? ts::kUnset : impl_->outs[static_cast<std::size_t>(i)].bound;
 }
 

@@ -79,7 +79,7 @@ struct Stream {
 };
 
 struct TraceEvent {
-  std::int32_t node;
+  std::int32_t node;  // negative: -(node + 1), the node's finish() call
   std::int64_t start_ns;
   std::int64_t dur_ns;
   Timestamp ts;
@@ -356,7 +356,7 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
   }
   if (tracing_ && tls_trace != nullptr) {
     if (tls_trace->events.size() < tls_trace->events.capacity()) {
-      tls_trace->events.push_back({c->index, t0, t1 - t0, t});
+      tls_trace->events.push_back({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
     } else {
       tls_trace->lost++;
     }
@@ -373,7 +373,7 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   if (st.is_ok() && !e.is_ok()) st = std::move(e);
   for (auto& p : c->set) p = Packet{};
   if (!st.is_ok()) handle_error(c, std::move(st), t, "process");
-  if (!c->finished) {
+  if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
   if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(now() - entry);
@@ -612,9 +612,11 @@ void Runtime::write_trace() {
   }
   for (std::size_t tid = 0; tid < traces_.size(); ++tid) {
     for (const auto& ev : traces_[tid]->events) {
-      const auto& gn = g_.nodes[static_cast<std::size_t>(ev.node)];
+      const bool fin = ev.node < 0;
+      const auto& gn = g_.nodes[static_cast<std::size_t>(fin ? -ev.node - 1 : ev.node)];
       sep();
-      std::fprintf(f, R"({"name":"%s","cat":"%s","ph":"X","pid":1,"tid":%zu,"ts":%.3f,"dur":%.3f)", gn.id.c_str(),
+      std::fprintf(f, R"({"name":"%s%s","cat":"%s","ph":"X","pid":1,"tid":%zu,"ts":%.3f,"dur":%.3f)", gn.id.c_str(),
+                   fin ? " finish" : "",
                    gn.spec->type.c_str(), tid + 1, static_cast<double>(ev.start_ns - t_start_) / 1000.0,
                    static_cast<double>(ev.dur_ns) / 1000.0);
       if (ev.ts != ts::kUnset) std::fprintf(f, R"(,"args":{"media_ts_us":%lld})", static_cast<long long>(ev.ts));

@@ -29,9 +29,9 @@ std::string number_text(double v) {
 int NodeSpec::input_index(const void* key) const noexcept { return index_of(inputs, key); }
 int NodeSpec::output_index(const void* key) const noexcept { return index_of(outputs, key); }
 int NodeSpec::param_index(const void* key) const noexcept { return index_of(params, key); }
-int NodeSpec::input_index(std::string_view name) const noexcept { return index_of(inputs, name); }
-int NodeSpec::output_index(std::string_view name) const noexcept { return index_of(outputs, name); }
-int NodeSpec::param_index(std::string_view name) const noexcept { return index_of(params, name); }
+int NodeSpec::find_input(std::string_view name) const noexcept { return index_of(inputs, name); }
+int NodeSpec::find_output(std::string_view name) const noexcept { return index_of(outputs, name); }
+int NodeSpec::find_param(std::string_view name) const noexcept { return index_of(params, name); }
 
 std::string ParamSpec::constraint() const {
   if (type == ParamType::kChoice) return std::string(choices);

@@ -1,1 +1,40 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# The node files every registration test checks (each must register a type).
+get_property(node_files GLOBAL PROPERTY MOODFLOW_NODE_FILES)
+set(node_files_inc "")
+foreach(f IN LISTS node_files)
+  string(APPEND node_files_inc "\"${f}\",\n")
+endforeach()
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/node_files.inc.tmp "${node_files_inc}")
+configure_file(${CMAKE_CURRENT_BINARY_DIR}/node_files.inc.tmp ${CMAKE_CURRENT_BINARY_DIR}/node_files.inc COPYONLY)
+
+add_executable(engine_tests
+  engine/test_nodes.cpp
+  engine/packet_test.cpp
+  engine/histogram_test.cpp
+  engine/graph_validation_test.cpp
+  engine/input_sync_test.cpp
+  engine/runtime_test.cpp
+  engine/registry_test.cpp
+)
+target_include_directories(engine_tests PRIVATE ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_SOURCE_DIR}/engine)
+target_compile_definitions(engine_tests PRIVATE
+  MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  MOODFLOW_BINARY="$<TARGET_FILE:moodflow>")
+target_link_libraries(engine_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
+gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine)
+
+# Every graph shipped in graphs/ validates with the real binary.
+file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)
+foreach(g IN LISTS shipped_graphs)
+  get_filename_component(name ${g} NAME_WE)
+  add_test(NAME graph_validates.${name} COMMAND moodflow validate ${g} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(graph_validates.${name} PROPERTIES LABELS graphs)
+endforeach()
+
+# The command line: exit codes and messages.
+add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/engine/cli_test.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_test PROPERTIES LABELS engine)

@@ -46,6 +46,10 @@ struct NodeTraits {
   bool cheap = false;  // may run inline on its producer's thread (a hop of a few ns, no queue)
   SourceClock clock = SourceClock::kMedia;
   SyncPolicy sync = SyncPolicy::kExact;  // default input policy (a graph file may override it)
+  // false: outputs are stamped at their input set's timestamp, so after each input set at t the engine
+  // advances every output's bound to t + 1. true: the node emits behind its inputs (a decoder with a
+  // lag) and advances its outputs' bounds itself with ProcessContext::advance().
+  bool holds_back = false;
 };
 
 struct PortSpec {
@@ -84,12 +88,14 @@ struct NodeSpec {
   std::function<std::unique_ptr<Node>()> make;
 
   bool is_source() const noexcept { return inputs.empty(); }
+  // By the address of the static In/Out/Param object (what contexts use); -1 when absent.
+  // By the address of the static In/Out/Param object (what the contexts use); -1 when absent.
   int input_index(const void* key) const noexcept;
   int output_index(const void* key) const noexcept;
   int param_index(const void* key) const noexcept;
-  int input_index(std::string_view name) const noexcept;
-  int output_index(std::string_view name) const noexcept;
-  int param_index(std::string_view name) const noexcept;
+  int find_input(std::string_view name) const noexcept;   // by name; -1 when absent
+  int find_output(std::string_view name) const noexcept;
+  int find_param(std::string_view name) const noexcept;
 };
 
 class SpecBuilder {

@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# The moodflow command line: exit codes (0 ok, 1 runtime error, 2 invalid graph/usage, 130 interrupted),
+# messages naming file:line:col, --set, the node catalogue, dot output, SIGINT draining.
+set -u
+mf=$1
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fails=0; passes=0
+check() {  # check NAME EXPECTED_RC ACTUAL_RC [OUTPUT PATTERN]
+  local name=$1 want=$2 got=$3
+  if [ "$want" != "$got" ]; then echo "FAIL $name: exit $got, expected $want"; fails=$((fails+1)); return; fi
+  if [ $# -ge 5 ] && ! grep -qF -- "$5" <<<"$4"; then
+    echo "FAIL $name: output lacks: $5"; echo "$4" | head -20; fails=$((fails+1)); return
+  fi
+  passes=$((passes+1))
+}
+
+cat > "$tmp/ok.toml" <<'G'
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 50
+[[node]]
+id = "sink"
+type = "latency_sink"
+csv = "OUT"
+in = { in = "src.out" }
+G
+sed -i "s|OUT|$tmp/lat.csv|" "$tmp/ok.toml"
+
+out=$("$mf" run "$tmp/ok.toml" --stats 2>&1); check run_ok 0 $? "$out" "latency_sink 'sink': 50 packets"
+check run_stats 0 0 "$out" "compute p50/p99/max us"
+rows=$(($(wc -l < "$tmp/lat.csv") - 1)); check latency_csv_rows 50 "$rows"
+
+out=$("$mf" run "$tmp/ok.toml" --set src.count=7 --trace "$tmp/t.json" 2>&1); check run_set 0 $? "$out" "7 packets"
+python3 -c "import json,sys; j=json.load(open('$tmp/t.json')); sys.exit(0 if any(e.get('ph')=='X' for e in j['traceEvents']) else 1)"
+check trace_json 0 $?
+
+out=$("$mf" run "$tmp/ok.toml" --set src.count=x 2>&1); check set_bad_type 2 $? "$out" \
+  "--set src.count=x: error: parameter 'count' of node 'src' expects an integer, got a string (\"x\")"
+out=$("$mf" run "$tmp/ok.toml" --set nosuch 2>&1); check set_syntax 2 $? "$out" "expected node_id.param=value"
+
+printf '[[node]]\nid = "src"\ntype = "synthetic_sorce"\n' > "$tmp/bad.toml"
+out=$("$mf" validate "$tmp/bad.toml" 2>&1); check validate_bad 2 $? "$out" \
+  "$tmp/bad.toml:3:8: error: unknown node type 'synthetic_sorce' (did you mean 'synthetic_source'?)"
+out=$("$mf" validate "$tmp/ok.toml" 2>&1); check validate_ok 0 $? "$out" "ok (2 nodes, 1 connections, mode replay)"
+out=$("$mf" validate "$tmp/missing.toml" 2>&1); check validate_missing 2 $? "$out" "missing.toml: error: no such graph file"
+
+out=$("$mf" nodes 2>&1); check nodes_list 0 $? "$out" "synthetic_source"
+out=$("$mf" nodes busy 2>&1); check nodes_describe 0 $? "$out" "cost_us          float        default 1000"
+out=$("$mf" nodes bussy 2>&1); check nodes_unknown 2 $? "$out" "did you mean 'busy'?"
+out=$("$mf" dot "$tmp/ok.toml" 2>&1); check dot 0 $? "$out" '"src":o_out -> "sink":i_in'
+out=$("$mf" frobnicate 2>&1); check usage 2 $?
+
+# A runtime error: exit 1, the message names the node and its graph line.
+printf '[[node]]\nid = "src"\ntype = "synthetic_source"\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "/nonexistent/dir/x.csv"\nin = { in = "src.out" }\n' > "$tmp/rt.toml"
+out=$("$mf" run "$tmp/rt.toml" 2>&1); check runtime_error 1 $? "$out" \
+  "$tmp/rt.toml:4:1: error: node 'sink' (latency_sink): open failed: I/O error: cannot write '/nonexistent/dir/x.csv'"
+
+# SIGINT: the endless source stops, in-flight packets drain, the sink's CSV is written and complete.
+printf '[[node]]\nid = "src"\ntype = "synthetic_source"\ncount = 0\nrate = 1000\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "%s"\nin = { in = "src.out" }\n' "$tmp/int.csv" > "$tmp/int.toml"
+"$mf" run "$tmp/int.toml" --set mode=paced > "$tmp/int.log" 2>&1 &
+pid=$!
+sleep 1
+kill -INT $pid
+wait $pid; rc=$?
+check sigint_exit 130 $rc "$(cat "$tmp/int.log")" "interrupted: sources stopped"
+n=$(($(wc -l < "$tmp/int.csv") - 1))
+last=$(tail -1 "$tmp/int.csv" | cut -d, -f2)
+if [ "$n" -gt 100 ] && [ "$last" = "$((n - 1))" ]; then passes=$((passes+1)); else echo "FAIL sigint_csv: $n rows, last seq $last"; fails=$((fails+1)); fi
+
+echo "cli: $passes passed, $fails failed"
+[ $fails -eq 0 ]

@@ -1,0 +1,392 @@
+// The runtime, run for real (threads, queues): determinism across thread counts, timestamp bounds,
+// end of stream, errors and their policies, interrupts, live drop accounting, back-pressure, tracing.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <thread>
+
+#include "moodflow/graph.hpp"
+#include "moodflow/runtime.hpp"
+#include "test_nodes.hpp"
+
+namespace moodflow {
+namespace {
+
+using test::Record;
+using test::TestStore;
+
+Graph load(const std::string& text, std::vector<Override> ov = {}) {
+  Diagnostics d;
+  auto g = load_graph_string(text, "test.toml", ov, d);
+  EXPECT_TRUE(g.has_value()) << d.format();
+  return g ? *g : Graph{};
+}
+
+std::uint64_t digest(const std::vector<Record>& rs) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (const auto& r : rs) {
+    for (std::uint64_t v : {static_cast<std::uint64_t>(r.ts), r.value, r.index}) h = (h ^ v) * 1099511628211ull;
+  }
+  return h;
+}
+
+std::vector<Timestamp> source_ts(double rate, int count) {
+  std::vector<Timestamp> v;
+  for (int i = 0; i < count; ++i) v.push_back(static_cast<Timestamp>(std::llround(i * 1e6 / rate)));
+  return v;
+}
+
+// Two sources at unrelated rates, joined three ways, with a sparse branch, held-back packets and fan-out.
+const char* kJoinGraph = R"(
+mode = "replay"
+capacity = 8
+[[node]]
+id = "a"
+type = "synthetic_source"
+rate = 1000
+count = 600
+[[node]]
+id = "b"
+type = "synthetic_source"
+rate = 300
+count = 180
+seed = 7
+[[node]]
+id = "sparse"
+type = "test_sparse"
+every = 3
+in = { in = "b.out" }
+[[node]]
+id = "exact"
+type = "test_mix"
+cost_us = 3
+in = { a = "a.out", b = "sparse.out" }
+[[node]]
+id = "nearest"
+type = "test_mix"
+sync = "nearest"
+cost_us = 2
+in = { a = "a.out", b = "b.out" }
+[[node]]
+id = "latest"
+type = "test_mix"
+sync = "latest"
+in = { a = "a.out", b = "b.out" }
+[[node]]
+id = "tail"
+type = "test_tail"
+hold = 5
+in = { in = "latest.out" }
+[[node]]
+id = "p"
+type = "passthrough"
+in = { in = "exact.out" }
+[[node]]
+id = "r_exact"
+type = "test_record"
+key = "exact"
+in = { in = "p.out" }
+[[node]]
+id = "r_nearest"
+type = "test_record"
+key = "nearest"
+in = { in = "nearest.out" }
+[[node]]
+id = "r_latest"
+type = "test_record"
+key = "latest"
+in = { in = "tail.out" }
+)";
+
+TEST(Runtime, JoinsAreCorrectAgainstABruteForceReference) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kJoinGraph), {});
+  ASSERT_TRUE(rep.errors.empty()) << rep.errors[0].format();
+  const auto a = source_ts(1000, 600), b = source_ts(300, 180);
+  std::set<Timestamp> b_sparse;
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    if (i % 3 != 0) b_sparse.insert(b[i]);
+  }
+  // exact: one set per timestamp in either stream; b present only where the sparse stream has it.
+  std::set<Timestamp> all(a.begin(), a.end());
+  all.insert(b_sparse.begin(), b_sparse.end());
+  auto ex = TestStore::get().records("exact");
+  ASSERT_EQ(ex.size(), all.size());
+  std::size_t k = 0;
+  for (Timestamp t : all) {
+    EXPECT_EQ(ex[k].ts, t);
+    const bool has_a = std::binary_search(a.begin(), a.end(), t), has_b = b_sparse.count(t) > 0;
+    std::uint64_t want = has_b ? static_cast<std::uint64_t>(t) : UINT64_MAX;
+    if (!has_a) want ^= 0x8000000000000000ull;
+    EXPECT_EQ(ex[k].index, want) << "t=" << t;
+    ++k;
+  }
+  // nearest: every a, with the b nearest in time (ties to the earlier).
+  auto ne = TestStore::get().records("nearest");
+  ASSERT_EQ(ne.size(), a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    Timestamp best = b[0];
+    for (Timestamp tb : b) {
+      if (std::llabs(tb - a[i]) < std::llabs(best - a[i])) best = tb;
+    }
+    EXPECT_EQ(ne[i].ts, a[i]);
+    EXPECT_EQ(ne[i].index, static_cast<std::uint64_t>(best)) << "a=" << a[i];
+  }
+  // latest (settled in replay): the last b at or before each a; all of it through the held-back tail.
+  auto la = TestStore::get().records("latest");
+  ASSERT_EQ(la.size(), a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    auto it = std::upper_bound(b.begin(), b.end(), a[i]);
+    ASSERT_NE(it, b.begin());
+    EXPECT_EQ(la[i].index, static_cast<std::uint64_t>(*(it - 1))) << "a=" << a[i];
+  }
+}
+
+TEST(Runtime, ReplayOutputIsIdenticalForAnyThreadCountAndRun) {
+  std::vector<std::uint64_t> digests;
+  for (int threads : {1, 2, 4, 1, 2, 4}) {
+    TestStore::get().clear();
+    RunOptions o;
+    o.threads = threads;
+    RunReport rep = run_graph(load(kJoinGraph), o);
+    ASSERT_TRUE(rep.errors.empty());
+    std::uint64_t d = 0;
+    for (const char* key : {"exact", "nearest", "latest"}) d = d * 31 + digest(TestStore::get().records(key));
+    digests.push_back(d);
+  }
+  for (auto d : digests) EXPECT_EQ(d, digests[0]);
+}
+
+const char* kFailGraph = R"(
+[[node]]
+id = "src"
+type = "synthetic_source"
+rate = 1000
+count = 200
+[[node]]
+id = "f"
+type = "test_fail"
+fail_at = 0.05
+key = "f"
+in = { in = "src.out" }
+[[node]]
+id = "rec"
+type = "test_record"
+key = "rec"
+in = { in = "f.out" }
+)";
+
+TEST(Runtime, ANodeErrorStopsTheGraphKeepingEverythingBeforeIt) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kFailGraph), {});
+  ASSERT_EQ(rep.errors.size(), 1u);
+  const NodeError& e = rep.errors[0];
+  EXPECT_EQ(e.node_id, "f");
+  EXPECT_EQ(e.timestamp, 50'000);
+  EXPECT_EQ(e.pos.line, 7);
+  EXPECT_EQ(e.format(), "test.toml:7:1: error: node 'f' (test_fail) at t=0.050000 s: data loss: frame is corrupt");
+  EXPECT_EQ(rep.exit_code(), 1);
+  auto r = TestStore::get().records("rec");
+  ASSERT_EQ(r.size(), 50u);  // every packet before the failure, in order
+  for (std::size_t i = 0; i < r.size(); ++i) EXPECT_EQ(r[i].ts, static_cast<Timestamp>(i) * 1000);
+  EXPECT_EQ(TestStore::get().close_count("rec"), 1);
+  EXPECT_EQ(TestStore::get().close_count("f"), 1);
+}
+
+TEST(Runtime, OnErrorDropSkipsFailedSetsAndGoesOn) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kFailGraph, {{"f.on_error", "\"drop\""}}), {});
+  EXPECT_TRUE(rep.errors.empty());
+  EXPECT_EQ(TestStore::get().records("rec").size(), 50u);
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == "f") {
+      EXPECT_EQ(n.errors_dropped, 150u);
+    }
+  }
+}
+
+TEST(Runtime, ExceptionsBecomeNodeErrors) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kFailGraph, {{"f.how", "throw"}}), {});
+  ASSERT_EQ(rep.errors.size(), 1u);
+  EXPECT_NE(rep.errors[0].format().find("internal error: exception: library exploded"), std::string::npos);
+  EXPECT_EQ(TestStore::get().records("rec").size(), 50u);
+}
+
+TEST(Runtime, EndOfStreamFromAFilterEndsItsBranch) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kFailGraph, {{"f.how", "eos"}}), {});
+  EXPECT_TRUE(rep.errors.empty());
+  EXPECT_EQ(TestStore::get().records("rec").size(), 50u);
+}
+
+TEST(Runtime, OpenFailureClosesWhatWasOpenedAndRunsNothing) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(kFailGraph, {{"f.how", "open"}}), {});
+  ASSERT_EQ(rep.errors.size(), 1u);
+  EXPECT_EQ(rep.errors[0].format(),
+            "test.toml:7:1: error: node 'f' (test_fail): open failed: not found: the device /dev/nothing is not there");
+  EXPECT_EQ(TestStore::get().open_count("f"), 1);
+  EXPECT_EQ(TestStore::get().close_count("f"), 1);
+  EXPECT_EQ(TestStore::get().open_count("rec"), 0);  // after f in topological order: never opened
+  EXPECT_TRUE(TestStore::get().records("rec").empty());
+}
+
+TEST(Runtime, InterruptDrainsAndClosesWithNoGaps) {
+  TestStore::get().clear();
+  std::atomic<bool> stop{false};
+  RunOptions o;
+  o.interrupt = &stop;
+  Graph g = load(kFailGraph, {{"src.count", "0"}, {"f.fail_at", "1e9"}, {"rec.cost_us", "20"}});
+  std::thread killer([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    stop = true;
+  });
+  RunReport rep = run_graph(g, o);
+  killer.join();
+  EXPECT_TRUE(rep.interrupted);
+  EXPECT_TRUE(rep.errors.empty());
+  auto r = TestStore::get().records("rec");
+  ASSERT_GT(r.size(), 10u);
+  for (std::size_t i = 0; i < r.size(); ++i) ASSERT_EQ(r[i].ts, static_cast<Timestamp>(i) * 1000);
+  std::uint64_t emitted = 0;
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == "src") emitted = n.emitted;
+  }
+  EXPECT_EQ(r.size(), emitted);  // everything emitted before the stop reached the sink
+  EXPECT_EQ(TestStore::get().close_count("rec"), 1);
+}
+
+const char* kOverloadGraph = R"(
+mode = "paced"
+[[node]]
+id = "src"
+type = "synthetic_source"
+rate = 1000
+count = 300
+[[node]]
+id = "slow"
+type = "busy"
+cost_us = 4000
+mode = "sleep"
+in = { in = { from = "src.out", policy = "latest" } }
+[[node]]
+id = "sink"
+type = "test_record"
+key = "sink"
+in = { in = "slow.out" }
+)";
+
+TEST(Runtime, LiveDropPoliciesCountEveryDrop) {
+  for (const char* policy : {"latest", "drop_oldest"}) {
+    TestStore::get().clear();
+    std::string text = kOverloadGraph;
+    if (std::string(policy) == "drop_oldest") {
+      text.replace(text.find("policy = \"latest\""), 17, "policy = \"drop_oldest\", capacity = 3");
+    }
+    RunReport rep = run_graph(load(text), {});
+    ASSERT_TRUE(rep.errors.empty());
+    const NodeStats* slow = nullptr;
+    for (const auto& n : rep.stats.nodes) {
+      if (n.id == "slow") slow = &n;
+    }
+    ASSERT_NE(slow, nullptr);
+    EXPECT_GT(slow->dropped, 100u) << policy;
+    EXPECT_EQ(slow->calls + slow->dropped, 300u) << policy;  // each packet processed or counted as dropped
+    EXPECT_EQ(TestStore::get().records("sink").size(), slow->calls) << policy;
+  }
+}
+
+TEST(Runtime, ReplayBackPressureBoundsQueuesAndIsLossless) {
+  TestStore::get().clear();
+  Graph g = load(R"(
+capacity = 4
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 300
+[[node]]
+id = "slow"
+type = "busy"
+cost_us = 100
+in = { in = "src.out" }
+[[node]]
+id = "sink"
+type = "test_record"
+key = "sink"
+in = { in = "slow.out" }
+)");
+  RunReport rep = run_graph(g, {});
+  ASSERT_TRUE(rep.errors.empty());
+  EXPECT_EQ(TestStore::get().records("sink").size(), 300u);
+  for (const auto& n : rep.stats.nodes) {
+    EXPECT_EQ(n.dropped, 0u);
+    EXPECT_LE(n.max_queue_depth, 5) << n.id;
+  }
+  EXPECT_EQ(rep.stats.capacity_grows, 0u);
+}
+
+TEST(Runtime, BackPressureDeadlockIsResolvedByGrowingQueues) {
+  // The join waits for the held-back branch while the direct branch fills its queue and throttles the
+  // one source both branches come from.
+  TestStore::get().clear();
+  Graph g = load(R"(
+capacity = 4
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 100
+[[node]]
+id = "tail"
+type = "test_tail"
+hold = 20
+in = { in = "src.out" }
+[[node]]
+id = "join"
+type = "test_mix"
+in = { a = "src.out", b = "tail.out" }
+[[node]]
+id = "sink"
+type = "test_record"
+key = "sink"
+in = { in = "join.out" }
+)");
+  RunReport rep = run_graph(g, {});
+  ASSERT_TRUE(rep.errors.empty());
+  EXPECT_EQ(TestStore::get().records("sink").size(), 100u);
+  EXPECT_GT(rep.stats.capacity_grows, 0u);
+}
+
+TEST(Runtime, WritesAChromeTrace) {
+  TestStore::get().clear();
+  const std::string path = (std::filesystem::temp_directory_path() / "moodflow_trace_test.json").string();
+  RunOptions o;
+  o.trace_path = path;
+  RunReport rep = run_graph(load(kFailGraph, {{"f.fail_at", "1e9"}}), o);
+  ASSERT_TRUE(rep.errors.empty());
+  std::ifstream f(path);
+  nlohmann::json j = nlohmann::json::parse(f);
+  std::map<std::string, int> per_node;
+  int threads = 0;
+  for (const auto& ev : j["traceEvents"]) {
+    if (ev["ph"] == "X") per_node[ev["name"].get<std::string>()]++;
+    if (ev["ph"] == "M") threads++;
+  }
+  EXPECT_EQ(per_node["rec"], 200);
+  EXPECT_EQ(per_node["f"], 200);
+  EXPECT_GE(per_node["src"], 200);
+  EXPECT_GE(threads, 2);
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == "rec") {
+      EXPECT_EQ(n.latency_ns.count(), 200u);
+      EXPECT_EQ(n.compute_ns.count(), 200u);
+    }
+  }
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace moodflow

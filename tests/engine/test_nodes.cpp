@@ -1,0 +1,230 @@
+// Test-only nodes (see test_nodes.hpp).
+#include "test_nodes.hpp"
+
+#include <stdexcept>
+
+#include "moodflow/clock.hpp"
+#include "moodflow/registry.hpp"
+#include "moodflow/types/blob.hpp"
+
+namespace moodflow::test {
+
+TestStore& TestStore::get() {
+  static TestStore s;
+  return s;
+}
+void TestStore::clear() {
+  std::lock_guard lk(mu_);
+  records_.clear();
+  closes_.clear();
+  opens_.clear();
+}
+void TestStore::add(const std::string& key, Record r) {
+  std::lock_guard lk(mu_);
+  records_[key].push_back(r);
+}
+std::vector<Record> TestStore::records(const std::string& key) {
+  std::lock_guard lk(mu_);
+  return records_[key];
+}
+void TestStore::closed(const std::string& key) {
+  std::lock_guard lk(mu_);
+  closes_[key]++;
+}
+int TestStore::close_count(const std::string& key) {
+  std::lock_guard lk(mu_);
+  return closes_[key];
+}
+void TestStore::opened(const std::string& key) {
+  std::lock_guard lk(mu_);
+  opens_[key]++;
+}
+int TestStore::open_count(const std::string& key) {
+  std::lock_guard lk(mu_);
+  return opens_[key];
+}
+
+namespace {
+std::uint64_t mix(std::uint64_t h, std::uint64_t v) {
+  h ^= v + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
+  return h * 0xFF51AFD7ED558CCDull;
+}
+}  // namespace
+
+// Combines a (required) and b (optional) into one Blob: value = mix(a, b, timestamp). Costs a little
+// (spin) so that scheduling varies between runs and thread counts.
+class TestMix final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: combines two Blob inputs";
+  static constexpr In<Blob> kA{"a", "first input"};
+  static constexpr In<Blob> kB{"b", "second input", PortFlags::kOptional};
+  static constexpr Out<Blob> kOut{"out", "combined"};
+  static constexpr Param<double> kCost{"cost_us", 0.0, Range{0, 1e6}, "spin per call"};
+  MOODFLOW_NODE_SPEC(kA, kB, kOut, kCost);
+  Status open(OpenContext& ctx) override {
+    cost_ = static_cast<std::int64_t>(ctx.param(kCost) * 1000);
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    const std::int64_t until = monotonic_now_ns() + cost_;
+    while (monotonic_now_ns() < until) {
+    }
+    const Blob* a = ctx.get(kA);
+    const Blob* b = ctx.get(kB);
+    Blob o;
+    o.value = mix(mix(a ? a->value : 1, b ? b->value : 2), static_cast<std::uint64_t>(ctx.timestamp()));
+    if (b) o.value = mix(o.value, static_cast<std::uint64_t>(ctx.packet(kB)->timestamp()));
+    // index: the timestamp of the b packet joined here (UINT64_MAX: none), for tests to check.
+    o.index = b ? static_cast<std::uint64_t>(ctx.packet(kB)->timestamp()) : UINT64_MAX;
+    if (a == nullptr) o.index ^= 0x8000000000000000ull;  // mark sets without a
+    ctx.emit(kOut, std::move(o));
+    return Status::ok();
+  }
+
+ private:
+  std::int64_t cost_ = 0;
+};
+MOODFLOW_REGISTER_NODE(test_mix, TestMix);
+
+// Emits only packets whose index is not a multiple of `every` (the others produce nothing, but the
+// timestamp bound still advances).
+class TestSparse final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: drops every n-th packet without emitting";
+  static constexpr In<Blob> kIn{"in", "Blob"};
+  static constexpr Out<Blob> kOut{"out", "Blob"};
+  static constexpr Param<std::int64_t> kEvery{"every", 3, Range{1, 1e9}, "drop index % every == 0"};
+  MOODFLOW_NODE_SPEC(kIn, kOut, kEvery);
+  Status open(OpenContext& ctx) override {
+    every_ = static_cast<std::uint64_t>(ctx.param(kEvery));
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    const Blob* b = ctx.get(kIn);
+    if (b && b->index % every_ != 0) ctx.forward(kOut, *ctx.packet(kIn));
+    return Status::ok();
+  }
+
+ private:
+  std::uint64_t every_ = 3;
+};
+MOODFLOW_REGISTER_NODE(test_sparse, TestSparse);
+
+// Records (timestamp, value) of every packet under `key` in TestStore.
+class TestRecord final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: records what arrives";
+  static constexpr In<AnyPacket> kIn{"in", "any"};
+  static constexpr Param<std::string> kKey{"key", Required{}, "TestStore key"};
+  static constexpr Param<double> kCost{"cost_us", 0.0, Range{0, 1e6}, "sleep per call"};
+  MOODFLOW_NODE_SPEC(kIn, kKey, kCost);
+  Status open(OpenContext& ctx) override {
+    key_ = ctx.param(kKey);
+    cost_ = static_cast<std::int64_t>(ctx.param(kCost) * 1000);
+    TestStore::get().opened(key_);
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    if (cost_) sleep_until_ns(monotonic_now_ns() + cost_);
+    const Packet* p = ctx.packet(kIn);
+    if (p == nullptr) return Status::ok();
+    const Blob* b = p->get_if<Blob>();
+    TestStore::get().add(key_, {p->timestamp(), b ? b->value : 0, b ? b->index : 0});
+    return Status::ok();
+  }
+  Status close() override {
+    TestStore::get().closed(key_);
+    return Status::ok();
+  }
+
+ private:
+  std::string key_;
+  std::int64_t cost_ = 0;
+};
+MOODFLOW_REGISTER_NODE(test_record, TestRecord);
+
+// Forwards packets; at timestamps >= fail_at it returns an error, throws, or (open) fails to open.
+class TestFail final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: fails on purpose";
+  static constexpr In<AnyPacket> kIn{"in", "any"};
+  static constexpr Out<AnyPacket> kOut{"out", "the same", "in"};
+  static constexpr Param<double> kAt{"fail_at", 0.0, Range{0, 1e9}, "fail from this timestamp on (s)"};
+  static constexpr Param<Choice> kHow{"how", "status", "status|throw|open|eos", "how to fail"};
+  static constexpr Param<std::string> kKey{"key", "fail", "TestStore key for open/close counts"};
+  MOODFLOW_NODE_SPEC(kIn, kOut, kAt, kHow, kKey);
+  Status open(OpenContext& ctx) override {
+    at_ = ts::from_seconds(ctx.param(kAt));
+    how_ = ctx.param(kHow);
+    key_ = ctx.param(kKey);
+    TestStore::get().opened(key_);
+    if (how_ == "open") return not_found("the device /dev/nothing is not there");
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    if (ctx.timestamp() >= at_) {
+      if (how_ == "throw") throw std::runtime_error("library exploded");
+      if (how_ == "eos") return Status::end_of_stream();
+      return data_loss("frame is corrupt");
+    }
+    if (const Packet* p = ctx.packet(kIn)) ctx.forward(kOut, *p);
+    return Status::ok();
+  }
+  Status close() override {
+    TestStore::get().closed(key_);
+    return Status::ok();
+  }
+
+ private:
+  Timestamp at_ = 0;
+  std::string how_;
+  std::string key_;
+};
+MOODFLOW_REGISTER_NODE(test_fail, TestFail);
+
+// Takes a TestFrame (for port type checks).
+class TestFrameSink final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: consumes TestFrame";
+  static constexpr In<TestFrame> kIn{"frames", "TestFrame"};
+  MOODFLOW_NODE_SPEC(kIn);
+  Status process(ProcessContext&) override { return Status::ok(); }
+};
+MOODFLOW_REGISTER_NODE(test_frame_sink, TestFrameSink);
+
+// Holds the last `hold` packets back, emitting each when `hold` newer ones have arrived, and the rest
+// on finish() (a decoder's lag).
+class TestTail final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: holds packets back until finish()";
+  static constexpr NodeTraits kTraits{.holds_back = true};
+  static constexpr In<Blob> kIn{"in", "Blob"};
+  static constexpr Out<Blob> kOut{"out", "Blob, `hold` behind"};
+  static constexpr Param<std::int64_t> kHold{"hold", 1, Range{1, 1000}, "packets held back"};
+  MOODFLOW_NODE_SPEC(kIn, kOut, kHold);
+  Status open(OpenContext& ctx) override {
+    hold_ = static_cast<std::size_t>(ctx.param(kHold));
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    held_.push_back(*ctx.packet(kIn));
+    if (held_.size() > hold_) {
+      ctx.emit_packet(0, std::move(held_.front()));
+      held_.erase(held_.begin());
+    }
+    ctx.advance(kOut, held_.front().timestamp());
+    return Status::ok();
+  }
+  Status finish(ProcessContext& ctx) override {
+    for (auto& p : held_) ctx.emit_packet(0, std::move(p));
+    held_.clear();
+    return Status::ok();
+  }
+
+ private:
+  std::size_t hold_ = 1;
+  std::vector<Packet> held_;
+};
+MOODFLOW_REGISTER_NODE(test_tail, TestTail);
+
+}  // namespace moodflow::test
