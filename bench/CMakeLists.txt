@@ -1,1 +1,13 @@
+# Engine benchmark (moodflow's side), Google Benchmark micro-benchmarks, and the peers (oneTBB flow::graph,
+# GStreamer) when bench/install-peers.sh has installed them. bench/run_engine_bench.sh runs them all.
+find_package(benchmark REQUIRED)
+add_executable(bench_engine engine_bench.cpp)
+target_link_libraries(bench_engine PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
 
+add_executable(bench_micro micro_bench.cpp)
+target_include_directories(bench_micro PRIVATE ${PROJECT_SOURCE_DIR}/engine)
+target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_main)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/peers/CMakeLists.txt)
+  add_subdirectory(peers)
+endif()

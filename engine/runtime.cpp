@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "input_sync.hpp"
+#include "ticks.hpp"
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/runtime.hpp"
@@ -76,6 +77,7 @@ struct Stream {
   std::atomic<std::int64_t> capacity;
   EdgePolicy policy;
   NodeRt* consumer = nullptr;
+  int input = -1;
 };
 
 struct TraceEvent {
@@ -113,6 +115,9 @@ struct NodeRt final : EmitSink {
   bool opened = false;
   NodeStats stats;
   std::vector<NodeRt*> pending;  // consumers to notify after this call
+  std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
+  bool drained = false;          // held: its queues were drained when it was acquired (skip once)
+  std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
   // sources
   std::vector<Stream*> reachable;
   bool paced = false;
@@ -133,7 +138,6 @@ class Runtime {
     for (;;) {
       if (s == 0) {
         if (c->state.compare_exchange_weak(s, 1, std::memory_order_acq_rel)) {
-          active_.fetch_add(1, std::memory_order_acq_rel);
           dispatch(c);
           return;
         }
@@ -153,32 +157,54 @@ class Runtime {
   bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
   const std::atomic<bool>* stop_flag() const noexcept { return &stop_; }
   bool collect() const noexcept { return opt_.stats || tracing_; }
-  std::int64_t now() const noexcept { return monotonic_now_ns(); }
+  // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
+  std::int64_t now() const noexcept { return detail::ticks(); }
   int in_flight() const noexcept { return g_.in_flight; }
   bool live() const noexcept { return live_; }
 
  private:
+  // An inline run happens inside a running producer (a counted worker run, or a source that is not
+  // waiting), so only pool runs count as active for the back-pressure deadlock check.
+  bool can_inline(const NodeRt* c) const noexcept { return c->gn.run_inline && tls_inline_depth < 64; }
   void dispatch(NodeRt* c) {
-    if (c->gn.run_inline && tls_inline_depth < 16) {
-      ++tls_inline_depth;
-      run_node(c);
-      --tls_inline_depth;
+    if (can_inline(c)) {
+      run_inline(c);
     } else {
+      active_.fetch_add(1, std::memory_order_acq_rel);
       ready_.enqueue(c);
     }
   }
-  void run_node(NodeRt* c) {
+  void run_inline(NodeRt* c) {
+    ++tls_inline_depth;
+    run_node(c, false);
+    --tls_inline_depth;
+  }
+  // Runs a node this thread owns (state >= 1) until nobody has asked for another pass.
+  void run_node(NodeRt* c, bool counted) {
     for (;;) {
-      c->state.store(1, std::memory_order_seq_cst);
       work(c);
       int expected = 1;
       if (c->state.compare_exchange_strong(expected, 0, std::memory_order_acq_rel)) {
-        active_.fetch_sub(1, std::memory_order_acq_rel);
+        if (counted) active_.fetch_sub(1, std::memory_order_acq_rel);
         return;
       }
+      c->state.store(1, std::memory_order_release);  // was 2: notified while running, go again
     }
   }
+  // Called while emitting: takes ownership of an idle inline consumer so the packet can go straight into
+  // its input set (no queue). Anything already queued for it is drained first, keeping order.
+  bool try_hold(NodeRt* producer, NodeRt* c) {
+    if (std::find(producer->held.begin(), producer->held.end(), c) != producer->held.end()) return true;
+    if (!can_inline(c)) return false;
+    int expected = 0;
+    if (!c->state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) return false;
+    drain(c);
+    c->drained = true;
+    producer->held.push_back(c);
+    return true;
+  }
   void work(NodeRt* c);
+  friend struct NodeRt;
   void drain(NodeRt* c);
   void process_set(NodeRt* c, Timestamp t, std::int64_t entry);
   Status call(NodeRt* c, bool finish_call);
@@ -198,6 +224,7 @@ class Runtime {
   void node_finished() {
     if (finished_count_.fetch_add(1, std::memory_order_acq_rel) + 1 == static_cast<int>(nodes_.size())) {
       std::lock_guard lk(done_mu_);
+      t_done_ = now();
       done_cv_.notify_all();
     }
   }
@@ -228,7 +255,9 @@ class Runtime {
   std::vector<NodeError> errors_;
   std::mutex trace_mu_;
   std::vector<std::unique_ptr<TraceBuffer>> traces_;
-  std::int64_t t_start_ = 0;
+  std::int64_t t_start_ = 0, t_active_ = 0, t_done_ = 0;  // ticks
+  std::int64_t t_start_ns_ = 0;
+  double unit_ns_ = 1.0;  // ns per tick, measured over the run
 };
 
 void NodeRt::deliver(int output, Packet&& p) noexcept {
@@ -255,17 +284,24 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
     }
   }
   stats.emitted++;
-  const std::int64_t enq = rt.collect() ? monotonic_now_ns() : 0;
+  std::int64_t enq = 0;
   auto& tg = targets[static_cast<std::size_t>(output)];
   for (std::size_t k = 0; k < tg.size(); ++k) {
     Stream* s = tg[k];
+    NodeRt* c = s->consumer;
     s->depth.fetch_add(1, std::memory_order_relaxed);
-    if (k + 1 < tg.size()) {
-      s->q.enqueue(s->tok, QEntry{p, enq});
-    } else {
-      s->q.enqueue(s->tok, QEntry{std::move(p), enq});
+    Packet pk = k + 1 < tg.size() ? Packet(p) : std::move(p);
+    if (rt.try_hold(this, c)) {
+      if (c->finished) {
+        s->depth.fetch_sub(1, std::memory_order_relaxed);
+      } else {
+        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), 0});
+      }
+      continue;
     }
-    if (std::find(pending.begin(), pending.end(), s->consumer) == pending.end()) pending.push_back(s->consumer);
+    if (enq == 0 && rt.collect()) enq = detail::ticks();
+    s->q.enqueue(s->tok, QEntry{std::move(pk), enq});
+    if (std::find(pending.begin(), pending.end(), c) == pending.end()) pending.push_back(c);
   }
 }
 
@@ -276,14 +312,19 @@ void Runtime::publish(NodeRt* c) {
     c->published[o] = b;
     for (Stream* s : c->targets[o]) {
       s->bound.store(b, std::memory_order_release);
-      if (std::find(c->pending.begin(), c->pending.end(), s->consumer) == c->pending.end()) {
-        c->pending.push_back(s->consumer);
+      NodeRt* x = s->consumer;
+      if (std::find(c->held.begin(), c->held.end(), x) != c->held.end()) {
+        auto& in = x->sync[static_cast<std::size_t>(s->input)];  // held: this thread owns it
+        if (b > in.bound) in.bound = b;
+      } else if (std::find(c->pending.begin(), c->pending.end(), x) == c->pending.end()) {
+        c->pending.push_back(x);
       }
     }
   }
-  // Notify in a copy-free way: pending may be appended to by inline runs of *other* nodes only.
   for (std::size_t i = 0; i < c->pending.size(); ++i) notify(c->pending[i]);
   c->pending.clear();
+  for (std::size_t i = 0; i < c->held.size(); ++i) run_inline(c->held[i]);
+  c->held.clear();
 }
 
 void Runtime::drain(NodeRt* c) {
@@ -320,19 +361,20 @@ void Runtime::drain(NodeRt* c) {
 }
 
 void Runtime::work(NodeRt* c) {
-  drain(c);
+  if (c->drained) {
+    c->drained = false;  // acquired by its producer, which drained it and handed over the new bounds
+  } else {
+    drain(c);
+  }
   if (c->finished) return;
   Timestamp t = ts::kUnset;
   std::int64_t entry = 0;
-  const bool collect_wait = collect();
-  const std::int64_t now0 = collect_wait ? now() : 0;
   auto on_pop = [&](int i, const QEntry& e) {
     Stream* s = c->streams[static_cast<std::size_t>(i)].get();
     const std::int64_t before = s->depth.fetch_sub(1, std::memory_order_acq_rel);
     if (before >= s->capacity.load(std::memory_order_relaxed)) space_available();
-    if (collect_wait && e.enq_ns) c->stats.wait_ns.record(std::max<std::int64_t>(0, now() - e.enq_ns));
+    if (e.enq_ns != 0 && c->popped_enq.size() < c->popped_enq.capacity()) c->popped_enq.push_back(e.enq_ns);
   };
-  (void)now0;
   while (!c->finished && detail::next_input_set(c->sync, c->gn.sync, live_, c->set.data(), t, entry, on_pop)) {
     process_set(c, t, entry);
   }
@@ -365,18 +407,25 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
 
 void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   c->ctx.begin(t, c->set.data(), entry);
-  const std::int64_t t0 = collect() ? now() : 0;
+  const bool timed = collect();
+  const std::int64_t t0 = timed ? now() : 0;
+  if (timed && opt_.stats) {
+    for (std::int64_t enq : c->popped_enq) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - enq));
+  }
+  c->popped_enq.clear();
   Status st = call(c, false);
-  const std::int64_t t1 = collect() ? now() : 0;
+  const std::int64_t t1 = timed ? now() : 0;
   record(c, t0, t1, t);
-  Status e = c->ctx.take_error();
-  if (st.is_ok() && !e.is_ok()) st = std::move(e);
+  if (c->ctx.has_error()) {
+    Status e = c->ctx.take_error();
+    if (st.is_ok()) st = std::move(e);
+  }
   for (auto& p : c->set) p = Packet{};
   if (!st.is_ok()) handle_error(c, std::move(st), t, "process");
   if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
-  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(now() - entry);
+  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(monotonic_now_ns() - entry);
   publish(c);
 }
 
@@ -490,7 +539,7 @@ void Runtime::worker_loop(int i) {
   for (;;) {
     ready_.wait_dequeue(c);
     if (c == nullptr) return;
-    run_node(c);
+    run_node(c, true);
   }
 }
 
@@ -527,6 +576,7 @@ bool Runtime::build() {
     NodeRt* to = nodes_[static_cast<std::size_t>(e.to_node)].get();
     auto s = std::make_unique<Stream>(e);
     s->consumer = to;
+    s->input = e.to_input;
     nodes_[static_cast<std::size_t>(e.from_node)]->targets[static_cast<std::size_t>(e.from_output)].push_back(s.get());
     to->sync[static_cast<std::size_t>(e.to_input)].connected = true;
     to->streams[static_cast<std::size_t>(e.to_input)] = std::move(s);
@@ -535,6 +585,8 @@ bool Runtime::build() {
     std::size_t consumers = 0;
     for (auto& t : c->targets) consumers += t.size();
     c->pending.reserve(consumers + 1);
+    c->held.reserve(consumers + 1);
+    c->popped_enq.reserve(c->sync.size() * 4 + 4);
     if (!c->gn.spec->is_source()) continue;
     // Every queue downstream of the source (back-pressure and in-flight limits look at these).
     std::vector<NodeRt*> frontier{c.get()};
@@ -617,8 +669,9 @@ void Runtime::write_trace() {
       sep();
       std::fprintf(f, R"({"name":"%s%s","cat":"%s","ph":"X","pid":1,"tid":%zu,"ts":%.3f,"dur":%.3f)", gn.id.c_str(),
                    fin ? " finish" : "",
-                   gn.spec->type.c_str(), tid + 1, static_cast<double>(ev.start_ns - t_start_) / 1000.0,
-                   static_cast<double>(ev.dur_ns) / 1000.0);
+                   gn.spec->type.c_str(), tid + 1,
+                   static_cast<double>(ev.start_ns - t_start_) * unit_ns_ / 1000.0,
+                   static_cast<double>(ev.dur_ns) * unit_ns_ / 1000.0);
       if (ev.ts != ts::kUnset) std::fprintf(f, R"(,"args":{"media_ts_us":%lld})", static_cast<long long>(ev.ts));
       std::fputs("}", f);
     }
@@ -633,6 +686,7 @@ RunReport Runtime::run() {
   RunReport rep;
   tracing_ = !opt_.trace_path.empty();
   t_start_ = now();
+  t_start_ns_ = monotonic_now_ns();
   build();
   open_all();
   if (errors_.empty()) {
@@ -645,6 +699,7 @@ RunReport Runtime::run() {
     for (auto& c : nodes_) {
       if (!c->gn.spec->is_source()) notify(c.get());
     }
+    t_active_ = now();
     for (auto& c : nodes_) {
       if (c->gn.spec->is_source()) {
         NodeRt* p = c.get();
@@ -655,6 +710,7 @@ RunReport Runtime::run() {
       std::unique_lock lk(done_mu_);
       while (finished_count_.load() < static_cast<int>(nodes_.size())) {
         done_cv_.wait_for(lk, std::chrono::milliseconds(20));
+        if (finished_count_.load() == static_cast<int>(nodes_.size())) break;
         if (opt_.interrupt != nullptr && opt_.interrupt->load() && !stop_requested()) {
           rep.interrupted = true;
           request_stop();
@@ -668,9 +724,20 @@ RunReport Runtime::run() {
     for (auto& w : workers_) w.join();
   }
   close_all();
-  rep.stats.wall_ns = now() - t_start_;
+  const std::int64_t end_ticks = now();
+  rep.stats.wall_ns = monotonic_now_ns() - t_start_ns_;
+  unit_ns_ = end_ticks > t_start_ ? static_cast<double>(rep.stats.wall_ns) / static_cast<double>(end_ticks - t_start_) : 1.0;
+  {
+    std::lock_guard lk(done_mu_);
+    rep.stats.active_ns =
+        t_done_ > t_active_ ? static_cast<std::int64_t>(static_cast<double>(t_done_ - t_active_) * unit_ns_) : 0;
+  }
   rep.stats.capacity_grows = grows_.load();
-  for (auto& c : nodes_) rep.stats.nodes.push_back(c->stats);
+  for (auto& c : nodes_) {
+    c->stats.compute_ns.set_unit_ns(unit_ns_);
+    c->stats.wait_ns.set_unit_ns(unit_ns_);
+    rep.stats.nodes.push_back(c->stats);
+  }
   if (tracing_) {
     for (auto& b : traces_) rep.stats.trace_events_lost += b->lost;
     write_trace();

@@ -41,14 +41,14 @@ void Histogram::merge(const Histogram& o) noexcept {
 
 std::int64_t Histogram::quantile(double q) const noexcept {
   if (count_ == 0) return 0;
-  if (q >= 1.0) return max_;
+  if (q >= 1.0) return max();
   const auto rank = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::ceil(q * static_cast<double>(count_))));
   std::uint64_t seen = 0;
   for (int b = 0; b < kBuckets; ++b) {
     seen += counts_[static_cast<std::size_t>(b)];
-    if (seen >= rank) return std::clamp(bucket_mid(b), min(), max_);
+    if (seen >= rank) return scaled(std::clamp(bucket_mid(b), min_, max_));
   }
-  return max_;
+  return max();
 }
 
 namespace {

@@ -241,6 +241,18 @@ class ProcessContext {
   void emit_at(const Out<T>& port, Writable<T>&& w, Timestamp t) {
     emit_packet(spec_.output_index(&port), std::move(w).to_packet(t));
   }
+  // Moves the packet out of this input set (no reference-count traffic); empty where absent.
+  template <class T>
+  Packet take(const In<T>& port) noexcept {
+    const int i = spec_.input_index(&port);
+    if (i < 0 || inputs_ == nullptr) return {};
+    return std::move(inputs_[i]);
+  }
+  // Emits an existing packet as it is (its own timestamp), e.g. one taken from the input set.
+  template <class T>
+  void forward(const Out<T>& port, Packet&& p) {
+    emit_packet(spec_.output_index(&port), std::move(p));
+  }
   // Forwards an existing packet (shares its payload) at the input set's timestamp.
   template <class T>
   void forward(const Out<T>& port, const Packet& p) {
@@ -264,6 +276,7 @@ class ProcessContext {
     entry_ns_ = entry_ns;
   }
   void set_stop_flag(const std::atomic<bool>* stop) noexcept { stop_ = stop; }
+  bool has_error() const noexcept { return !error_.is_ok(); }
   Status take_error() { return std::exchange(error_, Status::ok()); }
   std::size_t emitted() const noexcept { return emitted_; }
 

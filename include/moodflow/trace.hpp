@@ -17,11 +17,15 @@ class Histogram {
   void record(std::int64_t v) noexcept;
   void merge(const Histogram& o) noexcept;
   std::uint64_t count() const noexcept { return count_; }
-  std::int64_t max() const noexcept { return max_; }
-  std::int64_t min() const noexcept { return count_ ? min_ : 0; }
-  double mean() const noexcept { return count_ ? static_cast<double>(sum_) / static_cast<double>(count_) : 0.0; }
+  std::int64_t max() const noexcept { return scaled(max_); }
+  std::int64_t min() const noexcept { return count_ ? scaled(min_) : 0; }
+  double mean() const noexcept {
+    return count_ ? unit_ * static_cast<double>(sum_) / static_cast<double>(count_) : 0.0;
+  }
   // q in [0, 1]; 0 when empty.
   std::int64_t quantile(double q) const noexcept;
+  // Values were recorded in units of `unit` ns (e.g. CPU ticks); reported values are converted.
+  void set_unit_ns(double unit) noexcept { unit_ = unit; }
 
  private:
   static constexpr int kSubBits = 5;
@@ -34,6 +38,8 @@ class Histogram {
   std::int64_t sum_ = 0;
   std::int64_t max_ = 0;
   std::int64_t min_ = INT64_MAX;
+  double unit_ = 1.0;
+  std::int64_t scaled(std::int64_t v) const noexcept { return static_cast<std::int64_t>(static_cast<double>(v) * unit_ + 0.5); }
 };
 
 struct NodeStats {
@@ -54,7 +60,8 @@ struct NodeStats {
 
 struct RunStats {
   std::vector<NodeStats> nodes;
-  std::int64_t wall_ns = 0;
+  std::int64_t wall_ns = 0;    // open to close
+  std::int64_t active_ns = 0;  // sources started to every node finished
   std::uint64_t capacity_grows = 0;  // replay: edges grown to resolve a back-pressure deadlock
   std::uint64_t trace_events_lost = 0;
   // A fixed-width table, one row per node.

@@ -18,12 +18,14 @@ class LatencySink final : public Node {
   static constexpr Param<Path> kCsv{"csv", "", "write `timestamp_us,seq,latency_us` per packet here (\"\": no file)"};
   static constexpr Param<std::int64_t> kMax{"max_samples", 1'000'000, Range{1, 1e9}, "samples kept for the CSV"};
   static constexpr Param<bool> kQuiet{"quiet", false, "do not print the summary"};
-  MOODFLOW_NODE_SPEC(kIn, kCsv, kMax, kQuiet);
+  static constexpr Param<std::int64_t> kWarmup{"warmup", 0, Range{0, 1e12}, "packets left out of the summary at the start"};
+  MOODFLOW_NODE_SPEC(kIn, kCsv, kMax, kQuiet, kWarmup);
 
   Status open(OpenContext& ctx) override {
     id_ = ctx.node_id();
     csv_ = ctx.param(kCsv);
     quiet_ = ctx.param(kQuiet);
+    warmup_ = static_cast<std::uint64_t>(ctx.param(kWarmup));
     if (!csv_.empty()) {
       file_ = std::fopen(csv_.c_str(), "w");
       if (file_ == nullptr) return io_error(fmt::format("cannot write '{}'", csv_));
@@ -35,10 +37,11 @@ class LatencySink final : public Node {
     const Packet* p = ctx.packet(kIn);
     if (p == nullptr) return Status::ok();
     const std::int64_t lat = monotonic_now_ns() - p->entry_ns();
-    hist_.record(lat);
+    if (seen_++ >= warmup_) hist_.record(lat);
     if (file_ != nullptr && samples_.size() < samples_.capacity()) samples_.push_back({p->timestamp(), p->seq(), lat});
     return Status::ok();
   }
+  const Histogram& histogram() const noexcept { return hist_; }
   Status close() override {
     if (!quiet_ && hist_.count() > 0) {
       std::fprintf(stderr, "%s\n",
@@ -66,6 +69,7 @@ class LatencySink final : public Node {
   };
   std::string id_, csv_;
   bool quiet_ = false;
+  std::uint64_t warmup_ = 0, seen_ = 0;
   std::FILE* file_ = nullptr;
   std::vector<Sample> samples_;
   Histogram hist_;

@@ -13,7 +13,7 @@ class Passthrough final : public Node {
   MOODFLOW_NODE_SPEC(kIn, kOut);
 
   Status process(ProcessContext& ctx) override {
-    if (const Packet* p = ctx.packet(kIn)) ctx.forward(kOut, *p);
+    if (Packet p = ctx.take(kIn); !p.empty()) ctx.forward(kOut, std::move(p));
     return Status::ok();
   }
 };
