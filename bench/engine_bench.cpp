@@ -41,11 +41,13 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 namespace moodflow {
 namespace {
 
+int g_capacity = 200;  // queue capacity, as the peers' (GStreamer queue's default max-size-buffers)
+
 std::string chain_graph(const std::string& mode, int chain, long packets, double rate, bool inline_stages,
                         int threads) {
-  std::string g = fmt::format("mode = \"{}\"\nthreads = {}\n[[node]]\nid = \"src\"\ntype = \"synthetic_source\"\n"
+  std::string g = fmt::format("mode = \"{}\"\nthreads = {}\ncapacity = {}\n[[node]]\nid = \"src\"\ntype = \"synthetic_source\"\n"
                               "rate = {}\ncount = {}\npayload_size = 48\n",
-                              mode, threads, rate, packets);
+                              mode, threads, g_capacity, rate, packets);
   std::string prev = "src";
   for (int i = 1; i <= chain; ++i) {
     g += fmt::format("[[node]]\nid = \"p{}\"\ntype = \"passthrough\"\ninline = {}\nin = {{ in = \"{}.out\" }}\n", i,
@@ -121,6 +123,7 @@ int main(int argc, char** argv) {
     else if (a == "--packets") packets = std::atol(v.c_str());
     else if (a == "--rate") rate = std::atof(v.c_str());
     else if (a == "--threads") threads = std::atoi(v.c_str());
+    else if (a == "--capacity") g_capacity = std::atoi(v.c_str());
     else {
       std::fprintf(stderr, "usage: bench_engine --mode inline|hop|burst|allocs|stats --chain N --packets M [--rate HZ] [--threads T]\n");
       return 2;

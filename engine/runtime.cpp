@@ -93,6 +93,11 @@ struct TraceBuffer {
 };
 thread_local TraceBuffer* tls_trace = nullptr;
 thread_local int tls_inline_depth = 0;
+constexpr int kPublishBatch = 8;
+// A worker's next task: the first consumer a node run on this worker makes ready runs here next, without
+// waking another worker (a hop between two sleeping workers costs an OS wake-up, ~7 µs on a VM).
+thread_local bool tls_worker = false;
+thread_local NodeRt* tls_next = nullptr;
 
 struct NodeRt final : EmitSink {
   NodeRt(Runtime& r, int i, const GraphNode& g, RunMode mode)
@@ -117,6 +122,7 @@ struct NodeRt final : EmitSink {
   std::vector<NodeRt*> pending;  // consumers to notify after this call
   std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
   bool drained = false;          // held: its queues were drained when it was acquired (skip once)
+  int unpublished = 0;           // replay: input sets handled since the last publish()
   std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
   // sources
   std::vector<Stream*> reachable;
@@ -166,12 +172,17 @@ class Runtime {
   // An inline run happens inside a running producer (a counted worker run, or a source that is not
   // waiting), so only pool runs count as active for the back-pressure deadlock check.
   bool can_inline(const NodeRt* c) const noexcept { return c->gn.run_inline && tls_inline_depth < 64; }
+  // Runs or schedules a node this thread has just taken ownership of (state 0 -> 1).
   void dispatch(NodeRt* c) {
     if (can_inline(c)) {
       run_inline(c);
     } else {
       active_.fetch_add(1, std::memory_order_acq_rel);
-      ready_.enqueue(c);
+      if (tls_worker && tls_next == nullptr) {
+        tls_next = c;
+      } else {
+        ready_.enqueue(c);
+      }
     }
   }
   void run_inline(NodeRt* c) {
@@ -191,11 +202,11 @@ class Runtime {
       c->state.store(1, std::memory_order_release);  // was 2: notified while running, go again
     }
   }
-  // Called while emitting: takes ownership of an idle inline consumer so the packet can go straight into
-  // its input set (no queue). Anything already queued for it is drained first, keeping order.
+  // Called while emitting: takes ownership of an idle consumer so the packet can go straight into its
+  // input set (no queue); it is dispatched when the producer publishes. Anything already queued for it
+  // is drained first, keeping order.
   bool try_hold(NodeRt* producer, NodeRt* c) {
     if (std::find(producer->held.begin(), producer->held.end(), c) != producer->held.end()) return true;
-    if (!can_inline(c)) return false;
     int expected = 0;
     if (!c->state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) return false;
     drain(c);
@@ -306,6 +317,7 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
 }
 
 void Runtime::publish(NodeRt* c) {
+  c->unpublished = 0;
   for (std::size_t o = 0; o < c->outs.size(); ++o) {
     const Timestamp b = c->outs[o].bound;
     if (b <= c->published[o]) continue;
@@ -323,7 +335,7 @@ void Runtime::publish(NodeRt* c) {
   }
   for (std::size_t i = 0; i < c->pending.size(); ++i) notify(c->pending[i]);
   c->pending.clear();
-  for (std::size_t i = 0; i < c->held.size(); ++i) run_inline(c->held[i]);
+  for (std::size_t i = 0; i < c->held.size(); ++i) dispatch(c->held[i]);
   c->held.clear();
 }
 
@@ -372,12 +384,18 @@ void Runtime::work(NodeRt* c) {
   auto on_pop = [&](int i, const QEntry& e) {
     Stream* s = c->streams[static_cast<std::size_t>(i)].get();
     const std::int64_t before = s->depth.fetch_sub(1, std::memory_order_acq_rel);
-    if (before >= s->capacity.load(std::memory_order_relaxed)) space_available();
+    if (before - 1 == s->capacity.load(std::memory_order_relaxed) / 2) space_available();
     if (e.enq_ns != 0 && c->popped_enq.size() < c->popped_enq.capacity()) c->popped_enq.push_back(e.enq_ns);
   };
   while (!c->finished && detail::next_input_set(c->sync, c->gn.sync, live_, c->set.data(), t, entry, on_pop)) {
+    // A consumer parked in this worker's next slot must not wait behind a backlog here: hand it over.
+    if (tls_next != nullptr) {
+      ready_.enqueue(tls_next);
+      tls_next = nullptr;
+    }
     process_set(c, t, entry);
   }
+  if (c->unpublished) publish(c);
   if (!c->finished && detail::inputs_finished(c->sync, c->gn.sync)) finish_node(c, true);
 }
 
@@ -394,9 +412,9 @@ Status Runtime::call(NodeRt* c, bool finish_call) {
 void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call) {
   if (is_call) {
     c->stats.calls++;
-    if (opt_.stats) c->stats.compute_ns.record(t1 - t0);
+    if (opt_.stats && t1 != 0) c->stats.compute_ns.record(t1 - t0);
   }
-  if (tracing_ && tls_trace != nullptr) {
+  if (tracing_ && tls_trace != nullptr && t1 != 0) {
     if (tls_trace->events.size() < tls_trace->events.capacity()) {
       tls_trace->events.push_back({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
     } else {
@@ -407,7 +425,9 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
 
 void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   c->ctx.begin(t, c->set.data(), entry);
-  const bool timed = collect();
+  // Nodes that run inline cost tens of ns per call, as much as two clock reads: time every 16th call
+  // (calls and packets are all counted; with --trace every call is timed).
+  const bool timed = collect() && (tracing_ || !c->gn.run_inline || (c->stats.calls & 15) == 0);
   const std::int64_t t0 = timed ? now() : 0;
   if (timed && opt_.stats) {
     for (std::int64_t enq : c->popped_enq) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - enq));
@@ -425,8 +445,10 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
-  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(monotonic_now_ns() - entry);
-  publish(c);
+  if (c->outs.empty() && entry != 0 && opt_.stats && timed) c->stats.latency_ns.record(monotonic_now_ns() - entry);
+  // Replay favours throughput: consumers hear of a node's output once per few input sets (fewer
+  // hand-offs); live and paced favour latency: at once.
+  if (live_ || ++c->unpublished >= kPublishBatch) publish(c);
 }
 
 void Runtime::handle_error(NodeRt* c, Status st, Timestamp t, const char* phase) {
@@ -472,13 +494,19 @@ void Runtime::finish_node(NodeRt* c, bool call_finish) {
 }
 
 bool Runtime::wait_for_space(NodeRt* c) {
-  auto full = [&] {
+  // A source stops when a queue downstream of it is full and resumes when every such queue has drained
+  // to half its capacity (consumers signal that crossing), so a throttled source wakes once per half
+  // queue, not once per packet.
+  auto above = [&](bool low) {
     for (const Stream* s : c->reachable) {
-      if (s->depth.load(std::memory_order_acquire) >= s->capacity.load(std::memory_order_relaxed)) return true;
+      const std::int64_t cap = s->capacity.load(std::memory_order_relaxed);
+      if (s->depth.load(std::memory_order_acquire) > (low ? cap / 2 : cap - 1)) return true;
     }
     return false;
   };
-  if (!full()) return true;
+  if (!above(false)) return true;
+  if (c->unpublished) publish(c);  // let the consumers know before waiting on them
+  auto full = [&] { return above(true); };
   std::unique_lock lk(space_mu_);
   waiting_sources_.fetch_add(1, std::memory_order_acq_rel);
   while (full() && !stop_requested()) {
@@ -488,7 +516,7 @@ bool Runtime::wait_for_space(NodeRt* c) {
       // Every node is idle and every source waits: only more room can make progress (e.g. a join whose
       // other input is still behind, fed by this same source). Grow the full queues, and count it.
       for (Stream* s : c->reachable) {
-        if (s->depth.load() >= s->capacity.load()) {
+        if (s->depth.load() > s->capacity.load() / 2) {  // the ones this source waits on
           s->capacity.store(s->capacity.load() * 2);
           grows_.fetch_add(1);
         }
@@ -521,7 +549,7 @@ void Runtime::source_loop(NodeRt* c) {
         break;
       }
     }
-    publish(c);
+    if (live_ || ++c->unpublished >= kPublishBatch) publish(c);
   }
   active_.fetch_add(1);  // the finish below may run consumers inline
   finish_node(c, true);
@@ -535,12 +563,18 @@ void Runtime::source_loop(NodeRt* c) {
 
 void Runtime::worker_loop(int i) {
   tls_trace = register_thread(fmt::format("worker {}", i));
+  tls_worker = true;
   NodeRt* c = nullptr;
   for (;;) {
-    ready_.wait_dequeue(c);
-    if (c == nullptr) return;
+    if (tls_next != nullptr) {
+      c = std::exchange(tls_next, nullptr);
+    } else {
+      ready_.wait_dequeue(c);
+      if (c == nullptr) break;
+    }
     run_node(c, true);
   }
+  tls_worker = false;
 }
 
 TraceBuffer* Runtime::register_thread(std::string name) {
