@@ -69,7 +69,9 @@ struct NodeRt;
 class Runtime;
 
 struct Stream {
-  explicit Stream(const Edge& e) : q(64), tok(q), capacity(e.capacity), policy(e.policy) {}
+  // Sized for the edge's capacity up front, so the queue allocates nothing while it runs.
+  explicit Stream(const Edge& e)
+      : q(static_cast<std::size_t>(e.capacity) + 64), tok(q), capacity(e.capacity), policy(e.policy) {}
   moodycamel::ConcurrentQueue<QEntry> q;
   moodycamel::ProducerToken tok;
   std::atomic<Timestamp> bound{ts::kMin};
@@ -94,6 +96,7 @@ struct TraceBuffer {
 thread_local TraceBuffer* tls_trace = nullptr;
 thread_local int tls_inline_depth = 0;
 constexpr int kPublishBatch = 8;
+constexpr std::int64_t kCheapTicks = 4096;  // ~1.5-2 µs of TSC ticks (4 µs where ticks are ns)
 // A worker's next task: the first consumer a node run on this worker makes ready runs here next, without
 // waking another worker (a hop between two sleeping workers costs an OS wake-up, ~7 µs on a VM).
 thread_local bool tls_worker = false;
@@ -123,6 +126,7 @@ struct NodeRt final : EmitSink {
   std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
   bool drained = false;          // held: its queues were drained when it was acquired (skip once)
   int unpublished = 0;           // replay: input sets handled since the last publish()
+  bool cheap_calls = false;      // the last timed call was short: time one call in 16
   std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
   // sources
   std::vector<Stream*> reachable;
@@ -163,6 +167,11 @@ class Runtime {
   bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
   const std::atomic<bool>* stop_flag() const noexcept { return &stop_; }
   bool collect() const noexcept { return opt_.stats || tracing_; }
+  // Calls that last about as long as two clock reads (under ~2 µs) are timed one in 16 (they are all
+  // counted); longer ones every time; with --trace, every call.
+  bool timed_call(const NodeRt* c) const noexcept {
+    return collect() && (tracing_ || !c->cheap_calls || (c->stats.calls & 15) == 0);
+  }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return detail::ticks(); }
   int in_flight() const noexcept { return g_.in_flight; }
@@ -413,6 +422,7 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
   if (is_call) {
     c->stats.calls++;
     if (opt_.stats && t1 != 0) c->stats.compute_ns.record(t1 - t0);
+    if (t1 != 0) c->cheap_calls = t1 - t0 < kCheapTicks;
   }
   if (tracing_ && tls_trace != nullptr && t1 != 0) {
     if (tls_trace->events.size() < tls_trace->events.capacity()) {
@@ -425,9 +435,7 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
 
 void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   c->ctx.begin(t, c->set.data(), entry);
-  // Nodes that run inline cost tens of ns per call, as much as two clock reads: time every 16th call
-  // (calls and packets are all counted; with --trace every call is timed).
-  const bool timed = collect() && (tracing_ || !c->gn.run_inline || (c->stats.calls & 15) == 0);
+  const bool timed = timed_call(c);
   const std::int64_t t0 = timed ? now() : 0;
   if (timed && opt_.stats) {
     for (std::int64_t enq : c->popped_enq) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - enq));
@@ -532,9 +540,10 @@ void Runtime::source_loop(NodeRt* c) {
   while (!stop_requested()) {
     if (!live_ && !wait_for_space(c)) break;
     c->ctx.begin(ts::kUnset, nullptr, 0);
-    const std::int64_t t0 = collect() ? now() : 0;
+    const bool timed = timed_call(c);
+    const std::int64_t t0 = timed ? now() : 0;
     Status st = call(c, false);
-    const std::int64_t t1 = collect() ? now() : 0;
+    const std::int64_t t1 = timed ? now() : 0;
     record(c, t0, t1, ts::kUnset);
     Status e = c->ctx.take_error();
     if (st.is_ok() && !e.is_ok()) st = std::move(e);

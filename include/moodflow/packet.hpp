@@ -5,6 +5,7 @@
 // a payload is never written after it has been emitted.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <limits>
@@ -86,7 +87,7 @@ class Payload final : public detail::PayloadBase {
 template <class T>
 class PoolCore {
  public:
-  explicit PoolCore(std::size_t max_free) : max_free_(max_free) { free_.reserve(max_free); }
+  explicit PoolCore(std::size_t max_free) : max_free_(max_free) { free_.reserve(std::min<std::size_t>(max_free, 64)); }
   Payload<T>* acquire() {
     {
       std::lock_guard lock(mu_);
@@ -255,12 +256,13 @@ class Writable {
 };
 
 // Recycles payloads of type T. acquire() allocates only when no recycled payload is free (so not in
-// steady state); a recycled payload keeps its previous contents (and their capacity) for the writer to
-// overwrite. acquire() is called by one thread at a time; payloads may be released on any thread.
+// steady state, once as many payloads exist as are ever in flight at once); a recycled payload keeps its
+// previous contents (and their capacity) for the writer to overwrite. At most `max_free` idle payloads
+// are kept. acquire() is called by one thread at a time; payloads may be released on any thread.
 template <class T>
 class PacketPool {
  public:
-  explicit PacketPool(std::size_t max_free = 64) : core_(new detail::PoolCore<T>(max_free)) {}
+  explicit PacketPool(std::size_t max_free = 4096) : core_(new detail::PoolCore<T>(max_free)) {}
   PacketPool(const PacketPool&) = delete;
   PacketPool& operator=(const PacketPool&) = delete;
   ~PacketPool() { core_->close(); }

@@ -47,7 +47,7 @@ class SyntheticSource final : public Node {
   }
 
  private:
-  PacketPool<Blob> pool_{256};
+  PacketPool<Blob> pool_;
   double rate_ = 1000;
   std::int64_t count_ = 0;
   std::size_t size_ = 0;
