@@ -1,3 +1,4 @@
 # One folder per capability; each adds its node files to the OBJECT library moodflow_nodes with
 # moodflow_add_nodes(file.cpp ...). A new node is one new file plus one name there.
 add_subdirectory(core)
+add_subdirectory(io)

@@ -11,7 +11,12 @@ packages=(
   libeigen3-dev libconcurrentqueue-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libfmt-dev
   nlohmann-json3-dev
   # media / vision
-  libopencv-dev
+  libopencv-dev opencv-data
+  # media I/O: FFmpeg libraries, libsndfile + libsamplerate, PortAudio (ALSA), libjpeg-turbo, V4L2 headers
+  libavformat-dev libavcodec-dev libavutil-dev libswresample-dev libswscale-dev
+  libsndfile1-dev libsamplerate0-dev portaudio19-dev libasound2-dev libturbojpeg0-dev linux-libc-dev
+  # independent references used by the tests (ffprobe) and fixture tools
+  ffmpeg sox
   # tests and benches
   libgtest-dev libgmock-dev libbenchmark-dev python3
 )

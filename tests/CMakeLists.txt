@@ -26,6 +26,8 @@ target_compile_definitions(engine_tests PRIVATE
 target_link_libraries(engine_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine)
 
+add_subdirectory(io)
+
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)
 foreach(g IN LISTS shipped_graphs)

@@ -1,0 +1,65 @@
+// AudioReader and mix_to_mono (see audio_reader.hpp), on libsndfile.
+#include <fmt/format.h>
+#include <sndfile.h>
+
+#include <filesystem>
+
+#include "audio_reader.hpp"
+
+namespace moodflow::media {
+
+AudioReader::~AudioReader() {
+  if (file_) sf_close(static_cast<SNDFILE*>(file_));
+}
+
+Result<std::unique_ptr<AudioReader>> AudioReader::open(const std::string& path) {
+  if (!std::filesystem::exists(path)) return not_found(fmt::format("{}: no such file", path));
+  SF_INFO info{};
+  SNDFILE* f = sf_open(path.c_str(), SFM_READ, &info);
+  if (f == nullptr) {
+    return invalid_argument(fmt::format("{}: not an audio file libsndfile can read: {}", path, sf_strerror(nullptr)));
+  }
+  std::unique_ptr<AudioReader> r(new AudioReader());
+  r->file_ = f;
+  r->path_ = path;
+  r->rate_ = info.samplerate;
+  r->channels_ = info.channels;
+  r->frames_ = info.frames;
+  SF_FORMAT_INFO fi{};
+  fi.format = info.format & SF_FORMAT_TYPEMASK;
+  if (sf_command(nullptr, SFC_GET_FORMAT_INFO, &fi, sizeof(fi)) == 0 && fi.name) r->format_ = fi.name;
+  if (r->rate_ <= 0 || r->channels_ <= 0) return data_loss(fmt::format("{}: invalid sample rate or channel count", path));
+  return r;
+}
+
+Result<std::int64_t> AudioReader::read(float* out, std::int64_t n) {
+  auto* f = static_cast<SNDFILE*>(file_);
+  const sf_count_t got = sf_readf_float(f, out, n);
+  if (got < 0 || (got < n && sf_error(f) != SF_ERR_NO_ERROR)) {
+    return data_loss(fmt::format("{}: read error at t={:.3f} s: {}", path_, static_cast<double>(pos_) / rate_,
+                                 sf_strerror(f)));
+  }
+  pos_ += got;
+  return static_cast<std::int64_t>(got);
+}
+
+Status AudioReader::seek(std::int64_t frame) {
+  if (sf_seek(static_cast<SNDFILE*>(file_), frame, SEEK_SET) < 0) {
+    return io_error(fmt::format("{}: cannot seek to sample {}", path_, frame));
+  }
+  pos_ = frame;
+  return Status::ok();
+}
+
+void mix_to_mono(std::vector<float>& s, int channels) {
+  if (channels <= 1) return;
+  const std::size_t frames = s.size() / static_cast<std::size_t>(channels);
+  for (std::size_t i = 0; i < frames; ++i) {
+    float acc = 0;
+    for (int c = 0; c < channels; ++c) acc += s[i * static_cast<std::size_t>(channels) + static_cast<std::size_t>(c)];
+    s[i] = acc / static_cast<float>(channels);
+  }
+  s.resize(frames);
+}
+
+}  // namespace moodflow::media

@@ -1,0 +1,62 @@
+// AvReader: demuxes and decodes a media file with FFmpeg (libavformat/libavcodec), video frames to BGR
+// (libswscale) and audio to float at a chosen rate and channel count (libswresample). Video and audio
+// timestamps share one time base: µs from the container's start. Audio is stamped by sample count from
+// the first audio frame's presentation time. Engine-free; one thread at a time; decoding reuses its
+// buffers (no allocation per frame once sized).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "moodflow/packet.hpp"
+#include "moodflow/status.hpp"
+#include "moodflow/types/media.hpp"
+
+namespace moodflow::media {
+
+struct AvInfo {
+  bool has_video = false;
+  bool has_audio = false;
+  double duration_s = 0;  // container duration (0 when unknown)
+  int width = 0, height = 0;
+  double fps = 0;  // nominal (average) frame rate
+  std::string video_codec, audio_codec;
+  int audio_rate = 0, audio_channels = 0;
+};
+
+struct AvOptions {
+  bool video = true;
+  bool audio = true;
+  int audio_rate = 0;      // 0: the file's rate
+  int audio_channels = 1;  // 0: the file's channel count; 1: mix down to mono
+  int width = 0, height = 0;  // 0: the file's size
+  PixelFormat format = PixelFormat::kBgr8;
+};
+
+class AvReader {
+ public:
+  enum class Kind { kVideo, kAudio, kEnd };
+  ~AvReader();
+  AvReader(const AvReader&) = delete;
+  AvReader& operator=(const AvReader&) = delete;
+
+  // Errors name the file: missing, unreadable, no stream of a wanted kind, unsupported codec.
+  static Result<std::unique_ptr<AvReader>> open(const std::string& path, const AvOptions& opt);
+  const AvInfo& info() const noexcept;
+
+  // Decodes until the next video frame or audio chunk. kVideo: `frame` and `video_ts` are set.
+  // kAudio: `audio` holds the chunk's samples (interleaved), `audio_first_sample` its first sample
+  // frame index in the stream, `audio_ts` = start + first_sample / rate. kEnd at the end of the file
+  // (decoders flushed). A corrupt or truncated file is an error naming the file and media time.
+  Result<Kind> next(VideoFrame& frame, Timestamp& video_ts, std::vector<float>& audio, std::int64_t& audio_first_sample,
+                    Timestamp& audio_ts);
+
+ private:
+  struct Impl;
+  explicit AvReader(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace moodflow::media

@@ -1,0 +1,338 @@
+// Media files against an independent reference, ffprobe/ffmpeg (FFmpeg's own command-line tools): frame
+// counts and presentation timestamps, audio sample counts; record -> replay round trips (bit-exact
+// with FFV1 and float WAV); resampling and mix-down against known signals; bad input with its messages.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/data.hpp"
+#include "moodflow/graph.hpp"
+#include "moodflow/runtime.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/media.hpp"
+
+namespace moodflow {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::NodeHarness;
+
+std::string sh(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  while (std::size_t n = fread(buf, 1, sizeof(buf), p)) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+bool have_ffprobe() { return std::system("ffprobe -version > /dev/null 2>&1") == 0; }
+
+// ffprobe's presentation times of every video frame, in µs from the container's start.
+std::vector<Timestamp> ffprobe_video_pts(const fs::path& f) {
+  const double start = std::atof(sh("ffprobe -v error -show_entries format=start_time -of csv=p=0 '" + f.string() + "'").c_str());
+  std::istringstream ss(sh("ffprobe -v error -select_streams v:0 -show_entries frame=best_effort_timestamp_time -of csv=p=0 '" +
+                           f.string() + "'"));
+  std::vector<Timestamp> v;
+  for (std::string line; std::getline(ss, line);) {
+    if (!line.empty() && line != "N/A") v.push_back(static_cast<Timestamp>(std::llround((std::atof(line.c_str()) - start) * 1e6)));
+  }
+  return v;
+}
+
+// Decoded audio sample frames at the stream's own rate, per ffprobe.
+long long ffprobe_audio_samples(const fs::path& f) {
+  std::istringstream ss(sh("ffprobe -v error -select_streams a:0 -show_entries frame=nb_samples -of csv=p=0 '" + f.string() + "'"));
+  long long n = 0;
+  for (std::string line; std::getline(ss, line);) n += std::atoll(line.c_str());
+  return n;
+}
+
+std::unique_ptr<NodeHarness> source(const std::string& type, const std::string& params) {
+  auto h = NodeHarness::create(type, params);
+  EXPECT_TRUE(h) << h.status().message();
+  if (!h) return nullptr;
+  Status st = (*h)->open();
+  EXPECT_TRUE(st.is_ok()) << st.to_string();
+  return st.is_ok() ? std::move(*h) : nullptr;
+}
+
+// Runs a source until it ends (or fails); returns the final status.
+Status drain(NodeHarness& h, int max_calls = 1'000'000) {
+  for (int i = 0; i < max_calls; ++i) {
+    Status st = h.run();
+    if (!st.is_ok()) return st;
+  }
+  return internal_error("source did not end");
+}
+
+void expect_video_matches_ffprobe(const fs::path& f, const std::string& type) {
+  auto h = source(type, "path = \"" + f.string() + "\"" + (type == "media_file" ? "\naudio = false" : ""));
+  ASSERT_TRUE(h);
+  ASSERT_TRUE(drain(*h).is_end_of_stream());
+  const auto want = ffprobe_video_pts(f);
+  const auto& got = h->output("frames");
+  ASSERT_EQ(got.size(), want.size()) << f;
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    ASSERT_NEAR(static_cast<double>(got[i].timestamp()), static_cast<double>(want[i]), 1000.0) << f << " frame " << i;
+    ASSERT_EQ(got[i].get<VideoFrame>().index, static_cast<std::int64_t>(i));
+  }
+}
+
+TEST(VideoFile, FixtureFramesAndTimestampsEqualFfprobe) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  expect_video_matches_ffprobe(test::fixture("media/crema1001_neu.mp4"), "video_file");
+  expect_video_matches_ffprobe(test::fixture("media/crema1001_neu.mp4"), "media_file");
+}
+
+TEST(VideoFile, RealClipsFramesAndTimestampsEqualFfprobe) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  MOODFLOW_SHARED_DATA(crema, "crema-d/actor1001/video/1001_DFA_NEU_XX.flv");
+  MOODFLOW_SHARED_DATA(mead, "mead/M030/video/M030_front_happy_level3_001.mp4");
+  MOODFLOW_SHARED_DATA(grid, "grid/bbaf2n.mpg");
+  MOODFLOW_SHARED_DATA(hdtf, "hdtf/video/feifeili_clip1.mp4");
+  for (const auto& f : {crema, mead, grid, hdtf}) {
+    SCOPED_TRACE(f.string());
+    expect_video_matches_ffprobe(f, "video_file");
+    expect_video_matches_ffprobe(f, "media_file");
+  }
+}
+
+TEST(VideoFile, OpenCvBackendDecodesEveryFrame) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
+  for (const char* rel : {"mead/M030/video/M030_front_happy_level3_001.mp4", "grid/bbaf2n.mpg"}) {
+    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
+  }
+  for (const auto& f : files) {
+    auto h = source("video_file", "path = \"" + f.string() + "\"\nbackend = \"opencv\"\nwidth = 128\ncolor = \"gray\"");
+    ASSERT_TRUE(h);
+    ASSERT_TRUE(drain(*h).is_end_of_stream());
+    const auto& out = h->output("frames");
+    EXPECT_EQ(out.size(), ffprobe_video_pts(f).size()) << f;
+    ASSERT_FALSE(out.empty());
+    EXPECT_EQ(out[0].get<VideoFrame>().width, 128);
+    EXPECT_EQ(out[0].get<VideoFrame>().format, PixelFormat::kGray8);
+    for (std::size_t i = 1; i < out.size(); ++i) ASSERT_GT(out[i].timestamp(), out[i - 1].timestamp());
+  }
+}
+
+TEST(VideoFile, StartStopAndLoop) {
+  const fs::path f = test::fixture("media/crema1001_neu.mp4");
+  auto h = source("video_file", "path = \"" + f.string() + "\"\nstart = 0.5\nstop = 1.0");
+  ASSERT_TRUE(h);
+  ASSERT_TRUE(drain(*h).is_end_of_stream());
+  const auto& out = h->output("frames");
+  ASSERT_EQ(out.size(), 15u);  // 29.97 fps: the frames at 0.5 .. 0.968 s
+  EXPECT_NEAR(static_cast<double>(out[0].timestamp()), 0.0, 20000.0);  // re-based to start
+  auto l = source("video_file", "path = \"" + f.string() + "\"\nloop = true");
+  ASSERT_TRUE(l);
+  for (int i = 0; i < 100; ++i) ASSERT_TRUE(l->run().is_ok());
+  const auto& lo = l->output("frames");
+  ASSERT_EQ(lo.size(), 100u);  // 36 frames a pass: into the third pass
+  for (std::size_t i = 1; i < lo.size(); ++i) {
+    const Timestamp d = lo[i].timestamp() - lo[i - 1].timestamp();
+    ASSERT_NEAR(static_cast<double>(d), 33366.0, 200.0) << "frame " << i;
+  }
+}
+
+TEST(MediaFile, AudioSampleCountsEqualFfprobeAndShareTheVideoTimeBase) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
+  for (const char* rel : {"crema-d/actor1001/video/1001_DFA_NEU_XX.flv", "grid/bbaf2n.mpg"}) {
+    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
+  }
+  for (const auto& f : files) {
+    SCOPED_TRACE(f.string());
+    auto h = source("media_file", "path = \"" + f.string() + "\"\nsample_rate = 0\nblock_frames = 441");
+    ASSERT_TRUE(h);
+    ASSERT_TRUE(drain(*h).is_end_of_stream());
+    const auto& blocks = h->output("audio");
+    ASSERT_FALSE(blocks.empty());
+    long long samples = 0;
+    const auto& b0 = blocks[0].get<AudioBlock>();
+    const Timestamp start = blocks[0].timestamp();
+    for (const auto& p : blocks) {
+      const auto& b = p.get<AudioBlock>();
+      ASSERT_EQ(b.first_sample, samples);
+      ASSERT_EQ(p.timestamp(), start + static_cast<Timestamp>(std::llround(samples * 1e6 / b.sample_rate)));
+      samples += b.frames();
+    }
+    EXPECT_EQ(samples, ffprobe_audio_samples(f));
+    // One time base: the first audio block sits where ffprobe puts the first audio frame.
+    const double a0 = std::atof(sh("ffprobe -v error -select_streams a:0 -show_entries frame=best_effort_timestamp_time "
+                                   "-read_intervals %+#1 -of csv=p=0 '" + f.string() + "'").c_str());
+    const double s0 = std::atof(sh("ffprobe -v error -show_entries format=start_time -of csv=p=0 '" + f.string() + "'").c_str());
+    EXPECT_NEAR(static_cast<double>(start), (a0 - s0) * 1e6, 1.0);
+    EXPECT_EQ(b0.channels, 1);
+    EXPECT_FALSE(h->output("frames").empty());
+  }
+}
+
+TEST(AudioFile, ResamplesAndMixesDownAKnownSignal) {
+  // A 440 Hz tone on the left channel only, at 44.1 kHz: mono is half of it, and at 16 kHz its
+  // frequency and length are unchanged.
+  const fs::path dir = fs::temp_directory_path() / "moodflow_audio_test";
+  fs::create_directories(dir);
+  const std::string wav = (dir / "tone.wav").string();
+  ASSERT_EQ(std::system(("sox -n -r 44100 -c 2 -b 16 '" + wav + "' synth 1.0 sine 440 remix 1 0 2>/dev/null").c_str()), 0)
+      << "sox (Debian sox) is needed";
+  auto h = source("audio_file", "path = \"" + wav + "\"\nsample_rate = 16000\nblock_frames = 160");
+  ASSERT_TRUE(h);
+  ASSERT_TRUE(drain(*h).is_end_of_stream());
+  std::vector<float> s;
+  long long first = 0;
+  for (const auto& p : h->output("audio")) {
+    const auto& b = p.get<AudioBlock>();
+    ASSERT_EQ(b.first_sample, first);
+    ASSERT_EQ(p.timestamp(), static_cast<Timestamp>(std::llround(first * 1e6 / 16000)));
+    ASSERT_EQ(b.sample_rate, 16000);
+    s.insert(s.end(), b.samples.begin(), b.samples.end());
+    first += b.frames();
+  }
+  EXPECT_NEAR(static_cast<double>(s.size()), 16000.0, 2.0);
+  // Amplitude: sox's sine is full scale; mono = (L + 0) / 2.
+  float peak = 0;
+  for (std::size_t i = 1000; i < s.size() - 1000; ++i) peak = std::max(peak, std::fabs(s[i]));
+  EXPECT_NEAR(peak, 0.5, 0.02);
+  // Frequency: zero crossings over the middle 0.5 s.
+  int crossings = 0;
+  for (std::size_t i = 4001; i < 12000; ++i) crossings += (s[i - 1] < 0) != (s[i] < 0);
+  EXPECT_NEAR(crossings, 440, 2);
+}
+
+TEST(AudioFile, SampleCountsOfRealSpeech) {
+  const fs::path f = test::fixture("media/crema1001_hap_stereo44k.wav");
+  auto h = source("audio_file", "path = \"" + f.string() + "\"\nsample_rate = 0");
+  ASSERT_TRUE(h);
+  ASSERT_TRUE(drain(*h).is_end_of_stream());
+  long long n = 0;
+  for (const auto& p : h->output("audio")) n += p.get<AudioBlock>().frames();
+  EXPECT_EQ(n, 44100);  // 1.0 s at the file's own rate, per ffmpeg's cut
+}
+
+TEST(AudioFile, RateMismatchWithoutResamplingIsAClearError) {
+  const fs::path f = test::fixture("media/crema1001_hap_stereo44k.wav");
+  auto h = NodeHarness::create("audio_file", "path = \"" + f.string() + "\"\nresample = false");
+  ASSERT_TRUE(h);
+  Status st = (*h)->open();
+  EXPECT_EQ(st.message(), f.string() + ": the file is 44100 Hz but the graph wants 16000 Hz (set resample = true to convert)");
+}
+
+Graph graph(const std::string& text) {
+  Diagnostics d;
+  auto g = load_graph_string(text, "test.toml", {}, d);
+  EXPECT_TRUE(g) << d.format();
+  return g ? *g : Graph{};
+}
+
+TEST(Recorder, RecordThenReplayIsBitExactWithItsTimestamps) {
+  const fs::path src = test::fixture("media/crema1001_neu.mp4");
+  const fs::path dir = fs::temp_directory_path() / "moodflow_rec_test";
+  fs::remove_all(dir);
+  RunReport rep = run_graph(graph(R"(
+[[node]]
+id = "in"
+type = "media_file"
+path = ")" + src.string() + R"("
+[[node]]
+id = "rec"
+type = "recorder"
+dir = ")" + dir.string() + R"("
+in = { video = "in.frames", audio = "in.audio" }
+)"));
+  ASSERT_TRUE(rep.errors.empty()) << rep.errors[0].format();
+  auto orig = source("media_file", "path = \"" + src.string() + "\"");
+  ASSERT_TRUE(orig);
+  ASSERT_TRUE(drain(*orig).is_end_of_stream());
+  auto back = source("recording", "dir = \"" + dir.string() + "\"");
+  ASSERT_TRUE(back);
+  ASSERT_TRUE(drain(*back).is_end_of_stream());
+  for (const char* port : {"frames", "audio"}) {
+    const auto& a = orig->output(port);
+    const auto& b = back->output(port);
+    ASSERT_EQ(a.size(), b.size()) << port;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(a[i].timestamp(), b[i].timestamp()) << port << " " << i;
+      if (std::string(port) == "frames") {
+        ASSERT_EQ(a[i].get<VideoFrame>().pixels, b[i].get<VideoFrame>().pixels) << "frame " << i << " not bit-exact";
+      } else {
+        ASSERT_EQ(a[i].get<AudioBlock>().samples, b[i].get<AudioBlock>().samples) << "block " << i;
+      }
+    }
+  }
+  // The files are valid for other tools too.
+  if (have_ffprobe()) {
+    EXPECT_EQ(ffprobe_video_pts(dir / "video.mkv").size(), orig->output("frames").size());
+    EXPECT_EQ(sh("ffprobe -v error -show_entries stream=codec_name -of csv=p=0 '" + (dir / "video.mkv").string() + "'"), "ffv1\n");
+  }
+}
+
+struct BadCase {
+  std::string name, type, params, message;
+};
+
+TEST(BadMedia, ClearErrorsNamingTheFile) {
+  const fs::path dir = fs::temp_directory_path() / "moodflow_bad_media";
+  fs::create_directories(dir);
+  const fs::path good = test::fixture("media/crema1001_neu.mp4");
+  // Truncated: the first 40% of a real file; corrupt: a real file with a run of its bytes overwritten;
+  // not media: a text file.
+  {
+    std::ifstream in(good, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(dir / "truncated.mp4", std::ios::binary) << bytes.substr(0, bytes.size() * 4 / 10);
+    std::string corrupt = bytes;
+    for (std::size_t i = corrupt.size() / 2; i < corrupt.size() / 2 + 4000; ++i) corrupt[i] = static_cast<char>(i * 7);
+    std::ofstream(dir / "corrupt.mp4", std::ios::binary) << corrupt;
+    std::ofstream(dir / "notes.mp4") << "this is not a video\n";
+  }
+  const std::string d = dir.string();
+  const std::vector<BadCase> cases = {
+      {"missing", "video_file", "path = \"" + d + "/nope.mp4\"", d + "/nope.mp4: no such file"},
+      {"missing", "media_file", "path = \"" + d + "/nope.mp4\"", d + "/nope.mp4: no such file"},
+      {"missing", "audio_file", "path = \"" + d + "/nope.wav\"", d + "/nope.wav: no such file"},
+      {"not media", "video_file", "path = \"" + d + "/notes.mp4\"", d + "/notes.mp4: cannot open: Invalid data found when processing input"},
+      {"not media", "video_file", "path = \"" + d + "/notes.mp4\"\nbackend = \"opencv\"",
+       d + "/notes.mp4: not a video file FFmpeg can read (or no video stream)"},
+      {"not media", "media_file", "path = \"" + d + "/notes.mp4\"", d + "/notes.mp4: cannot open: Invalid data found when processing input"},
+      {"not audio", "audio_file", "path = \"" + d + "/notes.mp4\"", d + "/notes.mp4: not an audio file libsndfile can read"},
+      {"no audio", "media_file", "path = \"" + d + "/../nothing\"", ""},
+      {"truncated", "media_file", "path = \"" + d + "/truncated.mp4\"", "truncated.mp4"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name + " " + c.type);
+    if (c.message.empty()) continue;
+    auto h = NodeHarness::create(c.type, c.params);
+    ASSERT_TRUE(h);
+    Status st = (*h)->open();
+    if (st.is_ok()) st = drain(**h);
+    ASSERT_FALSE(st.is_ok() || st.is_end_of_stream()) << "no error";
+    EXPECT_NE(st.message().find(c.message), std::string::npos) << st.message();
+  }
+  // A corrupt file: frames up to the damage, then either the decoder conceals it (FFmpeg's H.264
+  // decoder does) or a data-loss error naming the file and the time; never a crash.
+  auto h = source("media_file", "path = \"" + d + "/corrupt.mp4\"");
+  ASSERT_TRUE(h);
+  Status st = drain(*h);
+  if (!st.is_end_of_stream()) {
+    EXPECT_EQ(st.code(), StatusCode::kDataLoss);
+    EXPECT_NE(st.message().find("corrupt.mp4"), std::string::npos) << st.message();
+  }
+  EXPECT_FALSE(h->output("frames").empty());
+}
+
+TEST(BadMedia, AFileWithoutAudioSaysSo) {
+  MOODFLOW_SHARED_DATA(mead, "mead/M030/video/M030_front_happy_level3_001.mp4");
+  auto h = NodeHarness::create("media_file", "path = \"" + mead.string() + "\"");
+  ASSERT_TRUE(h);
+  EXPECT_EQ((*h)->open().message(), mead.string() + ": the file has no audio stream");
+}
+
+}  // namespace
+}  // namespace moodflow
