@@ -16,7 +16,7 @@ packages=(
   libavformat-dev libavcodec-dev libavutil-dev libswresample-dev libswscale-dev
   libsndfile1-dev libsamplerate0-dev portaudio19-dev libasound2-dev libturbojpeg0-dev linux-libc-dev
   # independent references used by the tests (ffprobe) and fixture tools
-  ffmpeg sox
+  ffmpeg sox bc
   # tests and benches
   libgtest-dev libgmock-dev libbenchmark-dev python3
 )

@@ -20,6 +20,7 @@ target_include_directories(moodflow_nodes PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 
 moodflow_add_nodes(
   audio_file.cpp
+  av_skew.cpp
   media_file.cpp
   recorder.cpp
   recording.cpp

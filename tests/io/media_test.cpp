@@ -3,6 +3,7 @@
 // with FFV1 and float WAV); resampling and mix-down against known signals; bad input with its messages.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include "moodflow/graph.hpp"
 #include "moodflow/runtime.hpp"
 #include "moodflow/testing/harness.hpp"
+#include "media/av_reader.hpp"
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {
@@ -332,6 +334,87 @@ TEST(BadMedia, AFileWithoutAudioSaysSo) {
   auto h = NodeHarness::create("media_file", "path = \"" + mead.string() + "\"");
   ASSERT_TRUE(h);
   EXPECT_EQ((*h)->open().message(), mead.string() + ": the file has no audio stream");
+}
+
+}  // namespace
+}  // namespace moodflow
+
+namespace moodflow {
+namespace {
+
+// The skew of every frame that lies within the audio's span (a video may run a frame past its audio).
+std::vector<double> skews(const fs::path& csv) {
+  std::ifstream f(csv);
+  std::string line;
+  std::getline(f, line);
+  std::vector<std::array<double, 3>> rows;
+  double last_audio = 0;
+  while (std::getline(f, line)) {
+    std::array<double, 3> r{};
+    std::sscanf(line.c_str(), "%lf,%lf,%lf", &r[0], &r[1], &r[2]);
+    rows.push_back(r);
+    last_audio = std::max(last_audio, r[1]);
+  }
+  std::vector<double> v;
+  for (const auto& r : rows) {
+    if (r[0] <= last_audio + 20'000) v.push_back(r[2]);
+  }
+  return v;
+}
+
+TEST(AvSync, SkewAtAJoinIsWithinOneAudioBlock) {
+  // One file's video and audio (media_file), and a video with its separate WAV (HDTF): each frame is
+  // paired with the nearest 20 ms block; the pair's timestamps differ by at most half a block.
+  std::vector<std::pair<std::string, std::string>> inputs{{test::fixture("media/crema1001_neu.mp4").string(), ""}};
+  if (fs::exists(test::shared_data_dir() / "hdtf/video/feifeili_clip1.mp4")) {
+    inputs.push_back({(test::shared_data_dir() / "hdtf/video/feifeili_clip1.mp4").string(),
+                      (test::shared_data_dir() / "hdtf/wav/feifeili_clip1.wav").string()});
+  }
+  for (const auto& [video, wav] : inputs) {
+    SCOPED_TRACE(video);
+    const fs::path csv = fs::temp_directory_path() / "moodflow_skew.csv";
+    std::string g = "[[node]]\nid = \"v\"\ntype = \"media_file\"\npath = \"" + video + "\"\n" +
+                    (wav.empty() ? "" : "audio = false\n[[node]]\nid = \"a\"\ntype = \"audio_file\"\npath = \"" + wav + "\"\n") +
+                    "[[node]]\nid = \"skew\"\ntype = \"av_skew\"\nquiet = true\ncsv = \"" + csv.string() +
+                    "\"\nin = { video = \"v.frames\", audio = \"" + (wav.empty() ? "v" : "a") + ".audio\" }\n";
+    RunReport rep = run_graph(graph(g), {});
+    ASSERT_TRUE(rep.errors.empty()) << rep.errors[0].format();
+    const auto s = skews(csv);
+    ASSERT_GT(s.size(), 20u);
+    for (double x : s) ASSERT_LE(std::fabs(x), 10'000.0 + 1.0);
+  }
+}
+
+TEST(AvSync, AudioSampleClockDoesNotDriftFromTheContainerTimestamps) {
+  std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
+  for (const char* rel : {"crema-d/actor1001/video/1001_DFA_ANG_XX.flv", "grid/bbaf2n.mpg",
+                          "mead/M030/with_audio/M030_sad_3_001_1080p.mp4"}) {
+    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
+  }
+  for (const auto& f : files) {
+    media::AvOptions o;
+    o.video = false;
+    auto r = media::AvReader::open(f.string(), o);
+    ASSERT_TRUE(r) << r.status().message();
+    VideoFrame vf;
+    std::vector<float> a;
+    Timestamp vt, at;
+    std::int64_t first;
+    for (;;) {
+      auto k = (*r)->next(vf, vt, a, first, at);
+      ASSERT_TRUE(k) << k.status().message();
+      if (*k == media::AvReader::Kind::kEnd) break;
+    }
+    // Over the whole file the sample clock stays within the stream's timestamp resolution (one tick of
+    // its time base, and at least 1 ms: FLV stores milliseconds, and files remuxed from FLV keep that
+    // jitter), plus two samples of rounding: nothing accumulates. The slope is printed for the README.
+    const double tick = std::max((*r)->info().audio_tick_us, 1000.0);
+    std::printf("audio clock of %s: offset range %.1f us, max |offset| %.1f us (time-base tick %.1f us), drift "
+                "%.3f ms/hour\n",
+                f.filename().c_str(), (*r)->audio_clock_range_us(), (*r)->audio_clock_max_offset_us(), tick,
+                (*r)->audio_drift_ms_per_hour());
+    EXPECT_LE((*r)->audio_clock_range_us(), tick + 2e6 / (*r)->info().audio_rate) << f;
+  }
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // AvReader (see av_reader.hpp): FFmpeg demux + decode.
 #include "av_reader.hpp"
 
+#include <cmath>
 #include <cstring>
 #include <fmt/format.h>
 
@@ -40,6 +41,10 @@ struct AvReader::Impl {
   AVCodecContext* pending = nullptr;  // decoder that may have frames ready
   bool vdone = false, adone = false;
   std::int64_t audio_samples = 0;           // output sample frames so far
+  std::int64_t in_samples = 0;              // decoded (input-rate) sample frames so far
+  double clock_offset = 0, clock_checked = 0, clock_max = 0;
+  double clock_lo = 1e300, clock_hi = -1e300;
+  double ls_n = 0, ls_t = 0, ls_tt = 0, ls_o = 0, ls_to = 0;  // least-squares sums of offset over time
   Timestamp audio_start = ts::kUnset;       // media time of the first audio sample
   Timestamp last_video = ts::kUnset;
   int out_rate = 0, out_channels = 0;
@@ -123,10 +128,25 @@ struct AvReader::Impl {
       av_channel_layout_uninit(&out_layout);
       if (err < 0 || swr_init(swr) < 0) return internal_error(fmt::format("{}: cannot set up audio conversion", path));
     }
-    if (audio_start == ts::kUnset) {
-      const Timestamp s = now_us(frame->best_effort_timestamp, fmt->streams[astream]->time_base);
-      audio_start = s == ts::kUnset ? 0 : s;
+    const Timestamp pts = now_us(frame->best_effort_timestamp, fmt->streams[astream]->time_base);
+    if (audio_start == ts::kUnset) audio_start = pts == ts::kUnset ? 0 : pts;
+    if (pts != ts::kUnset) {
+      // Where this frame's first output sample sits by sample count (input-rate samples before it).
+      const double by_count = static_cast<double>(audio_start) + static_cast<double>(in_samples) * 1e6 / adec->sample_rate;
+      clock_offset = static_cast<double>(pts) - by_count;
+      clock_checked = static_cast<double>(pts) * 1e-6;
+      ls_n += 1;
+      ls_t += clock_checked;
+      ls_tt += clock_checked * clock_checked;
+      ls_o += clock_offset;
+      ls_to += clock_checked * clock_offset;
+      clock_max = std::max(clock_max, std::fabs(clock_offset));
+      if (ls_n > 0) {  // after the first frame, which may carry an encoder's priming samples
+        clock_lo = std::min(clock_lo, clock_offset);
+        clock_hi = std::max(clock_hi, clock_offset);
+      }
     }
+    in_samples += frame->nb_samples;
     const int cap = swr_get_out_samples(swr, frame ? frame->nb_samples : 0);
     out.resize(static_cast<std::size_t>(std::max(cap, 0)) * static_cast<std::size_t>(out_channels));
     std::uint8_t* dst[1] = {reinterpret_cast<std::uint8_t*>(out.data())};
@@ -144,6 +164,15 @@ struct AvReader::Impl {
 AvReader::AvReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 AvReader::~AvReader() = default;
 const AvInfo& AvReader::info() const noexcept { return impl_->info; }
+double AvReader::audio_drift_ms_per_hour() const noexcept {
+  const Impl& m = *impl_;
+  const double den = m.ls_n * m.ls_tt - m.ls_t * m.ls_t;
+  return den > 0 ? (m.ls_n * m.ls_to - m.ls_t * m.ls_o) / den / 1000.0 * 3600.0 : 0.0;  // µs/s -> ms/hour
+}
+double AvReader::audio_clock_max_offset_us() const noexcept { return impl_->clock_max; }
+double AvReader::audio_clock_range_us() const noexcept {
+  return impl_->clock_hi >= impl_->clock_lo ? impl_->clock_hi - impl_->clock_lo : 0.0;
+}
 
 Result<std::unique_ptr<AvReader>> AvReader::open(const std::string& path, const AvOptions& opt) {
   av_log_set_level(AV_LOG_QUIET);  // problems come back as Status values naming the file
@@ -178,6 +207,7 @@ Result<std::unique_ptr<AvReader>> AvReader::open(const std::string& path, const 
     if (Status s = m->open_decoder(m->astream, &m->adec, m->info.audio_codec); !s.is_ok()) return s;
     m->info.audio_rate = m->adec->sample_rate;
     m->info.audio_channels = m->adec->ch_layout.nb_channels;
+    m->info.audio_tick_us = av_q2d(m->fmt->streams[m->astream]->time_base) * 1e6;
     m->out_rate = opt.audio_rate > 0 ? opt.audio_rate : m->adec->sample_rate;
     m->out_channels = opt.audio_channels > 0 ? opt.audio_channels : m->adec->ch_layout.nb_channels;
   } else {

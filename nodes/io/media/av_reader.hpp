@@ -24,6 +24,7 @@ struct AvInfo {
   double fps = 0;  // nominal (average) frame rate
   std::string video_codec, audio_codec;
   int audio_rate = 0, audio_channels = 0;
+  double audio_tick_us = 0;  // one unit of the audio stream's time base
 };
 
 struct AvOptions {
@@ -45,6 +46,14 @@ class AvReader {
   // Errors name the file: missing, unreadable, no stream of a wanted kind, unsupported codec.
   static Result<std::unique_ptr<AvReader>> open(const std::string& path, const AvOptions& opt);
   const AvInfo& info() const noexcept;
+  // Audio clock check: each decoded audio frame's presentation time minus the time its first sample has
+  // by sample count. Drift is the least-squares slope of that offset over media time, in ms per hour
+  // (0 when the samples match the timestamps); the max is the largest |offset| (µs).
+  double audio_drift_ms_per_hour() const noexcept;
+  double audio_clock_max_offset_us() const noexcept;
+  // How far the offset wanders after the first audio frame (an encoder's priming frame may shift it
+  // once): the measure of accumulated drift, in µs.
+  double audio_clock_range_us() const noexcept;
 
   // Decodes until the next video frame or audio chunk. kVideo: `frame` and `video_ts` are set.
   // kAudio: `audio` holds the chunk's samples (interleaved), `audio_first_sample` its first sample
