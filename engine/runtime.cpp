@@ -95,7 +95,7 @@ struct TraceBuffer {
 };
 thread_local TraceBuffer* tls_trace = nullptr;
 thread_local int tls_inline_depth = 0;
-constexpr int kPublishBatch = 8;
+constexpr int kMaxPublishBatch = 8;
 constexpr std::int64_t kCheapTicks = 4096;  // ~1.5-2 µs of TSC ticks (4 µs where ticks are ns)
 // A worker's next task: the first consumer a node run on this worker makes ready runs here next, without
 // waking another worker (a hop between two sleeping workers costs an OS wake-up, ~7 µs on a VM).
@@ -126,6 +126,7 @@ struct NodeRt final : EmitSink {
   std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
   bool drained = false;          // held: its queues were drained when it was acquired (skip once)
   int unpublished = 0;           // replay: input sets handled since the last publish()
+  int publish_batch = 1;         // replay: publish every this many sets (a quarter of the smallest queue, <= 8)
   bool cheap_calls = false;      // the last timed call was short: time one call in 16
   std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
   // sources
@@ -456,7 +457,7 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   if (c->outs.empty() && entry != 0 && opt_.stats && timed) c->stats.latency_ns.record(monotonic_now_ns() - entry);
   // Replay favours throughput: consumers hear of a node's output once per few input sets (fewer
   // hand-offs); live and paced favour latency: at once.
-  if (live_ || ++c->unpublished >= kPublishBatch) publish(c);
+  if (live_ || ++c->unpublished >= c->publish_batch) publish(c);
 }
 
 void Runtime::handle_error(NodeRt* c, Status st, Timestamp t, const char* phase) {
@@ -558,7 +559,7 @@ void Runtime::source_loop(NodeRt* c) {
         break;
       }
     }
-    if (live_ || ++c->unpublished >= kPublishBatch) publish(c);
+    if (live_ || ++c->unpublished >= c->publish_batch) publish(c);
   }
   active_.fetch_add(1);  // the finish below may run consumers inline
   finish_node(c, true);
@@ -628,6 +629,11 @@ bool Runtime::build() {
     std::size_t consumers = 0;
     for (auto& t : c->targets) consumers += t.size();
     c->pending.reserve(consumers + 1);
+    std::int64_t min_cap = kMaxPublishBatch * 4;
+    for (auto& t : c->targets) {
+      for (Stream* s : t) min_cap = std::min(min_cap, s->capacity.load());
+    }
+    c->publish_batch = static_cast<int>(std::clamp<std::int64_t>(min_cap / 4, 1, kMaxPublishBatch));
     c->held.reserve(consumers + 1);
     c->popped_enq.reserve(c->sync.size() * 4 + 4);
     if (!c->gn.spec->is_source()) continue;

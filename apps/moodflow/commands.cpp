@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include "io/devices.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/runtime.hpp"
@@ -136,6 +137,12 @@ int cmd_nodes(const std::string& type) {
   out += "\nEvery node also takes: id, type, in = { input = \"node.output\" }, sync = \"exact|nearest|latest\",\n"
          "on_error = \"stop|drop\", inline = true|false.\n";
   std::fputs(out.c_str(), stdout);
+  return 0;
+}
+
+int cmd_devices() {
+  std::printf("Cameras (V4L2):\n%s\nAudio inputs (PortAudio):\n%s", io::list_cameras().c_str(),
+              io::list_audio_inputs().c_str());
   return 0;
 }
 

@@ -18,6 +18,7 @@ struct RunArgs {
 int cmd_run(const RunArgs& a);
 int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::string>& sets);
 int cmd_nodes(const std::string& type);
+int cmd_devices();
 int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out);
 
 }  // namespace moodflow::app

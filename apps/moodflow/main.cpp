@@ -33,6 +33,8 @@ int main(int argc, char** argv) {
   d->add_option("--set", dsets, "override, as for run")->type_name("KEY=VALUE");
   d->add_option("-o,--output", dout, "write to this file instead of stdout");
 
+  auto* dev = app.add_subcommand("devices", "List cameras (formats, sizes, rates) and audio inputs");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -43,5 +45,6 @@ int main(int argc, char** argv) {
   if (*v) return moodflow::app::cmd_validate(vgraphs, vsets);
   if (*n) return moodflow::app::cmd_nodes(type);
   if (*d) return moodflow::app::cmd_dot(dgraph, dsets, dout);
+  if (*dev) return moodflow::app::cmd_devices();
   return 2;
 }

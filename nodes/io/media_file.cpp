@@ -17,8 +17,8 @@ class MediaFile final : public Node {
   static constexpr Out<VideoFrame> kFrames{"frames", "decoded video frames at their presentation time"};
   static constexpr Out<AudioBlock> kAudio{"audio", "audio blocks stamped by sample count"};
   static constexpr Param<Path> kPath{"path", Required{}, "the media file"};
-  static constexpr Param<bool> kVideo{"video", true, "decode the video stream"};
-  static constexpr Param<bool> kAudioOn{"audio", true, "decode the audio stream"};
+  static constexpr Param<bool> kVideo{"decode_video", true, "decode the video stream"};
+  static constexpr Param<bool> kAudioOn{"decode_audio", true, "decode the audio stream"};
   static constexpr Param<std::int64_t> kRate{"sample_rate", 16000, Range{0, 384000}, "audio rate (Hz; 0: the file's)"};
   static constexpr Param<std::int64_t> kBlock{"block_frames", 320, Range{1, 1 << 20}, "samples per audio block"};
   static constexpr Param<bool> kMono{"mono", true, "mix audio down to one channel"};
@@ -31,7 +31,7 @@ class MediaFile final : public Node {
     media::AvOptions o;
     o.video = ctx.param(kVideo);
     o.audio = ctx.param(kAudioOn);
-    if (!o.video && !o.audio) return invalid_argument("nothing to decode: video and audio are both off");
+    if (!o.video && !o.audio) return invalid_argument("nothing to decode: decode_video and decode_audio are both false");
     o.audio_rate = static_cast<int>(ctx.param(kRate));
     o.audio_channels = ctx.param(kMono) ? 1 : 0;
     o.width = static_cast<int>(ctx.param(kWidth));

@@ -322,9 +322,12 @@ in = { in = "slow.out" }
   RunReport rep = run_graph(g, {});
   ASSERT_TRUE(rep.errors.empty());
   EXPECT_EQ(TestStore::get().records("sink").size(), 300u);
+  // Only the source is throttled (nothing ever blocks a worker): it stops while any queue downstream of
+  // it is full, and the node between can still empty its own full queue into the sink's, so a queue
+  // holds at most capacity x (its distance from the source) = 8 here.
   for (const auto& n : rep.stats.nodes) {
     EXPECT_EQ(n.dropped, 0u);
-    EXPECT_LE(n.max_queue_depth, 5) << n.id;
+    EXPECT_LE(n.max_queue_depth, n.id == "sink" ? 8 : 5) << n.id;
   }
   EXPECT_EQ(rep.stats.capacity_grows, 0u);
 }

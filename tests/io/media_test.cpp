@@ -74,7 +74,7 @@ Status drain(NodeHarness& h, int max_calls = 1'000'000) {
 }
 
 void expect_video_matches_ffprobe(const fs::path& f, const std::string& type) {
-  auto h = source(type, "path = \"" + f.string() + "\"" + (type == "media_file" ? "\naudio = false" : ""));
+  auto h = source(type, "path = \"" + f.string() + "\"" + (type == "media_file" ? "\ndecode_audio = false" : ""));
   ASSERT_TRUE(h);
   ASSERT_TRUE(drain(*h).is_end_of_stream());
   const auto want = ffprobe_video_pts(f);
@@ -374,7 +374,7 @@ TEST(AvSync, SkewAtAJoinIsWithinOneAudioBlock) {
     SCOPED_TRACE(video);
     const fs::path csv = fs::temp_directory_path() / "moodflow_skew.csv";
     std::string g = "[[node]]\nid = \"v\"\ntype = \"media_file\"\npath = \"" + video + "\"\n" +
-                    (wav.empty() ? "" : "audio = false\n[[node]]\nid = \"a\"\ntype = \"audio_file\"\npath = \"" + wav + "\"\n") +
+                    (wav.empty() ? "" : "decode_audio = false\n[[node]]\nid = \"a\"\ntype = \"audio_file\"\npath = \"" + wav + "\"\n") +
                     "[[node]]\nid = \"skew\"\ntype = \"av_skew\"\nquiet = true\ncsv = \"" + csv.string() +
                     "\"\nin = { video = \"v.frames\", audio = \"" + (wav.empty() ? "v" : "a") + ".audio\" }\n";
     RunReport rep = run_graph(graph(g), {});

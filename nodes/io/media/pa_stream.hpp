@@ -1,7 +1,6 @@
-// PortAudio (ALSA backend) devices for the microphone and monitoring nodes, engine-free: a refcounted
-// session, device lookup, a capture stream whose blocks are stamped by sample count on CLOCK_MONOTONIC,
-// and a playback stream. open() allocates and may fail; read_block()/write() allocate nothing and are
-// called by one thread at a time per stream. PaSession is thread-safe.
+// PortAudio (ALSA) devices, engine-free: a refcounted session, device lookup, a capture stream stamped by
+// sample count on CLOCK_MONOTONIC, a playback stream. open() allocates and may fail; read_block()/write()
+// allocate nothing, one thread at a time per stream. PaSession is thread-safe.
 #pragma once
 
 #include <cstdint>

@@ -83,7 +83,8 @@ std::vector<std::uint32_t> capture_fourccs(V4l2Sys& sys, int fd) {
   return out;
 }
 
-void enumerate_rates(V4l2Sys& sys, int fd, std::uint32_t fourcc, std::uint32_t w, std::uint32_t h, V4l2FrameSize& size) {
+void enumerate_rates(V4l2Sys& sys, int fd, std::uint32_t fourcc, std::uint32_t w, std::uint32_t h,
+                     V4l2FrameSize& size) {
   for (std::uint32_t i = 0; i < kMaxEnum; ++i) {
     v4l2_frmivalenum v{};
     v.index = i;
@@ -547,8 +548,9 @@ std::string describe_camera(const V4l2Device& device) {
   const auto formats = device.formats();
   if (formats.empty()) out += "  no capture formats listed by the driver\n";
   for (const auto& f : formats) {
-    out += fmt::format("  {} ({}{}){}\n", fourcc_to_string(f.fourcc), f.description,
-                       f.emulated ? ", emulated by libv4l" : "", decodable(f.fourcc) ? "" : " - not decoded by moodflow");
+    out +=
+        fmt::format("  {} ({}{}){}\n", fourcc_to_string(f.fourcc), f.description,
+                    f.emulated ? ", emulated by libv4l" : "", decodable(f.fourcc) ? "" : " - not decoded by moodflow");
     for (const auto& sz : f.sizes) out += "    " + describe_size(sz) + "\n";
   }
   return out;
