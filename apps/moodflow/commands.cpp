@@ -132,7 +132,7 @@ int cmd_nodes(const std::string& type) {
   if (s->params.empty()) out += "  (none)\n";
   for (const auto& p : s->params) {
     out += fmt::format("  {:<16} {:<12} default {:<12} {:<22} {}\n", p.name, to_string(p.type), p.default_text(),
-                       p.constraint().empty() ? "" : "range " + p.constraint(), p.doc);
+                       p.constraint().empty() ? "" : (p.type == ParamType::kChoice ? "one of " : "range ") + p.constraint(), p.doc);
   }
   out += "\nEvery node also takes: id, type, in = { input = \"node.output\" }, sync = \"exact|nearest|latest\",\n"
          "on_error = \"stop|drop\", inline = true|false.\n";

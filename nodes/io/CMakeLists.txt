@@ -27,6 +27,6 @@ moodflow_add_nodes(
   video_file.cpp
 )
 
-# Device nodes, each with its own list of files and libraries.
-include(${CMAKE_CURRENT_SOURCE_DIR}/v4l2.cmake OPTIONAL)
-include(${CMAKE_CURRENT_SOURCE_DIR}/portaudio.cmake OPTIONAL)
+# Device nodes, each family with its own files and libraries.
+include(${CMAKE_CURRENT_SOURCE_DIR}/v4l2.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/portaudio.cmake)
