@@ -419,3 +419,38 @@ TEST(AvSync, AudioSampleClockDoesNotDriftFromTheContainerTimestamps) {
 
 }  // namespace
 }  // namespace moodflow
+
+namespace moodflow {
+namespace {
+
+// Ctrl-C during a paced recording: the command drains and closes the recorder, so the video, the WAV
+// and the timeline agree with each other and other tools read them, up to the last frame recorded.
+TEST(Recorder, FilesAreCompleteAfterCtrlC) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  const fs::path dir = fs::temp_directory_path() / "moodflow_rec_sigint";
+  fs::remove_all(dir);
+  const fs::path g = fs::temp_directory_path() / "moodflow_rec_sigint.toml";
+  std::ofstream(g) << "mode = \"paced\"\n[[node]]\nid = \"in\"\ntype = \"media_file\"\npath = \""
+                   << test::fixture("media/crema1001_neu.mp4").string()
+                   << "\"\n[[node]]\nid = \"rec\"\ntype = \"recorder\"\ndir = \"" << dir.string()
+                   << "\"\nin = { video = \"in.frames\", audio = \"in.audio\" }\n";
+  const std::string cmd = std::string(MOODFLOW_BINARY) + " run '" + g.string() + "' > /dev/null 2>&1 & pid=$!; "
+                          "sleep 0.6; kill -INT $pid; wait $pid; echo $?";
+  const int rc = std::atoi(sh(cmd).c_str());
+  EXPECT_EQ(rc, 130);  // interrupted, drained, closed
+  std::ifstream tl(dir / "timeline.csv");
+  std::string line;
+  long video_rows = 0, audio_frames = 0;
+  while (std::getline(tl, line)) {
+    if (line.rfind("video,", 0) == 0) video_rows++;
+    if (line.rfind("audio,", 0) == 0) audio_frames += std::atol(line.substr(line.rfind(',') + 1).c_str());
+  }
+  ASSERT_GT(video_rows, 5);
+  EXPECT_LT(video_rows, 36);  // stopped before the end of the 1.2 s clip
+  EXPECT_EQ(static_cast<long>(ffprobe_video_pts(dir / "video.mkv").size()), video_rows);
+  const long wav_frames = std::atol(sh("soxi -s '" + (dir / "audio.wav").string() + "'").c_str());
+  EXPECT_EQ(wav_frames, audio_frames);
+}
+
+}  // namespace
+}  // namespace moodflow

@@ -13,6 +13,8 @@ Result<std::unique_ptr<WavWriter>> WavWriter::open(const std::string& path, int 
   SF_INFO info{};
   info.samplerate = rate;
   info.channels = channels;
+  // Plain WAVE_FORMAT_IEEE_FLOAT / PCM headers (what ffmpeg and most tools expect; sox 14.4 warns about a
+  // missing fmt extension on any float WAV, extensible or not, and reads it correctly).
   info.format = SF_FORMAT_WAV | (float32 ? SF_FORMAT_FLOAT : SF_FORMAT_PCM_16);
   SNDFILE* f = sf_open(path.c_str(), SFM_WRITE, &info);
   if (f == nullptr) return io_error(fmt::format("{}: cannot write: {}", path, sf_strerror(nullptr)));
