@@ -2,3 +2,4 @@
 # moodflow_add_nodes(file.cpp ...). A new node is one new file plus one name there.
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(tracking)

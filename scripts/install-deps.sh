@@ -17,6 +17,8 @@ packages=(
   libsndfile1-dev libsamplerate0-dev portaudio19-dev libasound2-dev libturbojpeg0-dev linux-libc-dev
   # independent references used by the tests (ffprobe) and fixture tools
   ffmpeg sox bc
+  # tracking: dlib (HOG face detector, 68-point shape predictor model: iBUG 300-W, non-commercial use)
+  libdlib-dev libdlib-data
   # tests and benches
   libgtest-dev libgmock-dev libbenchmark-dev python3
 )

@@ -27,6 +27,7 @@ target_link_libraries(engine_tests PRIVATE moodflow_nodes moodflow_engine GTest:
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine)
 
 add_subdirectory(io)
+add_subdirectory(tracking)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

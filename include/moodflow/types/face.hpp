@@ -1,0 +1,37 @@
+// Face packet types that cross capabilities: what the tracker sees in one frame, and head pose. Plain
+// structs (std types only). Landmarks are the 68 iBUG/dlib points in image pixels, x then y per point.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "moodflow/packet.hpp"
+
+namespace moodflow {
+
+inline constexpr int kLandmarks = 68;
+
+struct HeadPose {
+  bool valid = false;
+  double pitch_deg = 0, yaw_deg = 0, roll_deg = 0;  // about x (nod), y (turn), z (tilt)
+  double tx = 0, ty = 0, tz = 0;                    // translation (mm, camera frame)
+};
+
+struct FaceObservation {
+  bool success = false;      // a face was found and tracked in this frame
+  float confidence = 0;      // 0..1
+  std::array<float, 2 * kLandmarks> landmarks{};  // x0, y0, x1, y1, ... (image pixels)
+  std::array<float, 4> box{};                     // x, y, width, height of the face (pixels)
+  HeadPose pose;
+  std::int64_t frame_index = 0;  // the source frame it came from
+  bool detected = false;         // true: found by the detector this frame; false: tracked from the last one
+  // The facial configuration of the paper (§3.1): shape parameters b_s, texture parameters b_g and
+  // y = [B_s b_s ; b_g]; empty until a performer model is loaded.
+  std::vector<float> b_s, b_g, y;
+};
+
+}  // namespace moodflow
+
+MOODFLOW_PACKET_TYPE(moodflow::FaceObservation, "FaceObservation");
+MOODFLOW_PACKET_TYPE(moodflow::HeadPose, "HeadPose");

@@ -1,0 +1,56 @@
+// Face detection and 68-point landmarks for one frame: dlib's HOG face detector (or an OpenCV Haar
+// cascade) finds a face when there is none to track; dlib's shape predictor (an ensemble of regression
+// trees, Kazemi & Sullivan 2014) places the 68 iBUG points. Between detections the face box follows the
+// last landmarks. Engine-free (OpenCV + dlib; dlib stays inside the .cpp). One thread at a time; buffers
+// are reused.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "moodflow/status.hpp"
+
+namespace moodflow::face {
+
+struct DetectorOptions {
+  std::string predictor_path = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
+  std::string detector = "hog";  // hog | haar
+  std::string haar_path = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
+  double detect_scale = 0.5;       // the detector runs on the frame scaled by this (speed)
+  double min_face_fraction = 0.1;  // faces smaller than this fraction of the frame height are ignored
+  double lost_below = 0.25;        // a tracked shape whose fit score falls below this is lost
+  int redetect_every = 0;          // also re-detect on the whole frame every N frames (0: only when lost)
+  int verify_every = 1;            // look for the face again around the track every N frames (0: never)
+  double min_texture = 6.0;        // gray-level std-dev below which the tracked region is not a face
+};
+
+struct LandmarkResult {
+  bool found = false;
+  bool detected = false;  // came from the detector this frame (false: tracked)
+  float confidence = 0;
+  std::array<float, 136> points{};  // x0, y0, ... x67, y67
+  cv::Rect2f box;
+};
+
+class LandmarkDetector {
+ public:
+  ~LandmarkDetector();
+  LandmarkDetector(const LandmarkDetector&) = delete;
+  LandmarkDetector& operator=(const LandmarkDetector&) = delete;
+  // Errors name the model file (missing, unreadable, not a 68-point predictor).
+  static Result<std::unique_ptr<LandmarkDetector>> create(const DetectorOptions& opt);
+
+  // `gray` is the frame as 8-bit gray. Picks the face nearest the last track when several are found.
+  LandmarkResult process(const cv::Mat& gray);
+  void reset();
+
+ private:
+  struct Impl;
+  explicit LandmarkDetector(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace moodflow::face

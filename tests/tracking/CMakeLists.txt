@@ -1,0 +1,9 @@
+# Tracking tests: the dlib tracker against independent reference landmarks, the landmark CSV readers;
+# the engine-free face math library's tests come from face.cmake.
+add_executable(tracking_tests tracking_test.cpp)
+target_include_directories(tracking_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/nodes)
+target_compile_definitions(tracking_tests PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(tracking_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
+gtest_discover_tests(tracking_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS tracking)
+
+include(${CMAKE_CURRENT_SOURCE_DIR}/face.cmake OPTIONAL)
