@@ -217,6 +217,7 @@ class Runtime {
   // is drained first, keeping order.
   bool try_hold(NodeRt* producer, NodeRt* c) {
     if (std::find(producer->held.begin(), producer->held.end(), c) != producer->held.end()) return true;
+    if (live_ && !can_inline(c)) return false;  // live: a worker-run consumer is woken through its queue
     int expected = 0;
     if (!c->state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) return false;
     drain(c);
