@@ -9,7 +9,8 @@ target_include_directories(moodflow_landmarks PUBLIC ${PROJECT_SOURCE_DIR}/inclu
 target_link_libraries(moodflow_landmarks PUBLIC ${OpenCV_LIBS} PRIVATE dlib::dlib fmt::fmt)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_landmarks)
 
-include(${CMAKE_CURRENT_SOURCE_DIR}/face/face.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/face/face.cmake)
+target_link_libraries(moodflow_nodes PUBLIC moodflow_face)
 
 moodflow_add_nodes(
   face_tracker.cpp

@@ -6,4 +6,4 @@ target_compile_definitions(tracking_tests PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT
 target_link_libraries(tracking_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
 gtest_discover_tests(tracking_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS tracking)
 
-include(${CMAKE_CURRENT_SOURCE_DIR}/face.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/face.cmake)
