@@ -1,15 +1,18 @@
 // face_tracker: per frame, 68 facial landmarks (dlib's shape predictor) on the face found by a detector
 // (dlib HOG or an OpenCV Haar cascade) at the start and whenever the track is lost, and followed from the
-// last landmarks otherwise (paper §3.1). A frame without a face emits success = false (the stream goes
-// on, joins downstream never stall); a face that returns is re-acquired on the next frame. Allocates
-// nothing per frame once warm (the model's own scratch aside).
+// last landmarks otherwise (paper §3.1); optionally smoothed by a One Euro filter (Casiez et al. 2012),
+// and the head pose from the landmarks and a generic 3-D face (solvePnP). A frame without a face emits
+// success = false (the stream goes on, joins downstream never stall); a face that returns is re-acquired
+// on the next frame. Allocates nothing per frame once warm (dlib's and solvePnP's own scratch aside).
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
 #include "common/frame_mat.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
+#include "tracking/face/head_pose.hpp"
 #include "tracking/face/landmark_detector.hpp"
+#include "tracking/face/one_euro.hpp"
 
 namespace moodflow {
 
@@ -18,7 +21,8 @@ class FaceTracker final : public Node {
   static constexpr std::string_view kDoc =
       "68 facial landmarks per frame (dlib), detecting the face when it is not being tracked.";
   static constexpr In<VideoFrame> kFrames{"frames", "video frames"};
-  static constexpr Out<FaceObservation> kFace{"face", "landmarks, box, success and confidence per frame"};
+  static constexpr Out<FaceObservation> kFace{"face", "landmarks, box, success, confidence and head pose per frame"};
+  static constexpr Out<HeadPose> kPose{"pose", "head pose (pitch/yaw/roll in degrees, translation in mm); valid = false without a face"};
   static constexpr Param<Path> kModel{"model", "/usr/share/dlib/shape_predictor_68_face_landmarks.dat",
                                       "dlib 68-point shape predictor (iBUG 300-W training data: non-commercial use)"};
   static constexpr Param<Choice> kDetector{"detector", "hog", "hog|haar", "face detector: dlib HOG or OpenCV Haar cascade"};
@@ -28,7 +32,14 @@ class FaceTracker final : public Node {
   static constexpr Param<std::int64_t> kVerify{"verify_every", 1, Range{0, 100000},
                                                "look for the face again around the track every N frames (re-anchors, notices loss)"};
   static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128}, "gray std-dev below which a tracked region is not a face"};
-  MOODFLOW_NODE_SPEC(kFrames, kFace, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture);
+  static constexpr Param<bool> kFilter{"filter", true, "smooth the landmarks with a One Euro filter"};
+  static constexpr Param<double> kMinCutoff{"min_cutoff", 3.0, Range{0.01, 100},
+                                            "One Euro cutoff at rest (Hz): lag at rest = 1 / (2 pi min_cutoff), 53 ms at 3 Hz"};
+  static constexpr Param<double> kBeta{"beta", 0.05, Range{0, 100}, "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
+  static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100}, "One Euro cutoff of the speed estimate (Hz)"};
+  static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
+  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture, kFilter,
+                     kMinCutoff, kBeta, kDCutoff, kFocal);
 
   Status open(OpenContext& ctx) override {
     face::DetectorOptions o;
@@ -42,6 +53,15 @@ class FaceTracker final : public Node {
     auto d = face::LandmarkDetector::create(o);
     if (!d) return d.status();
     detector_ = std::move(*d);
+    filter_on_ = ctx.param(kFilter);
+    face::OneEuroParams fp;
+    fp.min_cutoff_hz = ctx.param(kMinCutoff);
+    fp.beta = ctx.param(kBeta);
+    fp.d_cutoff_hz = ctx.param(kDCutoff);
+    filter_.set_params(fp);
+    focal_ = ctx.param(kFocal);
+    pts_.resize(kLandmarks, 2);
+    raw_.resize(2 * kLandmarks);
     return Status::ok();
   }
 
@@ -63,6 +83,35 @@ class FaceTracker final : public Node {
     w->box = {r.box.x, r.box.y, r.box.width, r.box.height};
     w->frame_index = f->index;
     w->pose = HeadPose{};
+    if (!r.found) {
+      filter_.reset();  // a face that comes back starts fresh, without lag from where it was
+      pose_.reset();
+    } else {
+      if (filter_on_) {
+        for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = r.points[static_cast<std::size_t>(i)];
+        const Eigen::VectorXd& sm = filter_.filter(ts::to_seconds(ctx.timestamp()), raw_);
+        for (int i = 0; i < 2 * kLandmarks; ++i) w->landmarks[static_cast<std::size_t>(i)] = static_cast<float>(sm[i]);
+      }
+      if (f->width != width_ || f->height != height_) {
+        width_ = f->width;
+        height_ = f->height;
+        auto in = face::CameraIntrinsics::for_image(width_, height_);
+        if (focal_ > 0) in.fx = in.fy = focal_;
+        pose_.set_intrinsics(in);
+        pose_.reset();
+      }
+      for (int i = 0; i < kLandmarks; ++i) {
+        pts_(i, 0) = w->landmarks[static_cast<std::size_t>(2 * i)];
+        pts_(i, 1) = w->landmarks[static_cast<std::size_t>(2 * i + 1)];
+      }
+      if (auto p = pose_.estimate(pts_)) {
+        w->pose = HeadPose{true, p->pitch_deg, p->yaw_deg, p->roll_deg, p->translation_mm.x(), p->translation_mm.y(),
+                           p->translation_mm.z()};
+      }
+    }
+    auto pw = pose_pool_.acquire();
+    *pw = w->pose;
+    ctx.emit(kPose, std::move(pw));
     w->b_s.clear();
     w->b_g.clear();
     w->y.clear();
@@ -72,8 +121,16 @@ class FaceTracker final : public Node {
 
  private:
   std::unique_ptr<face::LandmarkDetector> detector_;
+  face::OneEuroFilter filter_;
+  face::HeadPoseEstimator pose_;
+  bool filter_on_ = true;
+  double focal_ = 0;
+  int width_ = 0, height_ = 0;
+  face::Points2 pts_;
+  Eigen::VectorXd raw_;
   cv::Mat gray_;
   PacketPool<FaceObservation> pool_;
+  PacketPool<HeadPose> pose_pool_;
 };
 
 MOODFLOW_REGISTER_NODE(face_tracker, FaceTracker);

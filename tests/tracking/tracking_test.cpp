@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -77,7 +78,8 @@ ClipScore score(const std::vector<Packet>& faces, const face::LandmarkFile& ref)
 // Checks every clip: coverage >= 99% always; mean error <= `per_clip` for every clip, and the median clip
 // <= 5%.
 void check_clips(const std::string& video_dir, const std::string& ref_dir, const std::string& ext, double per_clip,
-                 const std::string& params = std::getenv("MOODFLOW_TRACKER_PARAMS") ? std::getenv("MOODFLOW_TRACKER_PARAMS") : "") {
+                 const std::string& params = std::getenv("MOODFLOW_TRACKER_PARAMS") ? std::getenv("MOODFLOW_TRACKER_PARAMS")
+                                                                                      : "filter = false") {
   std::vector<double> errors;
   const fs::path vd = test::shared_data_dir() / video_dir, rd = test::shared_data_dir() / ref_dir;
   int clips = 0;
@@ -175,6 +177,56 @@ TEST(LandmarkCsv, ReadsOpenFaceAndFaceApiAndRejectsNonFiniteValues) {
   ASSERT_TRUE(fa) << fa.status().message();
   EXPECT_EQ(fa->format, face::LandmarkFormat::kFaceApi);
   EXPECT_EQ(fa->rows.size(), 61u);
+}
+
+}  // namespace
+}  // namespace moodflow
+
+namespace moodflow {
+namespace {
+
+// Head pose from the tracked landmarks against MEAD's per-frame pose from a 3-D face reconstruction (an
+// independent estimate): the angles move together.
+TEST(FaceTracker, HeadPoseFollowsAnIndependent3dmmEstimate) {
+  MOODFLOW_SHARED_DATA(dir, "mead/M030/video");
+  std::vector<std::array<double, 3>> a, b;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const fs::path ref = test::shared_data_dir() / "mead/M030/headpose_3dmm" / (e.path().stem().string() + ".csv");
+    if (e.path().extension() != ".mp4" || !fs::exists(ref)) continue;
+    const auto faces = track(decode(e.path()));
+    std::ifstream f(ref);
+    std::string line;
+    std::getline(f, line);
+    while (std::getline(f, line)) {
+      long frame = 0;
+      double t = 0, p = 0, y = 0, r = 0;
+      if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%lf,%lf", &frame, &t, &p, &y, &r) != 5) continue;
+      if (frame < 0 || frame >= static_cast<long>(faces.size())) continue;
+      const auto& o = faces[static_cast<std::size_t>(frame)].get<FaceObservation>();
+      if (!o.pose.valid) continue;
+      a.push_back({o.pose.pitch_deg, o.pose.yaw_deg, o.pose.roll_deg});
+      b.push_back({p, y, r});
+    }
+  }
+  ASSERT_GT(a.size(), 50u);
+  for (int k = 0; k < 3; ++k) {
+    double ma = 0, mb = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      ma += a[i][k];
+      mb += b[i][k];
+    }
+    ma /= a.size();
+    mb /= b.size();
+    double sab = 0, saa = 0, sbb = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      sab += (a[i][k] - ma) * (b[i][k] - mb);
+      saa += (a[i][k] - ma) * (a[i][k] - ma);
+      sbb += (b[i][k] - mb) * (b[i][k] - mb);
+    }
+    const double corr = sab / std::sqrt(saa * sbb);
+    std::printf("head pose vs 3DMM, %s: r = %.2f\n", k == 0 ? "pitch" : k == 1 ? "yaw" : "roll", corr);
+    EXPECT_GT(corr, 0.6) << "angle " << k;
+  }
 }
 
 }  // namespace
