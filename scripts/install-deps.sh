@@ -18,7 +18,7 @@ packages=(
   # independent references used by the tests (ffprobe) and fixture tools
   ffmpeg sox bc
   # tracking: dlib (HOG face detector, 68-point shape predictor model: iBUG 300-W, non-commercial use)
-  libdlib-dev libdlib-data
+  libdlib-dev libdlib-data libblas-dev liblapack-dev libjpeg-dev zlib1g-dev
   # tests and benches
   libgtest-dev libgmock-dev libbenchmark-dev python3
 )
