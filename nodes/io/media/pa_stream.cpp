@@ -297,35 +297,51 @@ std::int64_t frames_lost_in_overflow(std::int64_t observed_ns, std::int64_t pred
   return 2 * lost >= block_frames ? lost : 0;
 }
 
+// ---- device choice, shared by capture and playback ----
+
+namespace {
+// Checks the format, finds the device for `config.device` in direction `dir` and checks its channel
+// count; returns its index (and fills `device`), or -1 with `error` set.
+template <class Config>
+int choose_device(PaSession& session, const Config& config, AudioDirection dir, AudioDeviceInfo& device,
+                  std::string& error, bool* device_missing) {
+  const bool in = dir == AudioDirection::kInput;
+  if (device_missing != nullptr) *device_missing = false;
+  if (config.sample_rate <= 0 || config.channels <= 0 || config.block_frames <= 0) {
+    error = fmt::format("bad {} format: {} Hz, {} channel(s), {} frames per block", in ? "capture" : "playback",
+                        config.sample_rate, config.channels, config.block_frames);
+    return -1;
+  }
+  if (!session.ok()) {
+    error = session.error();
+    return -1;
+  }
+  const auto devices = session.devices();
+  const int idx = find_device(devices, config.device, dir, error);
+  if (idx < 0) {
+    if (device_missing != nullptr) *device_missing = true;
+    return -1;
+  }
+  device = *std::find_if(devices.begin(), devices.end(), [&](const auto& d) { return d.index == idx; });
+  const int have = in ? device.max_input_channels : device.max_output_channels;
+  if (config.channels > have) {
+    error = fmt::format("audio {0} '{1}' has {2} {0} channel(s); {3} requested", in ? "input" : "output", device.name,
+                        have, config.channels);
+    return -1;
+  }
+  return idx;
+}
+}  // namespace
+
 // ---- capture ----
 
 std::unique_ptr<CaptureStream> CaptureStream::open(const CaptureConfig& config, std::string& error,
                                                    bool* device_missing) {
-  if (device_missing != nullptr) *device_missing = false;
-  if (config.sample_rate <= 0 || config.channels <= 0 || config.block_frames <= 0) {
-    error = fmt::format("bad capture format: {} Hz, {} channel(s), {} frames per block", config.sample_rate,
-                        config.channels, config.block_frames);
-    return nullptr;
-  }
   std::unique_ptr<CaptureStream> s(new CaptureStream());
-  if (!s->session_.ok()) {
-    error = s->session_.error();
-    return nullptr;
-  }
+  const int idx = choose_device(s->session_, config, AudioDirection::kInput, s->device_, error, device_missing);
+  if (idx < 0) return nullptr;
   s->config_ = config;
-  const auto devices = s->session_.devices();
-  const int idx = find_device(devices, config.device, AudioDirection::kInput, error);
-  if (idx < 0) {
-    if (device_missing != nullptr) *device_missing = true;
-    return nullptr;
-  }
-  s->device_ = *std::find_if(devices.begin(), devices.end(), [&](const auto& d) { return d.index == idx; });
   const AudioDeviceInfo& d = s->device_;
-  if (config.channels > d.max_input_channels) {
-    error = fmt::format("audio input '{}' has {} input channel(s); {} requested", d.name, d.max_input_channels,
-                        config.channels);
-    return nullptr;
-  }
   PaStreamParameters p{};
   p.device = idx;
   p.channelCount = config.channels;
@@ -475,31 +491,11 @@ ReadStatus CaptureStream::read_block(float* out, CaptureBlock& block, std::strin
 
 std::unique_ptr<PlaybackStream> PlaybackStream::open(const PlaybackConfig& config, std::string& error,
                                                      bool* device_missing) {
-  if (device_missing != nullptr) *device_missing = false;
-  if (config.sample_rate <= 0 || config.channels <= 0 || config.block_frames <= 0) {
-    error = fmt::format("bad playback format: {} Hz, {} channel(s), {} frames per block", config.sample_rate,
-                        config.channels, config.block_frames);
-    return nullptr;
-  }
   std::unique_ptr<PlaybackStream> s(new PlaybackStream());
-  if (!s->session_.ok()) {
-    error = s->session_.error();
-    return nullptr;
-  }
+  const int idx = choose_device(s->session_, config, AudioDirection::kOutput, s->device_, error, device_missing);
+  if (idx < 0) return nullptr;
   s->config_ = config;
-  const auto devices = s->session_.devices();
-  const int idx = find_device(devices, config.device, AudioDirection::kOutput, error);
-  if (idx < 0) {
-    if (device_missing != nullptr) *device_missing = true;
-    return nullptr;
-  }
-  s->device_ = *std::find_if(devices.begin(), devices.end(), [&](const auto& d) { return d.index == idx; });
   const AudioDeviceInfo& d = s->device_;
-  if (config.channels > d.max_output_channels) {
-    error = fmt::format("audio output '{}' has {} output channel(s); {} requested", d.name, d.max_output_channels,
-                        config.channels);
-    return nullptr;
-  }
   PaStreamParameters p{};
   p.device = idx;
   p.channelCount = config.channels;
