@@ -66,6 +66,8 @@ Status NodeHarness::open() {
   std::vector<bool> conn;
   for (const auto& s : impl_->sync) conn.push_back(s.connected);
   oc.set_connected(std::move(conn));
+  // Every output is captured by the harness, so every output counts as connected.
+  oc.set_outputs_connected(std::vector<bool>(impl_->spec.outputs.size(), true));
   return impl_->node->open(oc);
 }
 

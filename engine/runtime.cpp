@@ -669,6 +669,9 @@ void Runtime::open_all() {
       std::vector<bool> conn;
       for (const auto& s : c->sync) conn.push_back(s.connected);
       oc.set_connected(std::move(conn));
+      std::vector<bool> out_conn;
+      for (const auto& t : c->targets) out_conn.push_back(!t.empty());
+      oc.set_outputs_connected(std::move(out_conn));
       st = c->node->open(oc);
     } catch (const std::exception& e) {
       st = internal_error(fmt::format("exception: {}", e.what()));

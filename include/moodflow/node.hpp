@@ -168,6 +168,13 @@ class OpenContext {
     return i >= 0 && static_cast<std::size_t>(i) < connected_.size() && connected_[static_cast<std::size_t>(i)];
   }
   void set_connected(std::vector<bool> c) { connected_ = std::move(c); }
+  // Does anything consume this output? (A node may skip work for an output nobody reads.)
+  template <class T>
+  bool connected(const Out<T>& p) const noexcept {
+    const int i = spec_.output_index(&p);
+    return i >= 0 && static_cast<std::size_t>(i) < out_connected_.size() && out_connected_[static_cast<std::size_t>(i)];
+  }
+  void set_outputs_connected(std::vector<bool> c) { out_connected_ = std::move(c); }
 
  private:
   const NodeSpec& spec_;
@@ -176,6 +183,7 @@ class OpenContext {
   RunMode mode_;
   std::string graph_dir_;
   std::vector<bool> connected_;
+  std::vector<bool> out_connected_;
 };
 
 // Where emitted packets go: the runtime's edges, or a test harness's buffers.

@@ -3,7 +3,10 @@
 // last landmarks otherwise (paper §3.1); optionally smoothed by a One Euro filter (Casiez et al. 2012),
 // and the head pose from the landmarks and a generic 3-D face (solvePnP). A frame without a face emits
 // success = false (the stream goes on, joins downstream never stall); a face that returns is re-acquired
-// on the next frame. Allocates nothing per frame once warm (dlib's and solvePnP's own scratch aside).
+// on the next frame. With a performer bundle (`performer`), also the facial configuration of paper §3.1:
+// b_s (Eq. 1, the shape aligned to the performer's mean by similarity Procrustes), b_g (Eq. 2, the gray-
+// normalised shape-free texture) and y = [B_s b_s ; b_g] (Eq. 3), and optionally the shape-free patch as video.
+// Allocates nothing per frame once warm (dlib's and solvePnP's own scratch aside).
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
@@ -13,13 +16,15 @@
 #include "tracking/face/head_pose.hpp"
 #include "tracking/face/landmark_detector.hpp"
 #include "tracking/face/one_euro.hpp"
+#include "tracking/face/performer.hpp"
 
 namespace moodflow {
 
 class FaceTracker final : public Node {
  public:
   static constexpr std::string_view kDoc =
-      "68 facial landmarks per frame (dlib), detecting the face when it is not being tracked.";
+      "68 facial landmarks per frame (dlib), detecting the face when it is not being tracked; with a performer "
+      "bundle also b_s, b_g and y (paper Eq. 1-3).";
   static constexpr In<VideoFrame> kFrames{"frames", "video frames"};
   static constexpr Out<FaceObservation> kFace{"face", "landmarks, box, success, confidence and head pose per frame"};
   static constexpr Out<HeadPose> kPose{"pose", "head pose (pitch/yaw/roll in degrees, translation in mm); valid = false without a face"};
@@ -37,9 +42,11 @@ class FaceTracker final : public Node {
                                             "One Euro cutoff at rest (Hz): lag at rest = 1 / (2 pi min_cutoff), 53 ms at 3 Hz"};
   static constexpr Param<double> kBeta{"beta", 0.05, Range{0, 100}, "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
   static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100}, "One Euro cutoff of the speed estimate (Hz)"};
+  static constexpr Out<VideoFrame> kPatch{"patch", "the shape-free texture patch (gray, 128 + 42 x normalised gray; black without a face); silent without a performer"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
-  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture, kFilter,
-                     kMinCutoff, kBeta, kDCutoff, kFocal);
+  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
+  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture,
+                     kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer);
 
   Status open(OpenContext& ctx) override {
     face::DetectorOptions o;
@@ -60,6 +67,16 @@ class FaceTracker final : public Node {
     fp.d_cutoff_hz = ctx.param(kDCutoff);
     filter_.set_params(fp);
     focal_ = ctx.param(kFocal);
+    if (const std::string& b = ctx.param(kPerformer); !b.empty()) {
+      auto m = face::PerformerModel::load(b);
+      if (!m) return m.status();
+      if (m->landmarks() != kLandmarks) {
+        return invalid_argument(fmt::format("performer bundle '{}' has {} landmarks, the tracker gives {}", b,
+                                            m->landmarks(), kLandmarks));
+      }
+      performer_ = std::make_unique<face::PerformerModel>(std::move(*m));
+    }
+    emit_patch_ = performer_ != nullptr && ctx.connected(kPatch);
     pts_.resize(kLandmarks, 2);
     raw_.resize(2 * kLandmarks);
     return Status::ok();
@@ -115,6 +132,36 @@ class FaceTracker final : public Node {
     w->b_s.clear();
     w->b_g.clear();
     w->y.clear();
+    if (performer_ != nullptr && r.found) {
+      if (Status st = performer_->configure(gray_, pts_, ws_, cfg_); !st.is_ok()) return st;
+      w->b_s.assign(cfg_.b_s.data(), cfg_.b_s.data() + cfg_.b_s.size());
+      w->b_g.assign(cfg_.b_g.data(), cfg_.b_g.data() + cfg_.b_g.size());
+      w->y.assign(cfg_.y.data(), cfg_.y.data() + cfg_.y.size());
+    }
+    if (emit_patch_) {
+      auto pf = patch_pool_.acquire();
+      const int pwid = performer_->warp().width(), ph = performer_->warp().height();
+      pf->width = pwid;
+      pf->height = ph;
+      pf->stride = pwid;
+      pf->format = PixelFormat::kGray8;
+      pf->index = f->index;
+      pf->capture_ns = f->capture_ns;
+      pf->pixels.resize(static_cast<std::size_t>(pwid) * static_cast<std::size_t>(ph));
+      if (r.found) {
+        for (int yy = 0; yy < ph; ++yy) {
+          const float* src = ws_.patch.ptr<float>(yy);
+          for (int xx = 0; xx < pwid; ++xx) {
+            const float v = 128.0f + 42.0f * src[xx];
+            pf->pixels[static_cast<std::size_t>(yy * pwid + xx)] =
+                static_cast<std::uint8_t>(std::clamp(v, 0.0f, 255.0f) + 0.5f);
+          }
+        }
+      } else {
+        std::fill(pf->pixels.begin(), pf->pixels.end(), std::uint8_t{0});
+      }
+      ctx.emit(kPatch, std::move(pf));
+    }
     ctx.emit(kFace, std::move(w));
     return Status::ok();
   }
@@ -129,7 +176,12 @@ class FaceTracker final : public Node {
   face::Points2 pts_;
   Eigen::VectorXd raw_;
   cv::Mat gray_;
+  std::unique_ptr<face::PerformerModel> performer_;
+  face::PerformerModel::Workspace ws_;
+  face::FaceConfiguration cfg_;
+  bool emit_patch_ = false;
   PacketPool<FaceObservation> pool_;
+  PacketPool<VideoFrame> patch_pool_;
   PacketPool<HeadPose> pose_pool_;
 };
 

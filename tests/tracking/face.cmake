@@ -2,6 +2,7 @@
 # (or tests/tracking/CMakeLists.txt) after GoogleTest is found and nodes/tracking/face/face.cmake is included.
 add_executable(face_math_tests
   ${CMAKE_CURRENT_LIST_DIR}/face_math_test.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/performer_test.cpp
   ${CMAKE_CURRENT_LIST_DIR}/alloc_counter.cpp
 )
 target_include_directories(face_math_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)

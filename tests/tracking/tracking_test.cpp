@@ -4,6 +4,8 @@
 // (points 36 and 45). Also: the CSV readers, and loss/re-acquisition on a clip with the face masked out.
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,7 +17,10 @@
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
+#include "common/frame_mat.hpp"
 #include "tracking/face/landmark_csv.hpp"
+#include "tracking/face/performer.hpp"
+#include <opencv2/imgproc.hpp>
 
 namespace moodflow {
 namespace {
@@ -227,6 +232,167 @@ TEST(FaceTracker, HeadPoseFollowsAnIndependent3dmmEstimate) {
     std::printf("head pose vs 3DMM, %s: r = %.2f\n", k == 0 ? "pitch" : k == 1 ? "yaw" : "roll", corr);
     EXPECT_GT(corr, 0.6) << "angle " << k;
   }
+}
+
+
+// ------------------------------------------------------------------------------------ performer model (§3.1)
+
+face::Points2 points_of(const FaceObservation& o) {
+  face::Points2 p(kLandmarks, 2);
+  for (int i = 0; i < kLandmarks; ++i) {
+    p(i, 0) = o.landmarks[static_cast<std::size_t>(2 * i)];
+    p(i, 1) = o.landmarks[static_cast<std::size_t>(2 * i + 1)];
+  }
+  return p;
+}
+
+// Trains a performer bundle on the tracked frames of `frames` (as `moodflow train` will) into `dir`.
+face::PerformerModel train_bundle(const std::vector<Packet>& frames, const fs::path& dir, const std::string& clip) {
+  const auto faces = track(frames, "filter = false");
+  face::PerformerTrainer t;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const auto& o = faces[i].get<FaceObservation>();
+    if (!o.success) continue;
+    EXPECT_TRUE(t.add(clip, as_mat(frames[i].get<VideoFrame>()), points_of(o)).is_ok());
+  }
+  auto m = t.fit();
+  EXPECT_TRUE(m) << m.status().message();
+  fs::remove_all(dir);
+  EXPECT_TRUE(m->save(dir.string()).is_ok());
+  return std::move(*m);
+}
+
+TEST(FaceTracker, WithAPerformerBundleEmitsTheFacialConfiguration) {
+  const auto frames = decode(test::fixture("media/crema1001_neu.mp4"));
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_bundle_" + std::to_string(::getpid()));
+  const face::PerformerModel m = train_bundle(frames, dir, "crema1001_neu");
+  auto h = NodeHarness::create("face_tracker", "filter = false\nperformer = \"" + dir.string() + "\"");
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  for (const auto& f : frames) {
+    (*h)->push("frames", f);
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  const auto faces = (*h)->output("face");
+  const auto patches = (*h)->output("patch");
+  ASSERT_EQ(faces.size(), frames.size());
+  ASSERT_EQ(patches.size(), frames.size());
+  face::PerformerModel::Workspace ws;
+  face::FaceConfiguration c;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const auto& o = faces[i].get<FaceObservation>();
+    ASSERT_TRUE(o.success);
+    ASSERT_EQ(static_cast<int>(o.b_s.size()), m.shape_components());
+    ASSERT_EQ(static_cast<int>(o.b_g.size()), m.texture_components());
+    ASSERT_EQ(static_cast<int>(o.y.size()), m.y_dims());
+    // The node's y is the library's configuration of the same frame and landmarks (float precision).
+    ASSERT_TRUE(m.configure(as_mat(frames[i].get<VideoFrame>()), points_of(o), ws, c).is_ok());
+    for (int k = 0; k < m.y_dims(); ++k) EXPECT_NEAR(o.y[static_cast<std::size_t>(k)], c.y[k], 1e-3 * (1 + std::abs(c.y[k])));
+    const auto& p = patches[i].get<VideoFrame>();
+    EXPECT_EQ(p.width, m.warp().width());
+    EXPECT_EQ(p.format, PixelFormat::kGray8);
+    EXPECT_EQ(patches[i].timestamp(), frames[i].timestamp());
+  }
+  // A bundle that does not load is an error at open, naming the file.
+  fs::resize_file(dir / "face_shape.pca", 100);
+  auto bad = NodeHarness::create("face_tracker", "performer = \"" + dir.string() + "\"");
+  ASSERT_TRUE(bad);
+  const Status st = (*bad)->open();
+  EXPECT_FALSE(st.is_ok());
+  EXPECT_NE(st.message().find("face_shape.pca"), std::string::npos) << st.message();
+  fs::remove_all(dir);
+}
+
+// The synthetic check of issue #4: a real frame moved by known similarity transforms (cv::warpAffine, independent
+// of the tracker); each copy is tracked from scratch. The aligned shape (b_s) must not move, the landmarks must
+// follow the transform, the head pose's roll must turn by the rotation, its distance scale by 1 / scale, and its
+// yaw and pitch change only by the change in the viewing ray.
+TEST(FaceTracker, KnownSimilarityTransformsOfARealFaceAreRecovered) {
+  const auto frames = decode(test::fixture("media/crema1001_neu.mp4"));
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_bundle_sim_" + std::to_string(::getpid()));
+  const face::PerformerModel m = train_bundle(frames, dir, "crema1001_neu");
+  const cv::Mat src = as_mat(frames[12].get<VideoFrame>());
+  struct Move {
+    double scale, angle_deg, dx, dy;
+  };
+  const std::vector<Move> moves = {{1.0, 0, 0, 0},     {1.0, 12, 30, -20}, {1.0, -18, -40, 10}, {0.75, 0, 60, 40},
+                                   {1.35, 0, -30, -10}, {0.85, 22, 20, 30}, {1.2, -25, -50, 20}, {1.0, 0, 120, 70}};
+  // The frame's face centre goes to the middle of a 640 × 480 canvas, then the move about that point.
+  const cv::Point2f centre(240.0f, 180.0f);
+  struct Seen {
+    face::Points2 landmarks;
+    Eigen::VectorXd b_s;
+    HeadPose pose;
+    cv::Mat a;
+  };
+  std::vector<Seen> seen;
+  for (const Move& mv : moves) {
+    cv::Mat a = cv::getRotationMatrix2D(centre, mv.angle_deg, mv.scale);
+    a.at<double>(0, 2) += 80 + mv.dx;
+    a.at<double>(1, 2) += 60 + mv.dy;
+    cv::Mat out;
+    cv::warpAffine(src, out, a, cv::Size(640, 480), cv::INTER_CUBIC, cv::BORDER_CONSTANT, cv::Scalar(90, 90, 90));
+    VideoFrame vf;
+    assign(vf, out, PixelFormat::kBgr8);
+    // Full-resolution detection: the smallest copy's face is below the HOG window at the default half scale.
+    auto h = NodeHarness::create("face_tracker",
+                                 "filter = false\ndetect_scale = 1.0\nperformer = \"" + dir.string() + "\"");
+    ASSERT_TRUE(h);
+    ASSERT_TRUE((*h)->open().is_ok());
+    (*h)->push("frames", Packet::make<VideoFrame>(0, std::move(vf)));
+    ASSERT_TRUE((*h)->run().is_ok());
+    const auto& o = (*h)->output("face").at(0).get<FaceObservation>();
+    ASSERT_TRUE(o.success) << "scale " << mv.scale << " angle " << mv.angle_deg;
+    seen.push_back({points_of(o), Eigen::Map<const Eigen::VectorXf>(o.b_s.data(), static_cast<Eigen::Index>(o.b_s.size())).cast<double>(), o.pose, a});
+  }
+  const Seen& ref = seen[0];
+  const double iod = (ref.landmarks.row(45) - ref.landmarks.row(36)).norm();
+  // The spread of b_s over the training clip: how much expression and speech move it.
+  const double bs_spread = std::sqrt(m.shape_pca().eigenvalues().sum());
+  for (std::size_t k = 1; k < moves.size(); ++k) {
+    const Move& mv = moves[k];
+    // Where the reference's landmarks go under this move relative to the reference placement.
+    const cv::Mat& a0 = ref.a;
+    const cv::Mat& a1 = seen[k].a;
+    Eigen::Matrix3d A0 = Eigen::Matrix3d::Identity(), A1 = Eigen::Matrix3d::Identity();
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 3; ++c) {
+        A0(r, c) = a0.at<double>(r, c);
+        A1(r, c) = a1.at<double>(r, c);
+      }
+    const Eigen::Matrix3d rel = A1 * A0.inverse();
+    double err = 0;
+    for (int i = 0; i < kLandmarks; ++i) {
+      const Eigen::Vector3d p(ref.landmarks(i, 0), ref.landmarks(i, 1), 1.0);
+      const Eigen::Vector3d q = rel * p;
+      err += std::hypot(q.x() - seen[k].landmarks(i, 0), q.y() - seen[k].landmarks(i, 1));
+    }
+    err /= kLandmarks * iod * mv.scale;
+    const double dbs = (seen[k].b_s - ref.b_s).norm() / bs_spread;
+    const double droll = seen[k].pose.roll_deg - ref.pose.roll_deg;
+    const double ztz = seen[k].pose.tz * mv.scale / ref.pose.tz;
+    std::printf("similarity scale %.2f angle %+5.1f: landmarks %.2f%% of eye distance from the moved reference, "
+                "|db_s| %.3f of the clip's spread, roll %+6.2f deg (expected %+5.1f), tz x scale / tz0 %.3f\n",
+                mv.scale, mv.angle_deg, 100 * err, dbs, droll, mv.angle_deg, ztz);
+    EXPECT_LT(err, 0.03) << k;
+    EXPECT_LT(dbs, 0.35) << k;
+    EXPECT_NEAR(droll, mv.angle_deg, 2.0) << k;
+    EXPECT_NEAR(ztz, 1.0, 0.05) << k;
+    // Moving a face across the image under a perspective camera is turning it relative to the optical axis: the
+    // same image at another place is a head rotated by the change in the viewing ray's angle (f = frame width).
+    auto ray = [](const face::Points2& p) -> Eigen::Vector2d {
+      const Eigen::Vector2d c = p.colwise().mean().transpose();
+      return Eigen::Vector2d(std::atan((c.x() - 319.5) / 640.0), std::atan((c.y() - 239.5) / 640.0)) * (180.0 / M_PI);
+    };
+    const Eigen::Vector2d dray = ray(seen[k].landmarks) - ray(ref.landmarks);
+    // (Checked on the moves without rotation: with a rotation, the ray's turn and the roll compose as rotations,
+    // and their Euler angles no longer simply add.)
+    if (mv.angle_deg == 0) {
+      EXPECT_NEAR(seen[k].pose.yaw_deg - ref.pose.yaw_deg, -dray.x(), 2.0) << k;
+      EXPECT_NEAR(seen[k].pose.pitch_deg - ref.pose.pitch_deg, -dray.y(), 2.0) << k;
+    }
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace
