@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Per-frame face tracking time (face_tracker's compute time from the engine's statistics, one core),
 # at 640x480 (a CREMA-D clip scaled up and looped to 600 frames) and 256x256 (MEAD M030 when present, or
-# the CREMA-D clip scaled down), for verify_every = 1 (the default) and 5. Writes bench/results/tracking.md.
+# the CREMA-D clip scaled down), for verify_every = 5 (the default) and 1. Writes bench/results/tracking.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mf=build/release/apps/moodflow
@@ -19,7 +19,7 @@ small=../shared/data/mead/M030/video/M030_front_happy_level3_001.mp4
   echo "|---|---|---|---|---|---|"
   for input in "$tmp/vga.mp4:640x480" "$small:256x256"; do
     path=${input%:*}; size=${input##*:}
-    for v in 1 5; do
+    for v in 5 1; do
       printf '[[node]]\nid = "v"\ntype = "video_file"\npath = "%s"\n[[node]]\nid = "track"\ntype = "face_tracker"\nverify_every = %s\nin = { frames = "v.frames" }\n[[node]]\nid = "s"\ntype = "null_sink"\nin = { in = "track.face" }\n' "$path" "$v" > "$tmp/g.toml"
       line=$("$mf" run "$tmp/g.toml" --threads 1 --stats 2>&1 | awk '$1 == "track" {print $3, $5}')
       calls=${line%% *}; t=${line##* }

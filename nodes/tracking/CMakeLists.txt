@@ -6,10 +6,9 @@ find_package(dlib REQUIRED)
 
 add_library(moodflow_landmarks STATIC face/landmark_detector.cpp face/landmark_csv.cpp)
 target_include_directories(moodflow_landmarks PUBLIC ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/nodes)
-target_link_libraries(moodflow_landmarks PUBLIC ${OpenCV_LIBS} PRIVATE dlib::dlib fmt::fmt)
-target_link_libraries(moodflow_nodes PUBLIC moodflow_landmarks)
-
 include(${CMAKE_CURRENT_SOURCE_DIR}/face/face.cmake)
+target_link_libraries(moodflow_landmarks PUBLIC ${OpenCV_LIBS} moodflow_face PRIVATE dlib::dlib fmt::fmt)
+target_link_libraries(moodflow_nodes PUBLIC moodflow_landmarks)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_face)
 
 moodflow_add_nodes(

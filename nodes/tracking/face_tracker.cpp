@@ -34,7 +34,7 @@ class FaceTracker final : public Node {
   static constexpr Param<double> kScale{"detect_scale", 0.5, Range{0.1, 1.0}, "the detector runs on the frame scaled by this"};
   static constexpr Param<std::int64_t> kRedetect{"redetect_every", 0, Range{0, 100000}, "also re-detect every N frames (0: only when lost)"};
   static constexpr Param<double> kLost{"lost_below", 0.25, Range{0, 1}, "confidence below which a track counts as lost"};
-  static constexpr Param<std::int64_t> kVerify{"verify_every", 1, Range{0, 100000},
+  static constexpr Param<std::int64_t> kVerify{"verify_every", 5, Range{0, 100000},
                                                "look for the face again around the track every N frames (re-anchors, notices loss)"};
   static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128}, "gray std-dev below which a tracked region is not a face"};
   static constexpr Param<bool> kFilter{"filter", true, "smooth the landmarks with a One Euro filter"};

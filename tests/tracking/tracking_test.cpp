@@ -347,8 +347,9 @@ TEST(FaceTracker, KnownSimilarityTransformsOfARealFaceAreRecovered) {
   }
   const Seen& ref = seen[0];
   const double iod = (ref.landmarks.row(45) - ref.landmarks.row(36)).norm();
-  // The spread of b_s over the training clip: how much expression and speech move it.
-  const double bs_spread = std::sqrt(m.shape_pca().eigenvalues().sum());
+  // The aligned shape's change, from b_s (orthonormal modes: |Δb_s| is the aligned shape's change within the
+  // model), as RMS per point relative to the reference shape's outer-eye distance.
+  const double ref_iod = (m.reference_shape().row(45) - m.reference_shape().row(36)).norm();
   for (std::size_t k = 1; k < moves.size(); ++k) {
     const Move& mv = moves[k];
     // Where the reference's landmarks go under this move relative to the reference placement.
@@ -368,14 +369,14 @@ TEST(FaceTracker, KnownSimilarityTransformsOfARealFaceAreRecovered) {
       err += std::hypot(q.x() - seen[k].landmarks(i, 0), q.y() - seen[k].landmarks(i, 1));
     }
     err /= kLandmarks * iod * mv.scale;
-    const double dbs = (seen[k].b_s - ref.b_s).norm() / bs_spread;
+    const double dbs = (seen[k].b_s - ref.b_s).norm() / std::sqrt(double{kLandmarks}) / ref_iod;
     const double droll = seen[k].pose.roll_deg - ref.pose.roll_deg;
     const double ztz = seen[k].pose.tz * mv.scale / ref.pose.tz;
     std::printf("similarity scale %.2f angle %+5.1f: landmarks %.2f%% of eye distance from the moved reference, "
-                "|db_s| %.3f of the clip's spread, roll %+6.2f deg (expected %+5.1f), tz x scale / tz0 %.3f\n",
-                mv.scale, mv.angle_deg, 100 * err, dbs, droll, mv.angle_deg, ztz);
+                "aligned shape moved %.2f%% of eye distance, roll %+6.2f deg (expected %+5.1f), tz x scale / tz0 %.3f\n",
+                mv.scale, mv.angle_deg, 100 * err, 100 * dbs, droll, mv.angle_deg, ztz);
     EXPECT_LT(err, 0.03) << k;
-    EXPECT_LT(dbs, 0.35) << k;
+    EXPECT_LT(dbs, 0.03) << k;
     EXPECT_NEAR(droll, mv.angle_deg, 2.0) << k;
     EXPECT_NEAR(ztz, 1.0, 0.05) << k;
     // Moving a face across the image under a perspective camera is turning it relative to the optical axis: the

@@ -23,7 +23,7 @@ struct DetectorOptions {
   double min_face_fraction = 0.1;  // faces smaller than this fraction of the frame height are ignored
   double lost_below = 0.25;        // a tracked shape whose fit score falls below this is lost
   int redetect_every = 0;          // also re-detect on the whole frame every N frames (0: only when lost)
-  int verify_every = 1;            // look for the face again around the track every N frames (0: never)
+  int verify_every = 5;            // look for the face again around the track every N frames (0: never)
   double min_texture = 6.0;        // gray-level std-dev below which the tracked region is not a face
 };
 
