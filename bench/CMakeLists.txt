@@ -4,6 +4,10 @@ find_package(benchmark REQUIRED)
 add_executable(bench_engine engine_bench.cpp)
 target_link_libraries(bench_engine PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
 
+add_executable(bench_face_model face_model_bench.cpp)
+target_include_directories(bench_face_model PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(bench_face_model PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
+
 add_executable(bench_micro micro_bench.cpp)
 target_include_directories(bench_micro PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_main)
