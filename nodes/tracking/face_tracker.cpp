@@ -28,6 +28,8 @@ class FaceTracker final : public Node {
   static constexpr In<VideoFrame> kFrames{"frames", "video frames"};
   static constexpr Out<FaceObservation> kFace{"face", "landmarks, box, success, confidence and head pose per frame"};
   static constexpr Out<HeadPose> kPose{"pose", "head pose (pitch/yaw/roll in degrees, translation in mm); valid = false without a face"};
+  static constexpr Param<Choice> kBackend{"landmarks", "dlib", "dlib",
+                                          "landmark backend (one today: dlib's shape predictor, `model`)"};
   static constexpr Param<Path> kModel{"model", "/usr/share/dlib/shape_predictor_68_face_landmarks.dat",
                                       "dlib 68-point shape predictor (iBUG 300-W training data: non-commercial use)"};
   static constexpr Param<Choice> kDetector{"detector", "hog", "hog|haar", "face detector: dlib HOG or OpenCV Haar cascade"};
@@ -45,7 +47,7 @@ class FaceTracker final : public Node {
   static constexpr Out<VideoFrame> kPatch{"patch", "the shape-free texture patch (gray, 128 + 42 x normalised gray; black without a face); silent without a performer"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
-  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture,
+  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kTexture,
                      kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer);
 
   Status open(OpenContext& ctx) override {

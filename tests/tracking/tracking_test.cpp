@@ -147,6 +147,44 @@ TEST(FaceTracker, LosesAMaskedFaceAndReacquiresItWithinAFrame) {
   EXPECT_TRUE(faces[20].get<FaceObservation>().detected);  // found again by the detector at once
 }
 
+// Two faces in the frame: the tracker keeps the one it was following, and when it has to detect again (the frame
+// went blank for a moment) it picks the face nearest the last track, on whichever side that was.
+TEST(FaceTracker, WithTwoFacesPicksTheOneNearestTheLastTrack) {
+  const auto clip = decode(test::fixture("media/crema1001_neu.mp4"));
+  ASSERT_GE(clip.size(), 30u);
+  for (const bool start_left : {true, false}) {
+    std::vector<Packet> frames;
+    for (std::size_t i = 0; i < 30; ++i) {
+      const cv::Mat src = as_mat(clip[i].get<VideoFrame>());
+      cv::Mat canvas(400, 1000, CV_8UC3, cv::Scalar(100, 100, 100));
+      cv::Mat flipped;
+      cv::flip(src, flipped, 1);  // the second face: the same person mirrored
+      const bool both = i >= 10 && i != 20;
+      if (i != 20) {
+        if (start_left || both) src.copyTo(canvas(cv::Rect(0, 20, src.cols, src.rows)));
+        if (!start_left || both) flipped.copyTo(canvas(cv::Rect(510, 20, src.cols, src.rows)));
+      }
+      VideoFrame vf;
+      assign(vf, canvas, PixelFormat::kBgr8);
+      vf.index = static_cast<std::int64_t>(i);
+      frames.push_back(Packet::make<VideoFrame>(clip[i].timestamp(), std::move(vf)));
+    }
+    const auto faces = track(frames, "filter = false");
+    ASSERT_EQ(faces.size(), frames.size());
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      const auto& o = faces[i].get<FaceObservation>();
+      if (i == 20) {
+        EXPECT_FALSE(o.success) << "blank frame";
+        continue;
+      }
+      ASSERT_TRUE(o.success) << "frame " << i;
+      const float cx = o.box[0] + o.box[2] / 2;
+      EXPECT_EQ(cx < 500, start_left) << "frame " << i << " box centre x " << cx;
+    }
+    EXPECT_TRUE(faces[21].get<FaceObservation>().detected);
+  }
+}
+
 TEST(FaceTracker, MissingModelIsAClearError) {
   auto h = NodeHarness::create("face_tracker", "model = \"/nonexistent/sp.dat\"");
   ASSERT_TRUE(h);
