@@ -3,3 +3,4 @@
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(tracking)
+add_subdirectory(bilinear)

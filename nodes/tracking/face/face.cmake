@@ -12,6 +12,8 @@ if(NOT TARGET opencv_core OR NOT TARGET opencv_imgproc OR NOT TARGET opencv_cali
   find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
 endif()
 
+include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
+
 add_library(moodflow_face STATIC
   ${CMAKE_CURRENT_LIST_DIR}/head_pose.cpp
   ${CMAKE_CURRENT_LIST_DIR}/one_euro.cpp
@@ -26,4 +28,4 @@ target_compile_features(moodflow_face PUBLIC cxx_std_20)
 set_target_properties(moodflow_face PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # The OpenCV targets by name (what ${OpenCV_LIBS} holds for these components), independent of the includer's list.
 target_link_libraries(moodflow_face PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d
-                      PRIVATE tomlplusplus::tomlplusplus)
+                      PRIVATE moodflow_common)

@@ -11,6 +11,8 @@
 #include <system_error>
 #include <toml++/toml.h>
 
+#include "common/bundle_manifest.hpp"
+
 namespace moodflow::face {
 namespace {
 
@@ -19,13 +21,7 @@ namespace fs = std::filesystem;
 constexpr const char* kShapeFile = "face_shape.pca";
 constexpr const char* kTextureFile = "face_texture.pca";
 
-std::string where(const fs::path& file, const toml::node* n) {
-  std::string s = file.string();
-  if (n != nullptr && n->source().begin.line > 0) {
-    s += ":" + std::to_string(n->source().begin.line) + ":" + std::to_string(n->source().begin.column);
-  }
-  return s;
-}
+std::string where(const fs::path& file, const toml::node* n) { return manifest_position(file.string(), n); }
 
 // A buffer that only grows: `view(w, h, type)` is a w × h header into it, reallocated only when larger than any
 // earlier request, so per-frame crops of varying size allocate nothing once warm.
@@ -179,20 +175,8 @@ Status PerformerModel::save(const std::string& bundle_dir) const {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return io_error("performer bundle '" + dir.string() + "': cannot create: " + ec.message());
-  const fs::path manifest = dir / kManifest;
-  toml::table doc;
-  if (fs::exists(manifest)) {
-    try {
-      doc = toml::parse_file(manifest.string());
-    } catch (const toml::parse_error& e) {
-      return invalid_argument(manifest.string() + ":" + std::to_string(e.source().begin.line) + ":" +
-                              std::to_string(e.source().begin.column) + ": error: " + std::string(e.description()));
-    }
-  }
   if (Status st = shape_.save((dir / kShapeFile).string()); !st.is_ok()) return st;
   if (Status st = texture_.save((dir / kTextureFile).string()); !st.is_ok()) return st;
-
-  doc.insert_or_assign("format", kFormat);
   toml::array weights;
   for (Eigen::Index i = 0; i < weights_.size(); ++i) weights.push_back(weights_[i]);
   toml::array reference;
@@ -225,39 +209,18 @@ Status PerformerModel::save(const std::string& bundle_dir) const {
       {"explained_texture_variance", texture_.explained_variance()},
       {"clips", std::move(clips)},
   };
-  doc.insert_or_assign("face", std::move(face));
-
-  const fs::path tmp = manifest.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    out << "# moodflow performer bundle (written by moodflow; tables are owned by their capability)\n" << doc << "\n";
-    out.flush();
-    if (!out) return io_error("performer bundle '" + tmp.string() + "': write failed");
-  }
-  fs::rename(tmp, manifest, ec);
-  if (ec) return io_error("performer bundle '" + manifest.string() + "': rename failed: " + ec.message());
-  return Status::ok();
+  return update_bundle_manifest(bundle_dir, "face", std::move(face));
 }
 
 Result<PerformerModel> PerformerModel::load(const std::string& bundle_dir) {
   const fs::path dir(bundle_dir);
   const fs::path manifest = dir / kManifest;
-  if (!fs::is_directory(dir)) return not_found("performer bundle '" + dir.string() + "': not a directory");
-  if (!fs::exists(manifest)) return not_found("performer bundle '" + dir.string() + "': no " + kManifest);
-  toml::table doc;
-  try {
-    doc = toml::parse_file(manifest.string());
-  } catch (const toml::parse_error& e) {
-    return invalid_argument(manifest.string() + ":" + std::to_string(e.source().begin.line) + ":" +
-                            std::to_string(e.source().begin.column) + ": error: " + std::string(e.description()));
-  }
+  auto loaded = load_bundle_manifest(bundle_dir);
+  if (!loaded) return loaded.status();
+  const toml::table& doc = *loaded;
   auto fail = [&](const toml::node* n, const std::string& what) {
     return invalid_argument(where(manifest, n) + ": error: " + what);
   };
-  const auto* format = doc.get_as<std::string>("format");
-  if (format == nullptr || format->get() != kFormat) {
-    return fail(doc.get("format"), std::string("not a performer bundle: 'format' must be \"") + kFormat + "\"");
-  }
   const toml::table* face = doc.get_as<toml::table>("face");
   if (face == nullptr) return fail(nullptr, "no [face] table: the bundle has no face model (train one first)");
   auto integer = [&](const char* key, std::int64_t& v) -> Status {

@@ -126,7 +126,6 @@ class PerformerModel {
   static Result<PerformerModel> load(const std::string& bundle_dir);
 
   static constexpr const char* kManifest = "performer.toml";
-  static constexpr const char* kFormat = "moodflow-performer";
   static constexpr std::int64_t kFaceVersion = 1;
 
  private:
