@@ -25,7 +25,7 @@ class ExpressionShader final : public Node {
       "Replaces the expression of each frame's face (paper Eq. 7) and renders the modified face into the frame.";
   static constexpr In<VideoFrame> kFrames{"frames", "the video the face was tracked in"};
   static constexpr In<FaceObservation> kFace{"face", "face_tracker's observations (with a performer bundle)"};
-  static constexpr Out<VideoFrame> kOut{"frames", "the frames with the modified expression"};
+  static constexpr Out<VideoFrame> kOut{"shaded", "the frames with the modified expression"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with [face] and [bilinear] models (required)"};
   static constexpr Param<std::string> kExpression{"expression", "",
       "target: a training expression's name, or a weighted mix such as \"happy:0.5, neutral:0.5\" (required)"};
