@@ -20,7 +20,7 @@ class BilinearFactor final : public Node {
   static constexpr In<FaceObservation> kFace{"face", "face observations with y (face_tracker with a performer)"};
   static constexpr Out<ExpressionEstimate> kExpr{"expression", "e, c, alpha, label and confidence per frame"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with a [bilinear] model (required)"};
-  static constexpr Param<double> kPrior{"prior", 0.3, Range{0, 1e6},
+  static constexpr Param<double> kPrior{"prior", 1.0, Range{0, 1e6},
                                         "temporal prior strength toward the previous frame's e and c (0: off)"};
   static constexpr Param<double> kTol{"tolerance", 1e-6, Range{0, 1}, "relative change of the fit that ends the iterations"};
   static constexpr Param<std::int64_t> kIter{"max_iterations", 30, Range{1, 10000}, "iteration cap per frame"};

@@ -31,7 +31,7 @@ class ExpressionShader final : public Node {
       "target: a training expression's name, or a weighted mix such as \"happy:0.5, neutral:0.5\" (required)"};
   static constexpr Param<double> kAmount{"amount", 1.0, Range{-1, 3},
       "how far from the frame's own expression toward the target (1: the target; > 1 extrapolates)"};
-  static constexpr Param<double> kPrior{"prior", 0.3, Range{0, 1e6}, "temporal prior of the per-frame factoring"};
+  static constexpr Param<double> kPrior{"prior", 1.0, Range{0, 1e6}, "temporal prior of the per-frame factoring"};
   MOODFLOW_NODE_SPEC(kFrames, kFace, kOut, kPerformer, kExpression, kAmount, kPrior);
 
   Status open(OpenContext& ctx) override {

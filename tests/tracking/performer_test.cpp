@@ -155,7 +155,7 @@ TEST(PerformerModel, ShapeWeightBalancesTheEmpiricalVariances) {
   }
   const Eigen::MatrixXd centred = ys.rowwise() - ys.colwise().mean();
   const double var_shape = centred.leftCols(ks).squaredNorm(), var_tex = centred.rightCols(kg).squaredNorm();
-  EXPECT_NEAR(var_shape / var_tex, 1.0, 1e-6);
+  EXPECT_NEAR(var_shape / var_tex, PerformerOptions{}.shape_variance_ratio, 1e-8);
   // Training configurations reproduce the PCA's own variances (Σ eigenvalues × (n − 1)).
   EXPECT_NEAR(var_tex / ((images.size() - 1) * m->texture_pca().eigenvalues().sum()), 1.0, 1e-6);
 

@@ -40,6 +40,8 @@ Factorizer::Factorizer(const BilinearModel& model, const FactorOptions& options)
   u_.resize(static_cast<Eigen::Index>(nk_) * nj_);
   e_prev_ = r_.e;
   c_prev_ = r_.c;
+  e_best_ = r_.e;
+  c_best_ = r_.c;
   y_hat_.resize(nk_);
   rhs_e_.resize(ni_);
   rhs_c_.resize(nj_);
@@ -101,42 +103,32 @@ void Factorizer::barycentric(const Eigen::Ref<const Eigen::VectorXd>& e, Eigen::
   }
 }
 
-Status Factorizer::solve(const Eigen::Ref<const Eigen::VectorXd>& y) {
-  if (y.size() != nk_) {
-    return invalid_argument("bilinear factor: y has " + std::to_string(y.size()) + " dims, the model " + std::to_string(nk_));
-  }
-  if (!y.allFinite()) return invalid_argument("bilinear factor: y has non-finite values");
+double Factorizer::als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, bool c_first, int& iterations) {
   const Eigen::MatrixXd& wc = m_.by_content();
   const Eigen::MatrixXd& we = m_.by_expression();
-  if (!warm_) {
-    r_.c = m_.mean_content();
-    c_prev_ = r_.c;
-  } else {
-    e_prev_ = r_.e;
-    c_prev_ = r_.c;
-  }
-  const bool prior = warm_ && o_.prior > 0;
   double last = -1;
   const double ynorm = std::max(y.norm(), 1e-300);
   int it = 0;
   for (; it < o_.max_iterations; ++it) {
-    // e-step (Eq. 5): M_eᵀ = reshape(W_by_content · c) as I × K.
-    v_.noalias() = wc * r_.c;
-    const Eigen::Map<const Eigen::MatrixXd> met(v_.data(), ni_, nk_);
-    ne_.noalias() = met * met.transpose();
-    rhs_e_.noalias() = met * y;
-    if (prior) {
-      const double lam = o_.prior * ne_.trace() / ni_;
-      ne_.diagonal().array() += lam;
-      rhs_e_ += lam * e_prev_;
-    } else {
-      ne_.diagonal().array() += 1e-12 * std::max(ne_.trace(), 1e-300);
-    }
-    llt_e_.compute(ne_);
-    r_.e = llt_e_.solve(rhs_e_);
-    if (!rescale()) {
-      const double en = r_.e.norm();
-      if (en > 0) r_.e *= e_norm_ / en;
+    if (!(c_first && it == 0)) {
+      // e-step (Eq. 5): M_eᵀ = reshape(W_by_content · c) as I × K.
+      v_.noalias() = wc * r_.c;
+      const Eigen::Map<const Eigen::MatrixXd> met(v_.data(), ni_, nk_);
+      ne_.noalias() = met * met.transpose();
+      rhs_e_.noalias() = met * y;
+      if (prior) {
+        const double lam = o_.prior * ne_.trace() / ni_;
+        ne_.diagonal().array() += lam;
+        rhs_e_ += lam * e_prev_;
+      } else {
+        ne_.diagonal().array() += 1e-12 * std::max(ne_.trace(), 1e-300);
+      }
+      llt_e_.compute(ne_);
+      r_.e = llt_e_.solve(rhs_e_);
+      if (!rescale()) {
+        const double en = r_.e.norm();
+        if (en > 0) r_.e *= e_norm_ / en;
+      }
     }
     // c-step (Eq. 6): M_cᵀ = reshape(W_by_expression · e) as J × K.
     u_.noalias() = we * r_.e;
@@ -162,9 +154,44 @@ Status Factorizer::solve(const Eigen::Ref<const Eigen::VectorXd>& y) {
     }
     last = res;
   }
-  r_.iterations = it;
-  r_.residual = last;
-  r_.relative_residual = last / ynorm;
+  iterations += it;
+  return last;
+}
+
+Status Factorizer::solve(const Eigen::Ref<const Eigen::VectorXd>& y) {
+  if (y.size() != nk_) {
+    return invalid_argument("bilinear factor: y has " + std::to_string(y.size()) + " dims, the model " + std::to_string(nk_));
+  }
+  if (!y.allFinite()) return invalid_argument("bilinear factor: y has non-finite values");
+  int iterations = 0;
+  double res = 0;
+  if (!warm_) {
+    // Cold start: the paper's guess (the mean content, e first), and one start from each training expression
+    // (c first); the best fit wins. ALS finds a local optimum, and expression and content trade off.
+    r_.c = m_.mean_content();
+    double best = als(y, false, false, iterations);
+    e_best_ = r_.e;
+    c_best_ = r_.c;
+    for (int s = 0; s < ns_; ++s) {
+      r_.e = m_.expression_vectors().col(s);
+      const double r = als(y, false, true, iterations);
+      if (r < best) {
+        best = r;
+        e_best_ = r_.e;
+        c_best_ = r_.c;
+      }
+    }
+    r_.e = e_best_;
+    r_.c = c_best_;
+    res = best;
+  } else {
+    e_prev_ = r_.e;
+    c_prev_ = r_.c;
+    res = als(y, o_.prior > 0, false, iterations);
+  }
+  r_.iterations = iterations;
+  r_.residual = res;
+  r_.relative_residual = res / std::max(y.norm(), 1e-300);
   barycentric(r_.e, r_.alpha);
   Eigen::Index best = 0;
   r_.confidence = r_.alpha.maxCoeff(&best);

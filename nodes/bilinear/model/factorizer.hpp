@@ -1,6 +1,6 @@
 // Per-frame factoring of y into expression e and content c (paper §3.3, Eq. 5–6): alternating least squares
 // on the bilinear model, warm-started from the previous frame (the first frame, or after reset(), from the mean
-// training content), with an optional temporal prior — a ridge penalty pulling e and c toward the previous
+// training content as the paper does, and from each training expression vector, keeping the best fit), with an optional temporal prior — a ridge penalty pulling e and c toward the previous
 // frame's — to tame the jitter the paper notes (§7), and the barycentric weights α of e over the training
 // expression vectors (Eq. 9's α) on the probability simplex.
 //
@@ -67,6 +67,9 @@ class Factorizer {
   Eigen::MatrixXd ne_, nc_, gram_;
   Eigen::LLT<Eigen::MatrixXd> llt_e_, llt_c_;
   bool rescale();  // γ for the current e (see above); false when ill-defined
+  // ALS from the current r_.e / r_.c until convergence; returns ‖y − ŷ‖.
+  double als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, bool c_first, int& iterations);
+  Eigen::VectorXd e_best_, c_best_;
   double lip_ = 1;
 };
 

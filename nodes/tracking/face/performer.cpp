@@ -203,6 +203,7 @@ Status PerformerModel::save(const std::string& bundle_dir) const {
       {"shape_variance", options_.shape_variance},
       {"texture_variance", options_.texture_variance},
       {"shape_weighting", options_.shape_weight > 0 ? "fixed" : "balance"},
+      {"shape_variance_ratio", options_.shape_variance_ratio},
       {"shape_weights", std::move(weights)},
       {"reference_shape", std::move(reference)},
       {"explained_shape_variance", shape_.explained_variance()},
@@ -404,7 +405,7 @@ Result<PerformerModel> PerformerTrainer::fit() const {
   double w = options_.shape_weight;
   if (!(w > 0)) {
     const double vs = m.shape_.eigenvalues().sum(), vg = m.texture_.eigenvalues().sum();
-    w = vs > 0 && vg > 0 ? std::sqrt(vg / vs) : 1.0;
+    w = vs > 0 && vg > 0 ? std::sqrt(options_.shape_variance_ratio * vg / vs) : 1.0;
   }
   m.weights_ = Eigen::VectorXd::Constant(ks, w);
   return m;

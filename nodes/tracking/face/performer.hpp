@@ -37,9 +37,13 @@ struct PerformerOptions {
   double texture_variance = 0.95;
   int texture_components = 0;
   // B_s of Eq. 3. ≤ 0 ("balance", the default): one weight w for every shape component, chosen so that the
-  // weighted shape parameters carry the same total variance as the texture parameters
-  // (w² Σλ_s = Σλ_g over the kept components). > 0: that weight, fixed.
+  // weighted shape parameters carry `shape_variance_ratio` × the total variance of the texture parameters
+  // (w² Σλ_s = ratio · Σλ_g over the kept components). > 0: that weight, fixed.
   double shape_weight = 0.0;
+  // 0.01 by default: expression is mostly in the texture (paper §3.3: "the change in appearance is primarily
+  // due to the changes in small facial details encoded in the texture"); measured on CREMA-D and MEAD, clips'
+  // expressions are recognised best with the shape part at about 1% of the texture's variance (README).
+  double shape_variance_ratio = 0.01;
   // Training crops are downscaled so the face's bounding box is at most this many times the patch size: the
   // warp then samples about one crop pixel per patch pixel (less aliasing, bounded memory: ~16 KB per frame).
   double crop_oversample = 2.0;
