@@ -11,6 +11,8 @@
 
 #include "common/data.hpp"
 #include "expression_data.hpp"
+#include "moodflow/types/expression.hpp"
+#include <opencv2/core.hpp>
 
 namespace moodflow {
 namespace {
@@ -96,6 +98,86 @@ TEST(ExpressionRecognition, MeadM030NeutralHappyAngry) {
 TEST(ExpressionRecognition, MeadM030AllEight) {
   MOODFLOW_SHARED_DATA(dir, "mead/M030/video");
   EXPECT_GE(run(mead(), track_all(mead())), 0.9);
+}
+
+
+// The shader, checked from outside: its output is tracked again and factored again (face_tracker +
+// bilinear_factor, the same nodes a user runs). Shading the neutral clip toward "happy" must make the re-factored
+// expression happy; amount 0 must give back the input frames.
+TEST(ExpressionShader, ShadedNeutralFramesFactorAsTheTargetExpression) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  std::vector<Clip> clips = track_all(crema(), {"neutral", "happy", "angry"});
+  auto t = train(clips, "neutral");
+  ASSERT_TRUE(t) << t.status().message();
+  const fs::path bundle = fs::temp_directory_path() / ("moodflow_shader_" + std::to_string(::getpid()));
+  fs::remove_all(bundle);
+  ASSERT_TRUE(t->face.save(bundle.string()).is_ok());
+  ASSERT_TRUE(t->model.save(bundle.string()).is_ok());
+  const Clip& neutral = clips[0];
+  auto shade = [&](const std::string& params) {
+    auto h = testing::NodeHarness::create("expression_shader", "performer = \"" + bundle.string() + "\"\n" + params);
+    EXPECT_TRUE(h) << h.status().message();
+    EXPECT_TRUE((*h)->open().is_ok());
+    auto tracker = testing::NodeHarness::create("face_tracker", "performer = \"" + bundle.string() + "\"");
+    EXPECT_TRUE((*tracker)->open().is_ok());
+    for (const TrackedFrame& f : neutral.frames) {
+      (*tracker)->push("frames", f.video);
+      EXPECT_TRUE((*tracker)->run().is_ok());
+    }
+    const auto faces = (*tracker)->output("face");
+    for (std::size_t i = 0; i < neutral.frames.size(); ++i) {
+      (*h)->push("frames", neutral.frames[i].video);
+      (*h)->push("face", faces[i]);
+      EXPECT_TRUE((*h)->run().is_ok());
+    }
+    return (*h)->output("shaded");
+  };
+  // amount 0: the frame itself (the morph to the same shape and a zero texture change).
+  const auto same = shade("expression = \"happy\"\namount = 0.0");
+  ASSERT_EQ(same.size(), neutral.frames.size());
+  double worst_psnr = 1e9;
+  for (std::size_t i = 0; i < same.size(); ++i) {
+    const cv::Mat a = as_mat(same[i].get<VideoFrame>()), b = as_mat(neutral.frames[i].video.get<VideoFrame>());
+    worst_psnr = std::min(worst_psnr, cv::PSNR(a, b));
+  }
+  std::printf("shader with amount 0: worst PSNR against the input %.1f dB\n", worst_psnr);
+  EXPECT_GT(worst_psnr, 38.0);
+
+  // Toward happy: track and factor the shaded frames; compare α(happy) with the original's.
+  auto refactor = [&](const std::vector<Packet>& frames) {
+    auto tr = testing::NodeHarness::create("face_tracker", "performer = \"" + bundle.string() + "\"");
+    auto fa = testing::NodeHarness::create("bilinear_factor", "performer = \"" + bundle.string() + "\"");
+    EXPECT_TRUE((*tr)->open().is_ok());
+    EXPECT_TRUE((*fa)->open().is_ok());
+    for (const auto& f : frames) {
+      (*tr)->push("frames", f);
+      EXPECT_TRUE((*tr)->run().is_ok());
+    }
+    for (const auto& o : (*tr)->output("face")) {
+      (*fa)->push("face", o);
+      EXPECT_TRUE((*fa)->run().is_ok());
+    }
+    std::vector<double> alpha(3, 0.0);
+    int n = 0;
+    for (const auto& p : (*fa)->output("expression")) {
+      const auto& x = p.get<ExpressionEstimate>();
+      if (!x.valid) continue;
+      for (int s = 0; s < 3; ++s) alpha[static_cast<std::size_t>(s)] += x.alpha[static_cast<std::size_t>(s)];
+      ++n;
+    }
+    for (double& a : alpha) a /= std::max(1, n);
+    return alpha;
+  };
+  std::vector<Packet> original;
+  for (const TrackedFrame& f : neutral.frames) original.push_back(f.video);
+  const int happy = t->model.expression_index("happy");
+  const auto before = refactor(original);
+  const auto after = refactor(shade("expression = \"happy\""));
+  std::printf("mean alpha (neutral, happy, angry): original neutral clip %.2f %.2f %.2f; shaded to happy %.2f %.2f %.2f\n",
+              before[0], before[1], before[2], after[0], after[1], after[2]);
+  EXPECT_GT(after[static_cast<std::size_t>(happy)], before[static_cast<std::size_t>(happy)] + 0.3);
+  EXPECT_EQ(std::max_element(after.begin(), after.end()) - after.begin(), happy);
+  fs::remove_all(bundle);
 }
 
 }  // namespace
