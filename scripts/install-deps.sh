@@ -19,8 +19,10 @@ packages=(
   ffmpeg sox bc
   # tracking: dlib (HOG face detector, 68-point shape predictor model: iBUG 300-W, non-commercial use)
   libdlib-dev libdlib-data libblas-dev liblapack-dev libjpeg-dev zlib1g-dev
-  # tests and benches
-  libgtest-dev libgmock-dev libbenchmark-dev python3
+  # retargeting: glTF 2.0 / VRM rigs (morph-target names)
+  libtinygltf-dev
+  # tests and benches (SciPy: the independent NNLS reference)
+  libgtest-dev libgmock-dev libbenchmark-dev python3 python3-scipy
 )
 
 if [ "$(id -u)" -ne 0 ]; then

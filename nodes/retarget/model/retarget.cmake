@@ -1,0 +1,14 @@
+# moodflow_retarget: the engine-free retargeting library (paper §4): rigs (ARKit built in, glTF/VRM via tinygltf),
+# keyshape selection, keymorph suggestion and checking, per-frame NNLS and blending. Included from
+# nodes/retarget/CMakeLists.txt after moodflow_face and moodflow_bilinear exist.
+include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
+find_package(TinyGLTF REQUIRED)
+add_library(moodflow_retarget STATIC
+  ${CMAKE_CURRENT_LIST_DIR}/keyshapes.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/retargeter.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/rig.cpp
+)
+target_include_directories(moodflow_retarget PUBLIC ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/include)
+target_compile_features(moodflow_retarget PUBLIC cxx_std_20)
+set_target_properties(moodflow_retarget PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(moodflow_retarget PUBLIC moodflow_common moodflow_face moodflow_bilinear PRIVATE TinyGLTF::TinyGLTF)
