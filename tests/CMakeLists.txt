@@ -29,6 +29,7 @@ gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS engine)
 add_subdirectory(io)
 add_subdirectory(tracking)
 add_subdirectory(bilinear)
+add_subdirectory(retarget)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

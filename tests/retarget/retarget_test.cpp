@@ -1,0 +1,192 @@
+// Retargeting on real clips (CREMA-D actor 1001, MEAD M030; neutral, happy, angry): keyshapes chosen from each
+// expression's training frames reconstruct every tracked shape of its clip (held-out frames included) within 2% of
+// the eye distance; the NNLS solutions on those real problems equal SciPy's scipy.optimize.nnls (an independent
+// implementation) to 1e-8; through the whole per-frame pipeline (factor → NNLS → blend) with the suggested
+// keymorphs, jawOpen follows the measured mouth opening and the happy clip smiles more than the neutral one.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "../bilinear/expression_data.hpp"
+#include "common/data.hpp"
+#include "retarget/model/keyshapes.hpp"
+#include "retarget/model/retargeter.hpp"
+
+namespace moodflow {
+namespace {
+
+using namespace expression_data;
+namespace fs = std::filesystem;
+
+struct Performer {
+  Trained t;
+  std::vector<retarget::KeyshapeSet> keyshapes;
+  std::vector<retarget::KeymorphSet> keymorphs;
+  std::vector<std::vector<Eigen::VectorXd>> shapes;  // per clip, per tracked frame: aligned shape (model frame)
+};
+
+Performer build(std::vector<Clip>& clips) {
+  auto t = train(clips, "neutral");
+  EXPECT_TRUE(t) << t.status().message();
+  Performer p{std::move(*t), {}, {}, {}};
+  face::PerformerModel::Workspace ws;
+  face::FaceConfiguration cfg;
+  for (const Clip& c : clips) {
+    std::vector<Eigen::VectorXd> shapes;
+    Eigen::MatrixXd train_rows(0, 136);
+    std::vector<retarget::FrameRef> refs;
+    for (std::size_t i = 0; i < c.frames.size(); ++i) {
+      EXPECT_TRUE(p.t.face.configure_shape(c.frames[i].points, ws, cfg).is_ok());
+      shapes.push_back(ws.x);
+      if (c.frames[i].train) {
+        train_rows.conservativeResize(train_rows.rows() + 1, Eigen::NoChange);
+        train_rows.row(train_rows.rows() - 1) = ws.x.transpose();
+        refs.push_back({c.expression, static_cast<int>(i)});
+      }
+    }
+    auto ks = retarget::select_keyshapes(c.expression, train_rows, refs);
+    EXPECT_TRUE(ks) << ks.status().message();
+    p.keyshapes.push_back(std::move(*ks));
+    p.shapes.push_back(std::move(shapes));
+  }
+  auto km = retarget::suggest_keymorphs(p.keyshapes, "neutral");
+  EXPECT_TRUE(km) << km.status().message();
+  p.keymorphs = std::move(*km);
+  return p;
+}
+
+std::vector<Clip> crema3() {
+  const fs::path r = test::shared_data_dir() / "crema-d/actor1001";
+  std::vector<Clip> c;
+  for (auto [code, name] : std::vector<std::pair<std::string, std::string>>{{"NEU", "neutral"}, {"HAP", "happy"}, {"ANG", "angry"}})
+    c.push_back(track_clip(name, r / "video" / ("1001_DFA_" + code + "_XX.flv"), 0.6, r / "wav16k" / ("1001_DFA_" + code + "_XX.wav")));
+  return c;
+}
+
+std::vector<Clip> mead3() {
+  const fs::path r = test::shared_data_dir() / "mead/M030/video";
+  std::vector<Clip> c;
+  c.push_back(track_clip("neutral", r / "M030_front_neutral_level1_001.mp4", 0.6));
+  c.push_back(track_clip("happy", r / "M030_front_happy_level3_001.mp4", 0.6));
+  c.push_back(track_clip("angry", r / "M030_front_angry_level3_001.mp4", 0.6));
+  return c;
+}
+
+void check_reconstruction(const std::string& set, std::vector<Clip> clips) {
+  Performer p = build(clips);
+  const face::Points2& ref = p.t.face.reference_shape();
+  const double iod = (ref.row(45) - ref.row(36)).norm();
+  Nnls solver;
+  for (std::size_t c = 0; c < clips.size(); ++c) {
+    const Eigen::MatrixXd b = p.keyshapes[c].basis();
+    Nnls nnls(b.transpose() * b);
+    Eigen::VectorXd w = Eigen::VectorXd::Zero(b.cols());
+    double sse = 0, worst_kkt = 0;
+    for (const Eigen::VectorXd& x : p.shapes[c]) {
+      const Eigen::VectorXd rhs = b.transpose() * x;
+      nnls.solve(rhs, w);
+      worst_kkt = std::max(worst_kkt, nnls.kkt_residual(rhs, w));
+      sse += (b * w - x).squaredNorm() / 68.0;
+    }
+    const double rms = std::sqrt(sse / static_cast<double>(p.shapes[c].size())) / iod;
+    std::printf("%s %-8s %2zu keyshapes, %3zu frames: keyshape reconstruction RMS %.2f%% of the eye distance, worst KKT %.1e\n",
+                set.c_str(), clips[c].expression.c_str(), p.keyshapes[c].keyshapes.size(), p.shapes[c].size(), 100 * rms, worst_kkt);
+    EXPECT_LE(rms, 0.02) << clips[c].expression;
+    EXPECT_LT(worst_kkt, 1e-8);
+  }
+}
+
+TEST(Retarget, KeyshapesReconstructCremaD1001) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  check_reconstruction("CREMA-D 1001", crema3());
+}
+
+TEST(Retarget, KeyshapesReconstructMeadM030) {
+  MOODFLOW_SHARED_DATA(dir, "mead/M030/video");
+  check_reconstruction("MEAD M030", mead3());
+}
+
+TEST(Retarget, NnlsAgreesWithScipyOnRealProblems) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  std::vector<Clip> clips = crema3();
+  Performer p = build(clips);
+  const fs::path in = fs::temp_directory_path() / ("moodflow_nnls_in_" + std::to_string(::getpid()));
+  const fs::path out = fs::temp_directory_path() / ("moodflow_nnls_out_" + std::to_string(::getpid()));
+  const Eigen::MatrixXd b = p.keyshapes[1].basis();  // happy
+  std::vector<Eigen::VectorXd> ys;
+  for (const auto& shapes : p.shapes)
+    for (std::size_t i = 0; i < shapes.size(); i += 3) ys.push_back(shapes[i]);
+  {
+    std::ofstream f(in);
+    f.precision(17);
+    f << b.rows() << " " << b.cols() << " " << ys.size() << "\n";
+    for (const auto& y : ys) {
+      for (Eigen::Index r = 0; r < b.rows(); ++r)
+        for (Eigen::Index c = 0; c < b.cols(); ++c) f << b(r, c) << " ";
+      for (Eigen::Index r = 0; r < y.size(); ++r) f << y[r] << " ";
+      f << "\n";
+    }
+  }
+  // Debian's interpreter, where python3-scipy installs (not whatever python3 comes first on PATH).
+  const std::string cmd = "/usr/bin/python3 " + std::string(MOODFLOW_SOURCE_DIR) + "/tests/retarget/scipy_nnls.py " + in.string() + " " + out.string();
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << "SciPy (Debian python3-scipy, installed by scripts/install-deps.sh) is needed: " << cmd;
+  std::ifstream f(out);
+  Nnls nnls(b.transpose() * b);
+  double worst = 0;
+  for (const auto& y : ys) {
+    Eigen::VectorXd ref(b.cols());
+    for (Eigen::Index j = 0; j < b.cols(); ++j) f >> ref[j];
+    Eigen::VectorXd w = Eigen::VectorXd::Zero(b.cols());
+    nnls.solve(b.transpose() * y, w);
+    worst = std::max(worst, (w - ref).norm() / std::max(1e-12, ref.norm()));
+  }
+  std::printf("NNLS vs scipy.optimize.nnls on %zu real problems (%lld x %lld): worst relative difference %.2e\n", ys.size(),
+              static_cast<long long>(b.rows()), static_cast<long long>(b.cols()), worst);
+  EXPECT_LT(worst, 1e-8);
+  fs::remove(in);
+  fs::remove(out);
+}
+
+TEST(Retarget, SuggestedKeymorphsOpenTheJawAndSmileWhereTheFaceDoes) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  std::vector<Clip> clips = crema3();
+  Performer p = build(clips);
+  auto r = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, retarget::Rig::arkit());
+  ASSERT_TRUE(r) << r.status().message();
+  const auto& rig = retarget::Rig::arkit();
+  const int jaw = rig.index_of("jawOpen"), sl = rig.index_of("mouthSmileLeft"), sr = rig.index_of("mouthSmileRight");
+  Eigen::VectorXd h(rig.size());
+  std::vector<double> smile(clips.size(), 0.0);
+  std::vector<double> opening, jaw_values;
+  for (std::size_t c = 0; c < clips.size(); ++c) {
+    bilinear::Factorizer f(p.t.model, {});
+    int n = 0;
+    for (std::size_t i = 0; i < clips[c].frames.size(); ++i) {
+      ASSERT_TRUE(f.solve(clips[c].frames[i].y).is_ok());
+      ASSERT_TRUE((*r)->solve(f.result().c).is_ok());
+      for (int s = 0; s < (*r)->expressions(); ++s) EXPECT_LT((*r)->kkt(s), 1e-8);
+      (*r)->blend(f.result().alpha, h);
+      smile[c] += 0.5 * (h[sl] + h[sr]);
+      ++n;
+      const Eigen::VectorXd& x = p.shapes[c][i];
+      opening.push_back(retarget::shape_features(x).v[0]);
+      jaw_values.push_back(h[jaw]);
+    }
+    smile[c] /= n;
+  }
+  // Pearson correlation of jawOpen with the measured inner-lip gap over every frame.
+  const Eigen::Map<const Eigen::VectorXd> a(opening.data(), static_cast<Eigen::Index>(opening.size()));
+  const Eigen::Map<const Eigen::VectorXd> b(jaw_values.data(), static_cast<Eigen::Index>(jaw_values.size()));
+  const Eigen::VectorXd da = a.array() - a.mean(), db = b.array() - b.mean();
+  const double corr = da.dot(db) / std::max(1e-12, da.norm() * db.norm());
+  std::printf("jawOpen vs measured mouth opening: r = %.2f over %zu frames; mean smile (L+R)/2: neutral %.3f, happy %.3f, angry %.3f\n",
+              corr, opening.size(), smile[0], smile[1], smile[2]);
+  EXPECT_GT(corr, 0.6);
+  EXPECT_GT(smile[1], smile[0] + 0.05);
+}
+
+}  // namespace
+}  // namespace moodflow
