@@ -19,6 +19,10 @@ int cmd_run(const RunArgs& a);
 int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::string>& sets);
 int cmd_nodes(const std::string& type);
 int cmd_devices();
+// keymorphs suggest: writes BUNDLE/keymorphs.toml for the ARKit rig (refuses to replace one unless `force`).
+int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral, bool force);
+// keymorphs check: 0 consistent, 3 with a report of the disagreeing entries, 1 on error.
+int cmd_keymorphs_check(const std::string& bundle, double threshold);
 int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out);
 
 }  // namespace moodflow::app

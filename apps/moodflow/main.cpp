@@ -35,6 +35,19 @@ int main(int argc, char** argv) {
 
   auto* dev = app.add_subcommand("devices", "List cameras (formats, sizes, rates) and audio inputs");
 
+  std::string kbundle, kneutral = "neutral";
+  bool kforce = false;
+  double kthreshold = 0.3;
+  auto* km = app.add_subcommand("keymorphs", "Keymorphs of a performer bundle: suggest them, or check their consistency");
+  km->require_subcommand(1);
+  auto* ks = km->add_subcommand("suggest", "Write keymorphs.toml for the ARKit rig from the keyshapes' geometry");
+  ks->add_option("bundle", kbundle, "performer bundle directory")->required();
+  ks->add_option("--neutral", kneutral, "the baseline expression (default: neutral)");
+  ks->add_flag("--force", kforce, "replace an existing keymorphs.toml");
+  auto* kc = km->add_subcommand("check", "Flag keymorph values that disagree with the others (exit 3 when any do)");
+  kc->add_option("bundle", kbundle, "performer bundle directory")->required();
+  kc->add_option("--threshold", kthreshold, "allowed difference from the fitted map, in rig units (default 0.3)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -46,5 +59,7 @@ int main(int argc, char** argv) {
   if (*n) return moodflow::app::cmd_nodes(type);
   if (*d) return moodflow::app::cmd_dot(dgraph, dsets, dout);
   if (*dev) return moodflow::app::cmd_devices();
+  if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
+  if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
   return 2;
 }

@@ -12,7 +12,10 @@
 
 #include "../bilinear/expression_data.hpp"
 #include "common/data.hpp"
+#include "moodflow/types/rig.hpp"
+#include "retarget/model/contact_sheet.hpp"
 #include "retarget/model/keyshapes.hpp"
+#include <sys/wait.h>
 #include "retarget/model/retargeter.hpp"
 
 namespace moodflow {
@@ -186,6 +189,116 @@ TEST(Retarget, SuggestedKeymorphsOpenTheJawAndSmileWhereTheFaceDoes) {
               corr, opening.size(), smile[0], smile[1], smile[2]);
   EXPECT_GT(corr, 0.6);
   EXPECT_GT(smile[1], smile[0] + 0.05);
+}
+
+
+// The whole bundle and the nodes: keyshapes with crops and contact sheets, keymorphs suggested by the command line
+// (`moodflow keymorphs suggest`), checked (`moodflow keymorphs check`, which must flag the paper's example of an
+// inconsistency: a brow raise put on another channel in one keyshape), and the graph's per-frame chain
+// face_tracker → bilinear_factor → nnls_retarget → expression_blend, which must give the library's values.
+TEST(Retarget, BundleCommandLineAndNodes) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  std::vector<Clip> clips = crema3();
+  Performer p = build(clips);
+  const fs::path bundle = fs::temp_directory_path() / ("moodflow_retarget_bundle_" + std::to_string(::getpid()));
+  fs::remove_all(bundle);
+  ASSERT_TRUE(p.t.face.save(bundle.string()).is_ok());
+  ASSERT_TRUE(p.t.model.save(bundle.string()).is_ok());
+  for (std::size_t c = 0; c < clips.size(); ++c) {
+    std::vector<retarget::KeyshapeFrame> frames;
+    for (const auto& k : p.keyshapes[c].keyshapes) {
+      const TrackedFrame& f = clips[c].frames[static_cast<std::size_t>(k.frame)];
+      retarget::KeyshapeFrame kf{as_mat(f.video.get<VideoFrame>()).clone(), {}};
+      for (int i = 0; i < 68; ++i) kf.points.emplace_back(static_cast<float>(f.points(i, 0)), static_cast<float>(f.points(i, 1)));
+      frames.push_back(std::move(kf));
+    }
+    ASSERT_TRUE(retarget::write_keyshape_images(bundle.string(), p.keyshapes[c], frames).is_ok());
+    EXPECT_TRUE(fs::exists(bundle / "keyshapes" / (clips[c].expression + "_sheet.png")));
+    EXPECT_TRUE(fs::exists(bundle / p.keyshapes[c].keyshapes[0].image));
+  }
+  ASSERT_TRUE(retarget::save_keyshapes(bundle.string(), p.keyshapes).is_ok());
+  const std::string mf = MOODFLOW_BINARY;
+  ASSERT_EQ(std::system((mf + " keymorphs suggest " + bundle.string() + " > /dev/null").c_str()), 0);
+  EXPECT_NE(std::system((mf + " keymorphs suggest " + bundle.string() + " 2> /dev/null").c_str()), 0);  // refuses to overwrite
+  EXPECT_EQ(std::system((mf + " keymorphs check " + bundle.string() + " > /dev/null").c_str()), 0);
+  // The paper's example: in one keyshape, the brow raise on another channel.
+  auto morphs = retarget::load_keymorphs(bundle.string(), p.keyshapes, retarget::Rig::arkit());
+  ASSERT_TRUE(morphs) << morphs.status().message();
+  const auto& rig = retarget::Rig::arkit();
+  int best_s = 0, best_i = 0;
+  double best = -1;
+  for (std::size_t s = 0; s < morphs->size(); ++s)
+    for (Eigen::Index i = 0; i < (*morphs)[s].values.rows(); ++i)
+      if ((*morphs)[s].values(i, rig.index_of("browInnerUp")) > best) best = (*morphs)[s].values(i, rig.index_of("browInnerUp")), best_s = static_cast<int>(s), best_i = static_cast<int>(i);
+  ASSERT_GT(best, 0.5);
+  auto edited = *morphs;
+  edited[static_cast<std::size_t>(best_s)].values(best_i, rig.index_of("browInnerUp")) = 0;
+  edited[static_cast<std::size_t>(best_s)].values(best_i, rig.index_of("cheekPuff")) = 1.0;
+  ASSERT_TRUE(retarget::save_keymorphs(bundle.string(), p.keyshapes, edited, rig).is_ok());
+  const std::string report = (bundle / "check.txt").string();
+  EXPECT_EQ(WEXITSTATUS(std::system((mf + " keymorphs check " + bundle.string() + " > " + report).c_str())), 3);
+  std::ifstream in(report);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find(p.keyshapes[static_cast<std::size_t>(best_s)].expression + " keyshape " + std::to_string(best_i)), std::string::npos) << text;
+  EXPECT_NE(text.find("cheekPuff"), std::string::npos) << text;
+  // An unknown channel in the file is an error naming file:line.
+  {
+    std::ifstream km(bundle / "keymorphs.toml");
+    std::string s((std::istreambuf_iterator<char>(km)), {});
+    const auto at = s.find("jawOpen");
+    ASSERT_NE(at, std::string::npos);
+    std::string bad = s;
+    bad.replace(at, 7, "jawOpun");
+    std::ofstream(bundle / "keymorphs.toml", std::ios::trunc) << bad;
+    auto r = retarget::load_keymorphs(bundle.string(), p.keyshapes, rig);
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.status().message().find("keymorphs.toml:"), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("jawOpun"), std::string::npos) << r.status().message();
+  }
+  ASSERT_TRUE(retarget::save_keymorphs(bundle.string(), p.keyshapes, p.keymorphs, rig).is_ok());
+
+  // The nodes, on the happy clip, against the library.
+  const Clip& happy = clips[1];
+  const std::string perf = "performer = \"" + bundle.string() + "\"";
+  auto tr = testing::NodeHarness::create("face_tracker", perf);
+  auto fa = testing::NodeHarness::create("bilinear_factor", perf);
+  auto nn = testing::NodeHarness::create("nnls_retarget", perf);
+  auto bl = testing::NodeHarness::create("expression_blend", perf);
+  for (auto* h : {&tr, &fa, &nn, &bl}) ASSERT_TRUE(*h && (**h)->open().is_ok());
+  for (const TrackedFrame& f : happy.frames) {
+    (*tr)->push("frames", f.video);
+    ASSERT_TRUE((*tr)->run().is_ok());
+  }
+  for (const auto& o : (*tr)->output("face")) {
+    (*fa)->push("face", o);
+    ASSERT_TRUE((*fa)->run().is_ok());
+  }
+  for (const auto& e : (*fa)->output("expression")) {
+    (*nn)->push("expression", e);
+    ASSERT_TRUE((*nn)->run().is_ok());
+  }
+  for (const auto& w : (*nn)->output("weights")) {
+    (*bl)->push("weights", w);
+    ASSERT_TRUE((*bl)->run().is_ok());
+  }
+  const auto out = (*bl)->output("rig");
+  ASSERT_EQ(out.size(), happy.frames.size());
+  auto lib = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, rig);
+  ASSERT_TRUE(lib);
+  bilinear::Factorizer f(p.t.model, {30, 1e-6, 1.0});
+  Eigen::VectorXd h(rig.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const auto& r = out[i].get<RigFrame>();
+    ASSERT_TRUE(r.valid);
+    ASSERT_EQ(r.names->size(), 52u);
+    ASSERT_TRUE(f.solve(happy.frames[i].y).is_ok());
+    ASSERT_TRUE((*lib)->solve(f.result().c).is_ok());
+    (*lib)->blend(f.result().alpha, h);
+    for (int c = 0; c < rig.size(); ++c) worst = std::max(worst, std::abs(r.values[static_cast<std::size_t>(c)] - h[c]));
+  }
+  EXPECT_LT(worst, 2e-3);  // float packets vs double library
+  fs::remove_all(bundle);
 }
 
 }  // namespace
