@@ -13,6 +13,11 @@ target_include_directories(bench_expression PRIVATE ${PROJECT_SOURCE_DIR}/nodes 
 target_compile_definitions(bench_expression PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(bench_expression PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
 
+add_executable(bench_retarget retarget_bench.cpp)
+target_include_directories(bench_retarget PRIVATE ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/tests)
+target_compile_definitions(bench_retarget PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_retarget PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
+
 add_executable(bench_micro micro_bench.cpp)
 target_include_directories(bench_micro PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_main)

@@ -20,7 +20,7 @@ class ExpressionBlend final : public Node {
   static constexpr std::string_view kDoc =
       "Rig channel values per frame (paper Eq. 9): keyshape weights through the keymorphs, mixed by alpha.";
   static constexpr In<KeyshapeWeights> kWeights{"weights", "nnls_retarget's keyshape weights"};
-  static constexpr Out<RigFrame> kRig{"rig", "named rig channel values per frame"};
+  static constexpr Out<RigFrame> kRig{"channels", "named rig channel values per frame"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with keyshapes and keymorphs (required)"};
   static constexpr Param<std::string> kRigName{"rig", "arkit", "\"arkit\" (the 52 ARKit blendshapes) or a .gltf/.glb/.vrm file whose morph targets are the channels"};
   static constexpr Param<std::string> kExpression{"expression", "", "fixed alpha: a name or a mix \"happy:0.5, neutral:0.5\" (\"\": alpha from the factoring)"};

@@ -10,7 +10,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "../bilinear/expression_data.hpp"
+#include "common/data.hpp"
+#include "retarget_data.hpp"
 #include "common/data.hpp"
 #include "moodflow/types/rig.hpp"
 #include "retarget/model/contact_sheet.hpp"
@@ -21,62 +22,6 @@
 namespace moodflow {
 namespace {
 
-using namespace expression_data;
-namespace fs = std::filesystem;
-
-struct Performer {
-  Trained t;
-  std::vector<retarget::KeyshapeSet> keyshapes;
-  std::vector<retarget::KeymorphSet> keymorphs;
-  std::vector<std::vector<Eigen::VectorXd>> shapes;  // per clip, per tracked frame: aligned shape (model frame)
-};
-
-Performer build(std::vector<Clip>& clips) {
-  auto t = train(clips, "neutral");
-  EXPECT_TRUE(t) << t.status().message();
-  Performer p{std::move(*t), {}, {}, {}};
-  face::PerformerModel::Workspace ws;
-  face::FaceConfiguration cfg;
-  for (const Clip& c : clips) {
-    std::vector<Eigen::VectorXd> shapes;
-    Eigen::MatrixXd train_rows(0, 136);
-    std::vector<retarget::FrameRef> refs;
-    for (std::size_t i = 0; i < c.frames.size(); ++i) {
-      EXPECT_TRUE(p.t.face.configure_shape(c.frames[i].points, ws, cfg).is_ok());
-      shapes.push_back(ws.x);
-      if (c.frames[i].train) {
-        train_rows.conservativeResize(train_rows.rows() + 1, Eigen::NoChange);
-        train_rows.row(train_rows.rows() - 1) = ws.x.transpose();
-        refs.push_back({c.expression, static_cast<int>(i)});
-      }
-    }
-    auto ks = retarget::select_keyshapes(c.expression, train_rows, refs);
-    EXPECT_TRUE(ks) << ks.status().message();
-    p.keyshapes.push_back(std::move(*ks));
-    p.shapes.push_back(std::move(shapes));
-  }
-  auto km = retarget::suggest_keymorphs(p.keyshapes, "neutral");
-  EXPECT_TRUE(km) << km.status().message();
-  p.keymorphs = std::move(*km);
-  return p;
-}
-
-std::vector<Clip> crema3() {
-  const fs::path r = test::shared_data_dir() / "crema-d/actor1001";
-  std::vector<Clip> c;
-  for (auto [code, name] : std::vector<std::pair<std::string, std::string>>{{"NEU", "neutral"}, {"HAP", "happy"}, {"ANG", "angry"}})
-    c.push_back(track_clip(name, r / "video" / ("1001_DFA_" + code + "_XX.flv"), 0.6, r / "wav16k" / ("1001_DFA_" + code + "_XX.wav")));
-  return c;
-}
-
-std::vector<Clip> mead3() {
-  const fs::path r = test::shared_data_dir() / "mead/M030/video";
-  std::vector<Clip> c;
-  c.push_back(track_clip("neutral", r / "M030_front_neutral_level1_001.mp4", 0.6));
-  c.push_back(track_clip("happy", r / "M030_front_happy_level3_001.mp4", 0.6));
-  c.push_back(track_clip("angry", r / "M030_front_angry_level3_001.mp4", 0.6));
-  return c;
-}
 
 void check_reconstruction(const std::string& set, std::vector<Clip> clips) {
   Performer p = build(clips);
@@ -281,7 +226,7 @@ TEST(Retarget, BundleCommandLineAndNodes) {
     (*bl)->push("weights", w);
     ASSERT_TRUE((*bl)->run().is_ok());
   }
-  const auto out = (*bl)->output("rig");
+  const auto out = (*bl)->output("channels");
   ASSERT_EQ(out.size(), happy.frames.size());
   auto lib = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, rig);
   ASSERT_TRUE(lib);
