@@ -23,6 +23,8 @@ packages=(
   libtinygltf-dev
   # tests and benches (SciPy: the independent NNLS reference)
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-scipy
+  # the pitch reference (Praat itself)
+  praat
 )
 
 if [ "$(id -u)" -ne 0 ]; then

@@ -30,6 +30,7 @@ add_subdirectory(io)
 add_subdirectory(tracking)
 add_subdirectory(bilinear)
 add_subdirectory(retarget)
+add_subdirectory(headmotion)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

@@ -1,0 +1,4 @@
+# Head motion from speech (paper §5): the engine-free library moodflow_headmotion (model/headmotion.cmake) and the
+# node pitch_tracker.
+include(${CMAKE_CURRENT_SOURCE_DIR}/model/headmotion.cmake)
+target_link_libraries(moodflow_nodes PUBLIC moodflow_headmotion)

@@ -1,0 +1,12 @@
+# moodflow_headmotion: the engine-free head-motion-from-speech library (paper §5): pitch (Boersma's AC method).
+# Eigen (its FFT module). Included from nodes/headmotion/CMakeLists.txt.
+if(NOT TARGET Eigen3::Eigen)
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+endif()
+add_library(moodflow_headmotion STATIC
+  ${CMAKE_CURRENT_LIST_DIR}/pitch.cpp
+)
+target_include_directories(moodflow_headmotion PUBLIC ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/include)
+target_compile_features(moodflow_headmotion PUBLIC cxx_std_20)
+set_target_properties(moodflow_headmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(moodflow_headmotion PUBLIC Eigen3::Eigen)
