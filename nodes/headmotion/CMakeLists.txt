@@ -2,3 +2,7 @@
 # node pitch_tracker.
 include(${CMAKE_CURRENT_SOURCE_DIR}/model/headmotion.cmake)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_headmotion)
+
+moodflow_add_nodes(
+  pitch_tracker.cpp
+)

@@ -14,6 +14,9 @@
 
 #include "common/data.hpp"
 #include "headmotion/model/pitch.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/media.hpp"
+#include "moodflow/types/prosody.hpp"
 
 namespace moodflow::headmotion {
 namespace {
@@ -166,6 +169,58 @@ TEST(Pitch, FindsTheF0OfAHarmonicToneAndNothingInSilence) {
     EXPECT_EQ(wrong, 0) << f0 << " Hz: " << wrong << " of " << voiced;
     EXPECT_EQ(silent_voiced, 0) << f0;
   }
+}
+
+
+// The node: one packet per frame, stamped at the frame's centre on the audio's time base, non-decreasing; the same
+// values as the library; a sample-rate change mid-stream is an error naming the time.
+TEST(PitchTrackerNode, EmitsTheLibrarysFramesAtTheirTimes) {
+  const int rate = 16000;
+  Wav w{std::vector<float>(rate), rate};
+  for (int i = 0; i < rate; ++i) w.samples[static_cast<std::size_t>(i)] = static_cast<float>(0.3 * std::sin(2 * std::numbers::pi * 150.0 * i / rate) + 0.1 * std::sin(2 * std::numbers::pi * 300.0 * i / rate));
+  auto h = testing::NodeHarness::create("pitch_tracker", "");
+  ASSERT_TRUE(h);
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp start = 5'000'000;  // the stream starts at 5 s
+  for (int b = 0; b < rate / 320; ++b) {
+    AudioBlock a;
+    a.sample_rate = rate;
+    a.first_sample = b * 320;
+    a.samples.assign(w.samples.begin() + b * 320, w.samples.begin() + (b + 1) * 320);
+    (*h)->push("audio", Packet::make<AudioBlock>(start + ts::from_seconds(b * 320.0 / rate), std::move(a)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const auto out = (*h)->output("pitch");
+  // The library on the same samples (unknown length, as live).
+  auto t = PitchTracker::create(rate);
+  std::vector<PitchFrame> ref;
+  t->push(w.samples.data(), w.samples.size(), ref);
+  t->finish(ref);
+  ASSERT_EQ(out.size(), ref.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].timestamp(), start + ts::from_seconds(ref[i].time)) << i;
+    EXPECT_NEAR(out[i].get<PitchSample>().f0, ref[i].f0, 1e-3);
+    if (i > 0) EXPECT_GE(out[i].timestamp(), out[i - 1].timestamp());
+  }
+  int voiced = 0;
+  for (const auto& p : out) voiced += std::abs(p.get<PitchSample>().f0 - 150.0f) < 1.0f;
+  EXPECT_GT(voiced, static_cast<int>(out.size()) - 6);
+  auto h2 = testing::NodeHarness::create("pitch_tracker", "");
+  ASSERT_TRUE((*h2)->open().is_ok());
+  AudioBlock first;
+  first.sample_rate = rate;
+  first.samples.assign(w.samples.begin(), w.samples.begin() + rate);
+  (*h2)->push("audio", Packet::make<AudioBlock>(start, std::move(first)));
+  ASSERT_TRUE((*h2)->run().is_ok());
+  AudioBlock other;
+  other.sample_rate = 8000;
+  other.first_sample = rate;
+  other.samples.assign(80, 0.0f);
+  (*h2)->push("audio", Packet::make<AudioBlock>(start + 1'000'000, std::move(other)));
+  const Status st = (*h2)->run();
+  EXPECT_FALSE(st.is_ok());
+  EXPECT_NE(st.message().find("6.000 s"), std::string::npos) << st.message();
 }
 
 }  // namespace

@@ -18,41 +18,83 @@ double interpolate_sinc(const double* y, int lo, int hi, double x, int depth) {
   const int midleft = static_cast<int>(std::floor(x)), midright = midleft + 1;
   if (x == midleft) return y[midleft - lo];
   const int left = std::max(lo, midright - depth), right = std::min(hi, midleft + depth);
+  // sin(π(x − i)) alternates in sign with i, and the window's cosine advances by a fixed angle per sample, so
+  // both come from recurrences: two trigonometric calls per side instead of two per sample.
+  const double frac = x - midleft;
+  const double s0 = std::sin(kPi * frac);
   double result = 0;
-  for (int i = midleft; i >= left; --i) {
-    const double d = x - i;
-    const double w = 0.5 * (1 + std::cos(kPi * d / (x - left + 1)));
-    result += y[i - lo] * std::sin(kPi * d) / (kPi * d) * w;
+  {
+    const double span = x - left + 1, step = kPi / span;
+    double c_prev = std::cos(kPi * (frac - 1) / span), c = std::cos(kPi * frac / span);  // angles for d − 1, d
+    const double k2 = 2 * std::cos(step);
+    double sign = 1, d = frac;
+    for (int i = midleft; i >= left; --i) {
+      result += y[i - lo] * sign * s0 / (kPi * d) * 0.5 * (1 + c);
+      const double c_next = k2 * c - c_prev;
+      c_prev = c, c = c_next, d += 1, sign = -sign;
+    }
   }
-  for (int i = midright; i <= right; ++i) {
-    const double d = i - x;
-    const double w = 0.5 * (1 + std::cos(kPi * d / (right - x + 1)));
-    result += y[i - lo] * std::sin(kPi * d) / (kPi * d) * w;
+  {
+    const double span = right - x + 1, step = kPi / span, d0 = 1 - frac;
+    double c_prev = std::cos(kPi * (d0 - 1) / span), c = std::cos(kPi * d0 / span);
+    const double k2 = 2 * std::cos(step);
+    double sign = 1, d = d0;
+    for (int i = midright; i <= right; ++i) {
+      result += y[i - lo] * sign * s0 / (kPi * d) * 0.5 * (1 + c);
+      const double c_next = k2 * c - c_prev;
+      c_prev = c, c = c_next, d += 1, sign = -sign;
+    }
   }
   return result;
 }
 
-// The maximum of the sinc interpolation near integer index `mid` (golden-section search on [mid − 1, mid + 1]).
+// The maximum of the sinc interpolation near integer index `mid`, by Brent's method (golden section with
+// parabolic steps) on [mid − 1, mid + 1]: about ten evaluations instead of forty.
 void improve_maximum(const double* y, int lo, int hi, int mid, int depth, double& x_out, double& y_out) {
+  auto f = [&](double x) { return -interpolate_sinc(y, lo, hi, x, depth); };  // minimise the negative
+  const double cgold = 0.3819660112501051, tol = 1e-7;
   double a = std::max<double>(lo, mid - 1), b = std::min<double>(hi, mid + 1);
-  const double g = 0.5 * (std::sqrt(5.0) - 1);
-  double c = b - g * (b - a), d = a + g * (b - a);
-  double fc = interpolate_sinc(y, lo, hi, c, depth), fd = interpolate_sinc(y, lo, hi, d, depth);
-  for (int it = 0; it < 60 && b - a > 1e-9; ++it) {
-    if (fc > fd) {
-      b = d, d = c, fd = fc;
-      c = b - g * (b - a);
-      fc = interpolate_sinc(y, lo, hi, c, depth);
+  double x = mid, w = mid, v = mid;
+  double fx = f(x), fw = fx, fv = fx;
+  double d = 0, e = 0;
+  for (int it = 0; it < 100; ++it) {
+    const double xm = 0.5 * (a + b), tol1 = tol * std::abs(x) + 1e-10, tol2 = 2 * tol1;
+    if (std::abs(x - xm) <= tol2 - 0.5 * (b - a)) break;
+    bool golden = true;
+    if (std::abs(e) > tol1) {
+      double r = (x - w) * (fx - fv), q = (x - v) * (fx - fw), p = (x - v) * q - (x - w) * r;
+      q = 2 * (q - r);
+      if (q > 0) p = -p;
+      q = std::abs(q);
+      const double etemp = e;
+      e = d;
+      if (std::abs(p) < std::abs(0.5 * q * etemp) && p > q * (a - x) && p < q * (b - x)) {
+        d = p / q;
+        const double u = x + d;
+        if (u - a < tol2 || b - u < tol2) d = xm > x ? tol1 : -tol1;
+        golden = false;
+      }
+    }
+    if (golden) {
+      e = (x >= xm ? a : b) - x;
+      d = cgold * e;
+    }
+    const double u = std::abs(d) >= tol1 ? x + d : x + (d > 0 ? tol1 : -tol1);
+    const double fu = f(u);
+    if (fu <= fx) {
+      (u >= x ? a : b) = x;
+      v = w, fv = fw, w = x, fw = fx, x = u, fx = fu;
     } else {
-      a = c, c = d, fc = fd;
-      d = a + g * (b - a);
-      fd = interpolate_sinc(y, lo, hi, d, depth);
+      (u < x ? a : b) = u;
+      if (fu <= fw || w == x) {
+        v = w, fv = fw, w = u, fw = fu;
+      } else if (fu <= fv || v == x || v == w) {
+        v = u, fv = fu;
+      }
     }
   }
-  x_out = 0.5 * (a + b);
-  y_out = interpolate_sinc(y, lo, hi, x_out, depth);
-  const double ym = y[mid - lo];
-  if (ym > y_out) x_out = mid, y_out = ym;
+  x_out = x;
+  y_out = -fx;
 }
 
 }  // namespace

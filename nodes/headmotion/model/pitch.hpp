@@ -58,6 +58,8 @@ class PitchTracker {
   void finish(std::vector<PitchFrame>& out);
 
   double window_seconds() const { return nwin_ / rate_; }
+  // The time of the next frame to be emitted: nothing earlier will come (for a stream's timestamp bound).
+  double next_time() const { return t1_ + static_cast<double>(first_pending_) * o_.time_step; }
   // The delay from a frame's centre to when it is emitted: half a window plus the path finder's lag.
   double latency_seconds() const { return 0.5 * nwin_ / rate_ + o_.lag_frames * o_.time_step; }
 

@@ -1,0 +1,106 @@
+// pitch_tracker: f0 per 10 ms frame from streaming audio (Boersma's autocorrelation method with Praat's defaults,
+// headmotion/model/pitch.hpp), decided by a fixed-lag path finder (`lag_frames`, default 20: a frame is emitted
+// 200 ms plus half a 40 ms window after its centre). Packets are stamped at the frame's centre on the audio's time
+// base. Multi-channel audio is mixed down. A change of sample rate mid-stream is an error naming the timestamp.
+#include <fmt/format.h>
+
+#include <optional>
+
+#include "headmotion/model/pitch.hpp"
+#include "moodflow/registry.hpp"
+#include "moodflow/types/media.hpp"
+#include "moodflow/types/prosody.hpp"
+
+namespace moodflow {
+
+class PitchTrackerNode final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "f0 per 10 ms (Boersma's autocorrelation method, Praat's defaults), streaming.";
+  // Emits behind its input (the path finder's lag): it advances its output's bound itself.
+  static constexpr NodeTraits kTraits{.holds_back = true};
+  static constexpr In<AudioBlock> kAudio{"audio", "speech audio"};
+  static constexpr Out<PitchSample> kPitch{"pitch", "f0 (0 = unvoiced), strength and intensity per 10 ms frame"};
+  static constexpr Param<double> kFloor{"floor", 75.0, Range{20, 1000}, "pitch floor (Hz); the window is 3 periods of it"};
+  static constexpr Param<double> kCeiling{"ceiling", 600.0, Range{50, 5000}, "pitch ceiling (Hz)"};
+  static constexpr Param<double> kSilence{"silence_threshold", 0.03, Range{0, 1}, "Praat's silence threshold"};
+  static constexpr Param<double> kVoicing{"voicing_threshold", 0.45, Range{0, 1}, "Praat's voicing threshold"};
+  static constexpr Param<double> kOctave{"octave_cost", 0.01, Range{0, 1}, "Praat's octave cost"};
+  static constexpr Param<double> kJump{"octave_jump_cost", 0.35, Range{0, 10}, "Praat's octave-jump cost"};
+  static constexpr Param<double> kVuv{"voiced_unvoiced_cost", 0.14, Range{0, 10}, "Praat's voiced/unvoiced cost"};
+  static constexpr Param<std::int64_t> kLag{"lag_frames", 20, Range{1, 1000}, "fixed-lag path finder: frames of look-ahead before a frame is decided"};
+  MOODFLOW_NODE_SPEC(kAudio, kPitch, kFloor, kCeiling, kSilence, kVoicing, kOctave, kJump, kVuv, kLag);
+
+  Status open(OpenContext& ctx) override {
+    o_.floor = ctx.param(kFloor);
+    o_.ceiling = ctx.param(kCeiling);
+    o_.silence_threshold = ctx.param(kSilence);
+    o_.voicing_threshold = ctx.param(kVoicing);
+    o_.octave_cost = ctx.param(kOctave);
+    o_.octave_jump_cost = ctx.param(kJump);
+    o_.voiced_unvoiced_cost = ctx.param(kVuv);
+    o_.lag_frames = static_cast<int>(ctx.param(kLag));
+    if (o_.ceiling <= o_.floor) return invalid_argument("ceiling must be above floor");
+    return Status::ok();
+  }
+
+  Status process(ProcessContext& ctx) override {
+    const AudioBlock* a = ctx.get(kAudio);
+    if (a == nullptr) return Status::ok();
+    if (!tracker_) {
+      auto t = headmotion::PitchTracker::create(a->sample_rate, o_);
+      if (!t) return t.status();
+      tracker_.emplace(std::move(*t));
+      rate_ = a->sample_rate;
+      origin_ = ctx.timestamp() - ts::from_seconds(static_cast<double>(a->first_sample) / rate_);
+    } else if (a->sample_rate != rate_) {
+      return invalid_argument(fmt::format("audio at {:.3f} s has sample rate {} Hz, the stream started at {} Hz",
+                                          ts::to_seconds(ctx.timestamp()), a->sample_rate, rate_));
+    }
+    const std::int64_t frames = a->frames();
+    mono_.resize(static_cast<std::size_t>(frames));
+    for (std::int64_t i = 0; i < frames; ++i) {
+      float s = 0;
+      for (int c = 0; c < a->channels; ++c) s += a->samples[static_cast<std::size_t>(i * a->channels + c)];
+      mono_[static_cast<std::size_t>(i)] = s / static_cast<float>(a->channels);
+    }
+    out_.clear();
+    tracker_->push(mono_.data(), mono_.size(), out_);
+    publish(ctx);
+    return Status::ok();
+  }
+
+  Status finish(ProcessContext& ctx) override {
+    if (tracker_) {
+      out_.clear();
+      tracker_->finish(out_);
+      publish(ctx);
+    }
+    return Status::ok();
+  }
+
+ private:
+  void publish(ProcessContext& ctx) {
+    for (const auto& f : out_) {
+      auto w = pool_.acquire();
+      w->f0 = static_cast<float>(f.f0);
+      w->strength = static_cast<float>(f.strength);
+      w->intensity = static_cast<float>(f.intensity);
+      w->frame = frame_++;
+      ctx.emit_at(kPitch, std::move(w), origin_ + ts::from_seconds(f.time));
+    }
+    if (tracker_) ctx.advance(kPitch, origin_ + ts::from_seconds(tracker_->next_time()));
+  }
+
+  headmotion::PitchOptions o_;
+  std::optional<headmotion::PitchTracker> tracker_;
+  int rate_ = 0;
+  Timestamp origin_ = 0;
+  std::int64_t frame_ = 0;
+  std::vector<float> mono_;
+  std::vector<headmotion::PitchFrame> out_;
+  PacketPool<PitchSample> pool_;
+};
+
+MOODFLOW_REGISTER_NODE(pitch_tracker, PitchTrackerNode);
+
+}  // namespace moodflow
