@@ -1,0 +1,144 @@
+// The head-motion database, matching, trellis, decoders and blending (paper §5.2–5.4, Eq. 10–15).
+//
+// Database: clips of speech with head pose (pitch, yaw, roll in degrees, then translation) resampled to the pitch
+// frames (100 Hz); each clip's pitch cleaned and segmented (prosody.hpp), the motion sliced by the same boundaries;
+// mirrored copies added (yaw and roll negated: the same speech with the head turning the other way, §6).
+//
+// Matching, per test phrase: the top M database phrases by Euclidean distance of normalised phrase features; then
+// for each test segment, over those phrases' segments, D = b·Gd + c·Pd + (1 − b − c)·Ld (Eq. 10–12) — Gd the
+// distance of normalised geometric features, Pd the RMS difference of the length-normalised contours (semitones,
+// divided by the database's mean pairwise value), Ld the relative length difference — keeping the top K.
+// Trellis: node cost D; transition C = ω1·H + ω2·R (Eq. 13–15), H = ωP‖ΔP‖² + ωV‖ΔV‖² + ωA‖ΔA‖² on the rotation
+// angles at the boundary, each ω making its term average 1/3 over the database's consecutive segment pairs (so H
+// averages 1), R = 0 for the database's own next segment, 2 for the same segment again, 1 otherwise; ω1 = ω2 = 1.
+//
+// Decoding: offline Viterbi over a phrase; or StreamingDecoder, a windowed beam/Viterbi fed one segment at a time:
+// beam width B, a prefix is committed as soon as every survivor's traceback shares it, and at the latest when it is
+// L segments old (forced: survivors that disagree are dropped).
+//
+// Blending: each chosen motion segment is resampled to its test segment's length and started at the previous
+// segment's end; at the end of each phrase a linear warp pulls the accumulated pose back to the chosen segment's
+// own end (drift correction); seams are smoothed over ±`smooth` frames.
+#pragma once
+
+#include <Eigen/Core>
+#include <moodflow/status.hpp>
+#include <string>
+#include <vector>
+
+#include "headmotion/model/prosody.hpp"
+
+namespace moodflow::headmotion {
+
+struct MotionClip {
+  std::string name;
+  std::vector<double> f0;  // Hz per pitch frame (0 unvoiced), raw
+  Eigen::MatrixXd pose;    // frames × 6 (pitch, yaw, roll degrees; tx, ty, tz), same frames as f0
+  double frame_rate = 100.0;
+};
+
+struct DbSegment {
+  int clip = 0;
+  bool mirrored = false;
+  int phrase = 0;          // database phrase index
+  int next = -1;           // the database segment that follows it in its clip (−1: none)
+  Segment prosody;
+  Eigen::MatrixXd motion;  // length × 6
+};
+
+struct DbPhrase {
+  int first = 0, last = 0;  // segment indices [first, last)
+  Eigen::VectorXd features;
+};
+
+struct MatchOptions {
+  int phrases = 10;   // M
+  int candidates = 10;  // K
+  double b = 0.05, c = 0.3;
+  double w_h = 1.0, w_r = 1.0;  // ω1, ω2
+};
+
+class MotionDatabase {
+ public:
+  static Result<MotionDatabase> build(const std::vector<MotionClip>& clips, const SegmentOptions& so = {}, bool mirror = true);
+
+  const std::vector<DbSegment>& segments() const { return segments_; }
+  const std::vector<DbPhrase>& phrases() const { return phrases_; }
+  const std::vector<std::string>& clips() const { return clips_; }
+  const SegmentOptions& segment_options() const { return so_; }
+
+  // Node and transition costs (see above).
+  double node_cost(const Segment& test, int db, const MatchOptions& o) const;
+  double transition_cost(int from, int to, const MatchOptions& o) const;
+  // The top M phrases for a test phrase's features.
+  std::vector<int> top_phrases(const Eigen::VectorXd& features, int m) const;
+
+  Status save(const std::string& bundle_dir) const;
+  static Result<MotionDatabase> load(const std::string& bundle_dir);
+
+ private:
+  SegmentOptions so_;
+  std::vector<std::string> clips_;
+  std::vector<DbSegment> segments_;
+  std::vector<DbPhrase> phrases_;
+  Eigen::VectorXd phrase_mean_, phrase_std_, geo_std_;
+  double contour_scale_ = 1, wp_ = 1, wv_ = 1, wa_ = 1;
+  void finish_statistics();
+};
+
+// One stage of the trellis: the K candidate database segments of a test segment and their node costs.
+struct Stage {
+  std::vector<int> db;
+  std::vector<double> cost;
+};
+
+std::vector<Stage> build_trellis(const MotionDatabase& db, const Segmentation& test, int phrase, const MatchOptions& o);
+
+struct DecodedPath {
+  std::vector<int> db;  // chosen database segment per stage
+  double cost = 0;      // Σ node + transition costs
+};
+
+DecodedPath viterbi(const MotionDatabase& db, const std::vector<Stage>& stages, const MatchOptions& o);
+double path_cost(const MotionDatabase& db, const std::vector<Stage>& stages, const std::vector<int>& choice_db, const MatchOptions& o);
+
+// The streaming decoder's default maximum lag (segments): on HDTF, leave-one-out, its paths cost the same as offline
+// Viterbi's from lag 5 on (tests/headmotion/headmotion_test.cpp).
+inline constexpr int kDefaultDecoderLag = 5;
+
+class StreamingDecoder {
+ public:
+  StreamingDecoder(const MotionDatabase& db, const MatchOptions& o, int beam, int max_lag);
+  // Adds the next stage; returns the database segments committed by it (in order).
+  std::vector<int> push(const Stage& s);
+  // No more stages: commits the rest of the best path.
+  std::vector<int> finish();
+  int forced() const { return forced_; }
+  // Per committed stage: how many stages later it was committed.
+  const std::vector<int>& commit_lags() const { return lags_; }
+
+ private:
+  struct State {
+    double cost;
+    int db;
+    int back;  // index into the previous stage's states (−1 at the first)
+  };
+  std::vector<int> commit_upto(int stage_excl, int from_state);
+  const MotionDatabase& db_;
+  MatchOptions o_;
+  int beam_, lag_;
+  std::vector<std::vector<State>> stages_;  // stages from `first_` on
+  int first_ = 0, forced_ = 0;
+  std::vector<int> lags_;
+};
+
+struct BlendOptions {
+  int smooth = 3;  // frames each side of a seam
+};
+
+// Pose per frame (rows = test frames, 6 columns) for the test segmentation with the chosen database segment per
+// test segment (all phrases, in order).
+Eigen::MatrixXd blend_motion(const MotionDatabase& db, const Segmentation& test, const std::vector<int>& chosen,
+                             const BlendOptions& o = {});
+
+}  // namespace moodflow::headmotion

@@ -1,0 +1,287 @@
+// Head motion from speech on real data (HDTF: seven talking-head clips with their speech and per-frame head pose):
+// the streaming beam/Viterbi decoder against offline Viterbi (path cost and agreement, lags 0..8), and leave-one-out
+// synthesis — the database built without clip X, head motion synthesised from X's audio and compared with X's real
+// motion: canonical correlation between prosody and the rotation angles, mean acceleration and jerk against the
+// real motion's, jumps at segment seams against the real motion's 99th-percentile frame-to-frame step; a baseline
+// that picks random database segments (blended the same way) in the same table. Also the database's bundle round
+// trip and damage check, and synthetic checks of cleaning and segmentation.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sndfile.h>
+#include <sstream>
+
+#include "common/data.hpp"
+#include "headmotion/model/motion.hpp"
+#include "headmotion/model/pitch.hpp"
+
+namespace moodflow::headmotion {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Loaded {
+  MotionClip clip;
+  std::vector<double> intensity;
+};
+
+Loaded load_clip(const fs::path& wav, const fs::path& csv) {
+  Loaded l;
+  l.clip.name = wav.stem().string();
+  SF_INFO info{};
+  SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
+  if (f == nullptr) return l;
+  std::vector<float> inter(static_cast<std::size_t>(info.frames * info.channels)), mono(static_cast<std::size_t>(info.frames));
+  sf_readf_float(f, inter.data(), info.frames);
+  sf_close(f);
+  for (sf_count_t i = 0; i < info.frames; ++i) mono[static_cast<std::size_t>(i)] = inter[static_cast<std::size_t>(i * info.channels)];
+  auto t = PitchTracker::create(info.samplerate);
+  t->set_total_samples(info.frames);
+  double peak = 0;
+  for (float s : mono) peak = std::max(peak, static_cast<double>(std::abs(s)));
+  t->set_global_peak(peak);
+  std::vector<PitchFrame> frames;
+  t->push(mono.data(), mono.size(), frames);
+  t->finish(frames);
+  // Pose CSV: frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz; interpolated at the pitch frames' times.
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  std::vector<double> times;
+  std::vector<Eigen::Matrix<double, 1, 6>> poses;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    if (v.size() < 8) continue;
+    times.push_back(v[1]);
+    Eigen::Matrix<double, 1, 6> p;
+    p << v[2], v[3], v[4], v[5], v[6], v[7];
+    poses.push_back(p);
+  }
+  l.clip.f0.resize(frames.size());
+  l.clip.pose.resize(static_cast<Eigen::Index>(frames.size()), 6);
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const double tt = frames[i].time;
+    while (k + 2 < times.size() && times[k + 1] < tt) ++k;
+    const double u = std::clamp((tt - times[k]) / std::max(1e-9, times[k + 1] - times[k]), 0.0, 1.0);
+    l.clip.pose.row(static_cast<Eigen::Index>(i)) = poses[k] + u * (poses[k + 1] - poses[k]);
+    l.clip.f0[i] = frames[i].f0;
+    l.intensity.push_back(frames[i].intensity);
+  }
+  return l;
+}
+
+std::vector<Loaded> load_hdtf() {
+  std::vector<Loaded> out;
+  const fs::path root = test::shared_data_dir() / "hdtf";
+  std::vector<fs::path> wavs;
+  for (const auto& e : fs::directory_iterator(root / "wav")) wavs.push_back(e.path());
+  std::sort(wavs.begin(), wavs.end());
+  for (const auto& w : wavs) out.push_back(load_clip(w, root / "headpose_3dmm" / (w.stem().string() + ".csv")));
+  return out;
+}
+
+// First canonical correlation between the columns of x and of y (rows = frames).
+double first_canonical_correlation(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
+  const Eigen::MatrixXd xc = x.rowwise() - x.colwise().mean(), yc = y.rowwise() - y.colwise().mean();
+  const double n = static_cast<double>(x.rows() - 1);
+  const Eigen::MatrixXd sxx = xc.transpose() * xc / n + 1e-9 * Eigen::MatrixXd::Identity(x.cols(), x.cols());
+  const Eigen::MatrixXd syy = yc.transpose() * yc / n + 1e-9 * Eigen::MatrixXd::Identity(y.cols(), y.cols());
+  const Eigen::MatrixXd sxy = xc.transpose() * yc / n;
+  const Eigen::MatrixXd m = sxx.llt().solve(sxy) * syy.llt().solve(sxy.transpose());
+  const double ev = m.eigenvalues().real().maxCoeff();
+  return std::sqrt(std::max(0.0, ev));
+}
+
+struct Motion {
+  double cca = 0, accel = 0, jerk = 0, worst_seam = 0;
+};
+
+Motion measure(const Eigen::MatrixXd& pose, const std::vector<double>& f0, const std::vector<double>& intensity, const std::vector<int>& seams) {
+  Motion m;
+  const int n = static_cast<int>(pose.rows());
+  Eigen::MatrixXd x(n - 1, 4), y(n - 1, 3);
+  double hold = 0;
+  std::vector<double> st(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    if (f0[static_cast<std::size_t>(i)] > 0) hold = semitones(f0[static_cast<std::size_t>(i)]);
+    st[static_cast<std::size_t>(i)] = hold;
+  }
+  for (int i = 1; i < n; ++i) {
+    x.row(i - 1) << st[static_cast<std::size_t>(i)], intensity[static_cast<std::size_t>(i)], st[static_cast<std::size_t>(i)] - st[static_cast<std::size_t>(i - 1)],
+        intensity[static_cast<std::size_t>(i)] - intensity[static_cast<std::size_t>(i - 1)];
+    y.row(i - 1) = pose.row(i).head(3);
+  }
+  m.cca = first_canonical_correlation(x, y);
+  double a = 0, j = 0;
+  for (int i = 3; i < n; ++i) {
+    a += (pose.row(i) - 2 * pose.row(i - 1) + pose.row(i - 2)).head(3).norm();
+    j += (pose.row(i) - 3 * pose.row(i - 1) + 3 * pose.row(i - 2) - pose.row(i - 3)).head(3).norm();
+  }
+  m.accel = a / (n - 3);
+  m.jerk = j / (n - 3);
+  for (int s : seams)
+    if (s > 0 && s < n) m.worst_seam = std::max(m.worst_seam, (pose.row(s) - pose.row(s - 1)).head(3).norm());
+  return m;
+}
+
+double step_quantile(const Eigen::MatrixXd& pose, double q) {
+  std::vector<double> steps;
+  for (Eigen::Index i = 1; i < pose.rows(); ++i) steps.push_back((pose.row(i) - pose.row(i - 1)).head(3).norm());
+  std::sort(steps.begin(), steps.end());
+  return steps[static_cast<std::size_t>(q * static_cast<double>(steps.size() - 1))];
+}
+
+TEST(HeadMotion, StreamingDecoderAgainstOfflineViterbi) {
+  MOODFLOW_SHARED_DATA(dir, "hdtf/wav");
+  const auto clips = load_hdtf();
+  ASSERT_GE(clips.size(), 3u);
+  const MatchOptions o;
+  std::printf("streaming decoder (beam %d) vs offline Viterbi, leave-one-out over HDTF:\n", o.candidates);
+  for (int lag = 0; lag <= 8; ++lag) {
+    double cost_v = 0, cost_s = 0;
+    int same = 0, total = 0, forced = 0;
+    double lat = 0;
+    int nlat = 0;
+    for (std::size_t x = 0; x < clips.size(); ++x) {
+      std::vector<MotionClip> others;
+      for (std::size_t i = 0; i < clips.size(); ++i)
+        if (i != x) others.push_back(clips[i].clip);
+      auto db = MotionDatabase::build(others);
+      ASSERT_TRUE(db) << db.status().message();
+      const Segmentation test = segment_pitch(clean_pitch(clips[x].clip.f0), 100.0);
+      for (std::size_t p = 0; p < test.phrases.size(); ++p) {
+        const auto stages = build_trellis(*db, test, static_cast<int>(p), o);
+        const DecodedPath v = viterbi(*db, stages, o);
+        StreamingDecoder d(*db, o, o.candidates, lag);
+        std::vector<int> got;
+        for (const auto& s : stages) {
+          auto c = d.push(s);
+          got.insert(got.end(), c.begin(), c.end());
+        }
+        auto rest = d.finish();
+        got.insert(got.end(), rest.begin(), rest.end());
+        ASSERT_EQ(got.size(), stages.size());
+        cost_v += v.cost;
+        cost_s += path_cost(*db, stages, got, o);
+        for (std::size_t t = 0; t < got.size(); ++t) same += got[t] == v.db[t], ++total;
+        forced += d.forced();
+        for (int l : d.commit_lags()) lat += l, ++nlat;
+      }
+    }
+    const double rel = (cost_s - cost_v) / cost_v;
+    std::printf("  lag %d: path cost +%.3f%% over Viterbi, agreement %.1f%% of %d segments, %d forced commits, mean commit lag %.2f segments\n",
+                lag, 100 * rel, 100.0 * same / total, total, forced, nlat ? lat / nlat : 0.0);
+    EXPECT_GE(rel, -1e-9);  // Viterbi is optimal
+    if (lag == kDefaultDecoderLag) EXPECT_LE(rel, 0.005);
+  }
+}
+
+TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
+  MOODFLOW_SHARED_DATA(dir, "hdtf/wav");
+  const auto clips = load_hdtf();
+  const MatchOptions o;
+  std::mt19937 rng(1);
+  std::printf("%-22s %-8s %6s %8s %8s %10s %12s\n", "clip", "motion", "CCA", "accel", "jerk", "max seam", "real p99 step");
+  int wins = 0, rows = 0;
+  for (std::size_t x = 0; x < clips.size(); ++x) {
+    std::vector<MotionClip> others;
+    for (std::size_t i = 0; i < clips.size(); ++i)
+      if (i != x) others.push_back(clips[i].clip);
+    auto db = MotionDatabase::build(others);
+    ASSERT_TRUE(db);
+    const Segmentation test = segment_pitch(clean_pitch(clips[x].clip.f0), 100.0);
+    std::vector<int> chosen, random;
+    std::vector<int> seams;
+    for (std::size_t p = 0; p < test.phrases.size(); ++p) {
+      const auto stages = build_trellis(*db, test, static_cast<int>(p), o);
+      const DecodedPath v = viterbi(*db, stages, o);
+      chosen.insert(chosen.end(), v.db.begin(), v.db.end());
+    }
+    std::uniform_int_distribution<int> any(0, static_cast<int>(db->segments().size()) - 1);
+    for (std::size_t t = 0; t < test.segments.size(); ++t) {
+      random.push_back(any(rng));
+      if (t > 0) seams.push_back(test.segments[t].begin);
+    }
+    const Eigen::MatrixXd ours = blend_motion(*db, test, chosen), base = blend_motion(*db, test, random);
+    const Eigen::MatrixXd& real = clips[x].clip.pose;
+    const Motion mr = measure(real, clips[x].clip.f0, clips[x].intensity, {});
+    const Motion mo = measure(ours, clips[x].clip.f0, clips[x].intensity, seams);
+    const Motion mb = measure(base, clips[x].clip.f0, clips[x].intensity, seams);
+    const double p99 = step_quantile(real, 0.99);
+    for (auto [name, m] : {std::pair{"real", mr}, {"ours", mo}, {"random", mb}}) {
+      std::printf("%-22s %-8s %6.3f %8.4f %8.4f %10.4f %12.4f\n", clips[x].clip.name.c_str(), name, m.cca, m.accel, m.jerk, m.worst_seam, p99);
+    }
+    EXPECT_GE(mo.accel / mr.accel, 0.5) << clips[x].clip.name;
+    EXPECT_LE(mo.accel / mr.accel, 1.5) << clips[x].clip.name;
+    EXPECT_LE(mo.worst_seam, p99) << clips[x].clip.name;
+    wins += mo.cca > mb.cca;
+    ++rows;
+  }
+  std::printf("ours above the random baseline in CCA on %d of %d clips\n", wins, rows);
+}
+
+TEST(HeadMotion, CleaningAndSegmentation) {
+  // 100 Hz: voiced 150 Hz for 20 frames, a 3-frame gap (filled), an octave error, 40 frames of silence (a
+  // breath), voiced again, a 6-frame gap (kept: a new segment).
+  std::vector<double> f;
+  for (int i = 0; i < 20; ++i) f.push_back(150);
+  for (int i = 0; i < 3; ++i) f.push_back(0);
+  for (int i = 0; i < 10; ++i) f.push_back(i == 5 ? 300 : 152);
+  for (int i = 0; i < 40; ++i) f.push_back(0);
+  for (int i = 0; i < 15; ++i) f.push_back(120);
+  for (int i = 0; i < 6; ++i) f.push_back(0);
+  for (int i = 0; i < 15; ++i) f.push_back(700);  // out of the human range: unvoiced
+  for (int i = 0; i < 15; ++i) f.push_back(125);
+  const auto c = clean_pitch(f);
+  EXPECT_GT(c[21], 0);                 // gap filled
+  EXPECT_NEAR(c[28], 152, 1e-9);       // octave jump repaired
+  EXPECT_EQ(c[60], 0);                 // the breath stays
+  EXPECT_EQ(c[100], 0);                // 700 Hz is not a voice
+  const Segmentation s = segment_pitch(c, 100.0);
+  ASSERT_EQ(s.segments.size(), 3u);    // onsets at 0, 73, 109
+  EXPECT_EQ(s.segments[1].begin, 73);
+  EXPECT_EQ(s.segments[2].begin, 109);
+  ASSERT_EQ(s.phrases.size(), 2u);     // the 40-frame breath ends phrase 0; segment 1's 21 unvoiced frames do not
+  EXPECT_EQ(s.segments[0].phrase, 0);
+  EXPECT_EQ(s.segments[1].phrase, 1);
+  EXPECT_EQ(s.segments[2].phrase, 1);
+}
+
+TEST(HeadMotion, DatabaseBundleRoundTrip) {
+  MOODFLOW_SHARED_DATA(dir, "hdtf/wav");
+  const auto clips = load_hdtf();
+  std::vector<MotionClip> all;
+  for (const auto& c : clips) all.push_back(c.clip);
+  auto db = MotionDatabase::build(all);
+  ASSERT_TRUE(db);
+  // Mirrored copies: twice the segments, yaw negated.
+  int mirrored = 0;
+  for (const auto& s : db->segments()) mirrored += s.mirrored;
+  EXPECT_EQ(2 * mirrored, static_cast<int>(db->segments().size()));
+  const fs::path bundle = fs::temp_directory_path() / ("moodflow_hm_" + std::to_string(::getpid()));
+  fs::remove_all(bundle);
+  ASSERT_TRUE(db->save(bundle.string()).is_ok());
+  auto l = MotionDatabase::load(bundle.string());
+  ASSERT_TRUE(l) << l.status().message();
+  ASSERT_EQ(l->segments().size(), db->segments().size());
+  const MatchOptions o;
+  EXPECT_NEAR(l->transition_cost(3, 10, o), db->transition_cost(3, 10, o), 1e-12);
+  EXPECT_NEAR(l->node_cost(db->segments()[5].prosody, 7, o), db->node_cost(db->segments()[5].prosody, 7, o), 1e-12);
+  fs::resize_file(bundle / "headmotion.mat", 200);
+  auto bad = MotionDatabase::load(bundle.string());
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.status().message().find("headmotion.mat"), std::string::npos) << bad.status().message();
+  fs::remove_all(bundle);
+  std::printf("HDTF database: %zu clips, %zu segments (with mirrored copies), %zu phrases\n", db->clips().size(), db->segments().size(), db->phrases().size());
+}
+
+}  // namespace
+}  // namespace moodflow::headmotion
