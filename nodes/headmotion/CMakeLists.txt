@@ -4,5 +4,6 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/model/headmotion.cmake)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_headmotion)
 
 moodflow_add_nodes(
+  head_motion.cpp
   pitch_tracker.cpp
 )

@@ -18,6 +18,10 @@
 #include "common/data.hpp"
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/pitch.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/media.hpp"
+#include "moodflow/types/prosody.hpp"
 
 namespace moodflow::headmotion {
 namespace {
@@ -281,6 +285,84 @@ TEST(HeadMotion, DatabaseBundleRoundTrip) {
   EXPECT_NE(bad.status().message().find("headmotion.mat"), std::string::npos) << bad.status().message();
   fs::remove_all(bundle);
   std::printf("HDTF database: %zu clips, %zu segments (with mirrored copies), %zu phrases\n", db->clips().size(), db->segments().size(), db->phrases().size());
+}
+
+
+// The nodes, streaming: audio blocks of 20 ms into pitch_tracker → head_motion with a database of the other
+// clips; poses at 30 fps for the whole clip, in order, continuous; and the media-time lag from audio in to pose out.
+TEST(HeadMotionNode, StreamsPosesFromAudio) {
+  MOODFLOW_SHARED_DATA(dir, "hdtf/wav");
+  const auto clips = load_hdtf();
+  std::vector<MotionClip> others;
+  for (std::size_t i = 1; i < clips.size(); ++i) others.push_back(clips[i].clip);
+  auto db = MotionDatabase::build(others);
+  ASSERT_TRUE(db);
+  const fs::path bundle = fs::temp_directory_path() / ("moodflow_hmnode_" + std::to_string(::getpid()));
+  fs::remove_all(bundle);
+  ASSERT_TRUE(db->save(bundle.string()).is_ok());
+  auto pt = testing::NodeHarness::create("pitch_tracker", "");
+  auto hm = testing::NodeHarness::create("head_motion", "performer = \"" + bundle.string() + "\"");
+  ASSERT_TRUE(pt && hm);
+  ASSERT_TRUE((*pt)->open().is_ok());
+  ASSERT_TRUE((*hm)->open().is_ok());
+  SF_INFO info{};
+  const fs::path wav = test::shared_data_dir() / "hdtf/wav" / (clips[0].clip.name + ".wav");
+  SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
+  ASSERT_NE(f, nullptr);
+  std::vector<float> all(static_cast<std::size_t>(info.frames * info.channels));
+  sf_readf_float(f, all.data(), info.frames);
+  sf_close(f);
+  const int block = info.samplerate / 50;
+  std::vector<double> lags;
+  std::size_t seen = 0, pitch_seen = 0;
+  for (sf_count_t at = 0; at < info.frames; at += block) {
+    AudioBlock a;
+    a.sample_rate = info.samplerate;
+    a.first_sample = at;
+    const sf_count_t n = std::min<sf_count_t>(block, info.frames - at);
+    for (sf_count_t i = 0; i < n; ++i) a.samples.push_back(all[static_cast<std::size_t>((at + i) * info.channels)]);
+    (*pt)->push("audio", Packet::make<AudioBlock>(ts::from_seconds(static_cast<double>(at) / info.samplerate), std::move(a)));
+    ASSERT_TRUE((*pt)->run().is_ok());
+    const auto pitch = (*pt)->output("pitch");
+    for (; pitch_seen < pitch.size(); ++pitch_seen) {
+      (*hm)->push("pitch", pitch[pitch_seen]);
+      ASSERT_TRUE((*hm)->run().is_ok());
+    }
+    const auto poses = (*hm)->output("pose");
+    const double audio_now = static_cast<double>(at + n) / info.samplerate;
+    for (; seen < poses.size(); ++seen) lags.push_back(audio_now - ts::to_seconds(poses[seen].timestamp()));
+  }
+  ASSERT_TRUE((*pt)->finish().is_ok());
+  const auto pitch_all = (*pt)->output("pitch");
+  for (; pitch_seen < pitch_all.size(); ++pitch_seen) {
+    (*hm)->push("pitch", pitch_all[pitch_seen]);
+    ASSERT_TRUE((*hm)->run().is_ok());
+  }
+  ASSERT_TRUE((*hm)->finish().is_ok());
+  const auto poses = (*hm)->output("pose");
+  const double duration = static_cast<double>(info.frames) / info.samplerate;
+  // Poses cover the pitch frames' span (from the first frame's centre, 10 ms each) at 30 fps.
+  const double span = static_cast<double>((*pt)->output("pitch").size()) / 100.0;
+  EXPECT_NEAR(static_cast<double>(poses.size()), span * 30.0, 2.0);
+  double worst = 0;
+  for (std::size_t i = 1; i < poses.size(); ++i) {
+    EXPECT_GT(poses[i].timestamp(), poses[i - 1].timestamp());
+    const auto& a = poses[i - 1].get<HeadPose>();
+    const auto& b = poses[i].get<HeadPose>();
+    ASSERT_TRUE(std::isfinite(b.pitch_deg) && std::isfinite(b.yaw_deg) && std::isfinite(b.roll_deg));
+    worst = std::max(worst, std::hypot(b.pitch_deg - a.pitch_deg, b.yaw_deg - a.yaw_deg, b.roll_deg - a.roll_deg));
+  }
+  // Real motion's largest frame-to-frame step at 30 fps, for scale.
+  double real_worst = 0;
+  for (Eigen::Index i = 10; i < clips[0].clip.pose.rows(); i += 10) {
+    real_worst = std::max(real_worst, (clips[0].clip.pose.row(i) - clips[0].clip.pose.row(i - 10)).head(3).norm());
+  }
+  std::sort(lags.begin(), lags.end());
+  std::printf("head_motion streaming on %s: %zu poses for %.1f s; largest step %.2f deg (real motion's %.2f); "
+              "audio-to-pose lag p50 %.2f s, p99 %.2f s\n", clips[0].clip.name.c_str(), poses.size(), duration, worst, real_worst,
+              lags.empty() ? 0.0 : lags[lags.size() / 2], lags.empty() ? 0.0 : lags[lags.size() * 99 / 100]);
+  EXPECT_LE(worst, 1.5 * real_worst);
+  fs::remove_all(bundle);
 }
 
 }  // namespace
