@@ -23,6 +23,10 @@ pkg_check_modules(SNDFILE_B REQUIRED IMPORTED_TARGET sndfile)
 add_executable(bench_pitch pitch_bench.cpp)
 target_link_libraries(bench_pitch PRIVATE moodflow_headmotion PkgConfig::SNDFILE_B fmt::fmt)
 
+add_executable(bench_headmotion headmotion_bench.cpp)
+target_compile_definitions(bench_headmotion PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_headmotion PRIVATE moodflow_headmotion fmt::fmt)
+
 add_executable(bench_micro micro_bench.cpp)
 target_include_directories(bench_micro PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_main)

@@ -23,6 +23,8 @@ int cmd_devices();
 int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral, bool force);
 // keymorphs check: 0 consistent, 3 with a report of the disagreeing entries, 1 on error.
 int cmd_keymorphs_check(const std::string& bundle, double threshold);
+// headmotion build: the head-motion database from AUDIO:POSE_CSV pairs into BUNDLE.
+int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror);
 int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out);
 
 }  // namespace moodflow::app

@@ -48,6 +48,16 @@ int main(int argc, char** argv) {
   kc->add_option("bundle", kbundle, "performer bundle directory")->required();
   kc->add_option("--threshold", kthreshold, "allowed difference from the fitted map, in rig units (default 0.3)");
 
+  std::string hbundle;
+  std::vector<std::string> hpairs;
+  bool hno_mirror = false;
+  auto* hm = app.add_subcommand("headmotion", "Head motion from speech: build the motion database of a performer bundle");
+  hm->require_subcommand(1);
+  auto* hb = hm->add_subcommand("build", "Segment speech + head pose pairs and store them (with mirrored copies) in the bundle");
+  hb->add_option("--out", hbundle, "performer bundle directory")->required();
+  hb->add_option("pairs", hpairs, "AUDIO:POSE_CSV pairs (CSV: frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz)")->required();
+  hb->add_flag("--no-mirror", hno_mirror, "do not add mirrored copies (yaw and roll negated)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -61,5 +71,6 @@ int main(int argc, char** argv) {
   if (*dev) return moodflow::app::cmd_devices();
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
+  if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);
   return 2;
 }

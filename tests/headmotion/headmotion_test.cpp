@@ -18,6 +18,7 @@
 #include "common/data.hpp"
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/pitch.hpp"
+#include "headmotion/model/sources.hpp"
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
@@ -28,58 +29,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Loaded {
-  MotionClip clip;
-  std::vector<double> intensity;
-};
+using Loaded = LoadedClip;
 
 Loaded load_clip(const fs::path& wav, const fs::path& csv) {
-  Loaded l;
-  l.clip.name = wav.stem().string();
-  SF_INFO info{};
-  SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
-  if (f == nullptr) return l;
-  std::vector<float> inter(static_cast<std::size_t>(info.frames * info.channels)), mono(static_cast<std::size_t>(info.frames));
-  sf_readf_float(f, inter.data(), info.frames);
-  sf_close(f);
-  for (sf_count_t i = 0; i < info.frames; ++i) mono[static_cast<std::size_t>(i)] = inter[static_cast<std::size_t>(i * info.channels)];
-  auto t = PitchTracker::create(info.samplerate);
-  t->set_total_samples(info.frames);
-  double peak = 0;
-  for (float s : mono) peak = std::max(peak, static_cast<double>(std::abs(s)));
-  t->set_global_peak(peak);
-  std::vector<PitchFrame> frames;
-  t->push(mono.data(), mono.size(), frames);
-  t->finish(frames);
-  // Pose CSV: frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz; interpolated at the pitch frames' times.
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  std::vector<double> times;
-  std::vector<Eigen::Matrix<double, 1, 6>> poses;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string cell;
-    std::vector<double> v;
-    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
-    if (v.size() < 8) continue;
-    times.push_back(v[1]);
-    Eigen::Matrix<double, 1, 6> p;
-    p << v[2], v[3], v[4], v[5], v[6], v[7];
-    poses.push_back(p);
-  }
-  l.clip.f0.resize(frames.size());
-  l.clip.pose.resize(static_cast<Eigen::Index>(frames.size()), 6);
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    const double tt = frames[i].time;
-    while (k + 2 < times.size() && times[k + 1] < tt) ++k;
-    const double u = std::clamp((tt - times[k]) / std::max(1e-9, times[k + 1] - times[k]), 0.0, 1.0);
-    l.clip.pose.row(static_cast<Eigen::Index>(i)) = poses[k] + u * (poses[k + 1] - poses[k]);
-    l.clip.f0[i] = frames[i].f0;
-    l.intensity.push_back(frames[i].intensity);
-  }
-  return l;
+  auto l = load_motion_clip(wav.string(), csv.string());
+  EXPECT_TRUE(l) << l.status().message();
+  return l ? std::move(*l) : Loaded{};
 }
 
 std::vector<Loaded> load_hdtf() {

@@ -9,8 +9,11 @@ add_library(moodflow_headmotion STATIC
   ${CMAKE_CURRENT_LIST_DIR}/motion.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pitch.cpp
   ${CMAKE_CURRENT_LIST_DIR}/prosody.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/sources.cpp
 )
 target_include_directories(moodflow_headmotion PUBLIC ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(moodflow_headmotion PUBLIC cxx_std_20)
 set_target_properties(moodflow_headmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_link_libraries(moodflow_headmotion PUBLIC Eigen3::Eigen PRIVATE moodflow_common)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HM_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+target_link_libraries(moodflow_headmotion PUBLIC Eigen3::Eigen PRIVATE moodflow_common PkgConfig::HM_SNDFILE)

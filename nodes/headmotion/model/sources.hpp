@@ -1,0 +1,21 @@
+// Building a head-motion database from files: speech audio (WAV/FLAC/OGG, any rate; mixed to mono) and its head
+// pose as CSV `frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz` (the format of face_tracker-derived and HDTF
+// pose files), the pose interpolated linearly at the pitch frames' times. Errors name the file and line.
+#pragma once
+
+#include <moodflow/status.hpp>
+#include <string>
+#include <vector>
+
+#include "headmotion/model/motion.hpp"
+
+namespace moodflow::headmotion {
+
+struct LoadedClip {
+  MotionClip clip;
+  std::vector<double> intensity;  // per pitch frame
+};
+
+Result<LoadedClip> load_motion_clip(const std::string& audio_path, const std::string& pose_csv);
+
+}  // namespace moodflow::headmotion
