@@ -44,3 +44,8 @@ endforeach()
 add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/engine/cli_test.sh $<TARGET_FILE:moodflow>
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_test PROPERTIES LABELS engine)
+
+# `moodflow train` end to end on real clips (skips without ../shared/data).
+add_test(NAME train_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/train_test.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(train_test PROPERTIES LABELS product SKIP_RETURN_CODE 77)

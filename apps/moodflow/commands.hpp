@@ -25,6 +25,8 @@ int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral,
 int cmd_keymorphs_check(const std::string& bundle, double threshold);
 // headmotion build: the head-motion database from AUDIO:POSE_CSV pairs into BUNDLE.
 int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror);
+// train: a performer bundle from a training file (see train.cpp for its format).
+int cmd_train(const std::string& training_file, const std::string& bundle);
 int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out);
 
 }  // namespace moodflow::app

@@ -48,6 +48,11 @@ int main(int argc, char** argv) {
   kc->add_option("bundle", kbundle, "performer bundle directory")->required();
   kc->add_option("--threshold", kthreshold, "allowed difference from the fitted map, in rig units (default 0.3)");
 
+  std::string tfile, tout;
+  auto* tr = app.add_subcommand("train", "Train a performer bundle: tracking, face model, bilinear model, keyshapes, keymorphs, head motion");
+  tr->add_option("training", tfile, "training file (TOML)")->required();
+  tr->add_option("--out", tout, "performer bundle directory (created)")->required();
+
   std::string hbundle;
   std::vector<std::string> hpairs;
   bool hno_mirror = false;
@@ -71,6 +76,7 @@ int main(int argc, char** argv) {
   if (*dev) return moodflow::app::cmd_devices();
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
+  if (*tr) return moodflow::app::cmd_train(tfile, tout);
   if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);
   return 2;
 }

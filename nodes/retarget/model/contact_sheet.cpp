@@ -42,7 +42,7 @@ Status write_keyshape_images(const std::string& bundle_dir, KeyshapeSet& set, co
     cv::Mat labelled = tile.clone();
     cv::rectangle(labelled, cv::Rect(0, kTile - 18, kTile, 18), cv::Scalar(0, 0, 0), -1);
     cv::putText(labelled, fmt::format("{} {} f{}", i, set.keyshapes[i].clip, set.keyshapes[i].frame), cv::Point(4, kTile - 5),
-                cv::FONT_HERSHEY_SIMPLEX, 0.38, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+                cv::FONT_HERSHEY_SIMPLEX, 0.33, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
     tiles.push_back(labelled);
   }
   const int cols = 5, rows = static_cast<int>((tiles.size() + cols - 1) / cols);

@@ -1,0 +1,341 @@
+// `moodflow train TRAINING.toml --out BUNDLE`: one command from clips to a performer bundle — tracking, the face
+// model (Eq. 1–3), time alignment and the bilinear model (Eq. 4), keyshapes with crops and contact sheets, suggested
+// ARKit keymorphs, and (when the file lists speech + pose pairs) the head-motion database.
+//
+// Training file (TOML; every error names file:line):
+//   performer = "name"                 # optional
+//   reference = "neutral"              # the expression whose clip is the alignment timeline (default: the first)
+//   [[clip]]                           # one per expression: the same script in each
+//   expression = "neutral"
+//   video = "path/to/clip.mp4"         # relative paths resolve against the training file's folder
+//   audio = "path/to/clip.wav"         # optional: MFCCs join the visual features in the alignment
+//   start = 0.0                        # optional time range (s); stop = 0 means the end
+//   stop = 0.0
+//   [[headmotion]]                     # optional, any number: speech and the head pose that went with it
+//   audio = "talk.wav"
+//   pose = "talk_pose.csv"             # frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz
+//   [model]                            # optional settings (defaults shown)
+//   shape_variance = 0.98
+//   texture_variance = 0.95
+//   variance = 0.95                    # bilinear dimensions by variance fraction...
+//   expression_dims = 0                # ...or given (0: by variance)
+//   content_dims = 0
+//   keyshapes = 20
+#include <fmt/format.h>
+
+#include <chrono>
+#include <filesystem>
+#include <toml++/toml.h>
+
+#include "bilinear/model/bilinear.hpp"
+#include "bilinear/model/training.hpp"
+#include "commands.hpp"
+#include "common/frame_mat.hpp"
+#include "headmotion/model/sources.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/media.hpp"
+#include "retarget/model/contact_sheet.hpp"
+#include "retarget/model/keyshapes.hpp"
+#include "tracking/face/performer.hpp"
+
+namespace moodflow::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ClipSpec {
+  std::string expression, video, audio;
+  double start = 0, stop = 0;
+  int line = 0;
+};
+
+struct Tracked {
+  ClipSpec spec;
+  std::vector<Packet> frames;   // decoded frames that have a face
+  std::vector<face::Points2> points;
+  std::vector<double> times;    // s, from the clip's start
+};
+
+std::string pos(const std::string& file, const toml::node* n) {
+  return n != nullptr ? fmt::format("{}:{}:{}", file, n->source().begin.line, n->source().begin.column) : file;
+}
+
+std::vector<Packet> run_source(const std::string& type, const std::string& params, const char* port) {
+  auto h = testing::NodeHarness::create(type, params);
+  if (!h || !(*h)->open().is_ok()) return {};
+  while ((*h)->run().is_ok()) {
+  }
+  return (*h)->output(port);
+}
+
+std::string quoted(const std::string& s) {
+  std::string q = "\"";
+  for (char c : s) q += c == '"' || c == '\\' ? std::string("\\") + c : std::string(1, c);
+  return q + "\"";
+}
+
+double elapsed(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+int cmd_train(const std::string& file, const std::string& bundle) {
+  const auto t_all = std::chrono::steady_clock::now();
+  toml::table doc;
+  try {
+    doc = toml::parse_file(file);
+  } catch (const toml::parse_error& e) {
+    fmt::print(stderr, "{}:{}:{}: error: {}\n", file, e.source().begin.line, e.source().begin.column, e.description());
+    return 2;
+  }
+  const fs::path base = fs::path(file).parent_path();
+  auto resolve = [&](const std::string& p) { return fs::path(p).is_absolute() ? p : (base / p).lexically_normal().string(); };
+  std::vector<ClipSpec> clips;
+  const toml::array* carr = doc.get_as<toml::array>("clip");
+  if (carr == nullptr || carr->size() < 2) {
+    fmt::print(stderr, "{}: error: needs at least two [[clip]] entries (the same script in two or more expressions)\n", file);
+    return 2;
+  }
+  for (const toml::node& n : *carr) {
+    const toml::table* t = n.as_table();
+    ClipSpec c;
+    c.line = static_cast<int>(n.source().begin.line);
+    const auto* e = t ? t->get_as<std::string>("expression") : nullptr;
+    const auto* v = t ? t->get_as<std::string>("video") : nullptr;
+    if (e == nullptr || v == nullptr) {
+      fmt::print(stderr, "{}: error: a [[clip]] needs 'expression' and 'video'\n", pos(file, &n));
+      return 2;
+    }
+    c.expression = e->get();
+    c.video = resolve(v->get());
+    if (!fs::exists(c.video)) {
+      fmt::print(stderr, "{}: error: no such video: {}\n", pos(file, v), c.video);
+      return 2;
+    }
+    if (const auto* a = t->get_as<std::string>("audio")) {
+      c.audio = resolve(a->get());
+      if (!fs::exists(c.audio)) {
+        fmt::print(stderr, "{}: error: no such audio: {}\n", pos(file, a), c.audio);
+        return 2;
+      }
+    }
+    if (const toml::node* s = t->get("start")) c.start = s->value<double>().value_or(0);
+    if (const toml::node* s = t->get("stop")) c.stop = s->value<double>().value_or(0);
+    for (const auto& other : clips) {
+      if (other.expression == c.expression) {
+        fmt::print(stderr, "{}: error: expression '{}' has two clips (line {} too)\n", pos(file, e), c.expression, other.line);
+        return 2;
+      }
+    }
+    clips.push_back(std::move(c));
+  }
+  const std::string reference = doc["reference"].value_or(clips[0].expression);
+  face::PerformerOptions fo;
+  bilinear::FitOptions bo;
+  retarget::KeyshapeOptions ko;
+  if (const toml::table* m = doc.get_as<toml::table>("model")) {
+    fo.shape_variance = (*m)["shape_variance"].value_or(fo.shape_variance);
+    fo.texture_variance = (*m)["texture_variance"].value_or(fo.texture_variance);
+    bo.variance = (*m)["variance"].value_or(bo.variance);
+    bo.expression_dims = static_cast<int>((*m)["expression_dims"].value_or(std::int64_t{0}));
+    bo.content_dims = static_cast<int>((*m)["content_dims"].value_or(std::int64_t{0}));
+    ko.count = static_cast<int>((*m)["keyshapes"].value_or(std::int64_t{20}));
+  }
+
+  // 1. Tracking.
+  std::vector<Tracked> tracked;
+  for (const ClipSpec& c : clips) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto frames = run_source("video_file", fmt::format("path = {}\nstart = {}\nstop = {}", quoted(c.video), c.start, c.stop), "frames");
+    if (frames.empty()) {
+      fmt::print(stderr, "{}: error: {}: no video frames decoded\n", pos(file, nullptr), c.video);
+      return 1;
+    }
+    auto h = testing::NodeHarness::create("face_tracker", "");
+    if (!h || !(*h)->open().is_ok()) {
+      fmt::print(stderr, "moodflow: the face tracker does not open (is libdlib-data installed?)\n");
+      return 1;
+    }
+    Tracked tr{c, {}, {}, {}};
+    for (const auto& f : frames) {
+      (*h)->push("frames", f);
+      if (Status st = (*h)->run(); !st.is_ok()) {
+        fmt::print(stderr, "moodflow: {}: {}\n", c.video, st.message());
+        return 1;
+      }
+    }
+    const auto faces = (*h)->output("face");
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      const auto& o = faces[i].get<FaceObservation>();
+      if (!o.success) continue;
+      face::Points2 p(kLandmarks, 2);
+      for (int j = 0; j < kLandmarks; ++j) p(j, 0) = o.landmarks[static_cast<std::size_t>(2 * j)], p(j, 1) = o.landmarks[static_cast<std::size_t>(2 * j + 1)];
+      tr.frames.push_back(frames[i]);
+      tr.points.push_back(std::move(p));
+      tr.times.push_back(ts::to_seconds(frames[i].timestamp() - frames[0].timestamp()));
+    }
+    fmt::print("[1/5] tracked {:<10} {:4} of {:4} frames with a face  ({:.1f} s)\n", c.expression, tr.frames.size(), frames.size(), elapsed(t0));
+    if (tr.frames.size() < 4) {
+      fmt::print(stderr, "moodflow: {}: a face on only {} frames: too few to train on\n", c.video, tr.frames.size());
+      return 1;
+    }
+    tracked.push_back(std::move(tr));
+  }
+
+  // 2. Face model.
+  auto t0 = std::chrono::steady_clock::now();
+  face::PerformerTrainer trainer(fo);
+  for (const Tracked& t : tracked)
+    for (std::size_t i = 0; i < t.frames.size(); ++i) {
+      if (Status st = trainer.add(t.spec.expression, as_mat(t.frames[i].get<VideoFrame>()), t.points[i]); !st.is_ok()) {
+        fmt::print(stderr, "moodflow: {}\n", st.message());
+        return 1;
+      }
+    }
+  auto face_model = trainer.fit();
+  if (!face_model) {
+    fmt::print(stderr, "moodflow: {}\n", face_model.status().message());
+    return 1;
+  }
+  if (Status st = face_model->save(bundle); !st.is_ok()) {
+    fmt::print(stderr, "moodflow: {}\n", st.message());
+    return 1;
+  }
+  fmt::print("[2/5] face model: {} shape + {} texture components, y has {} dims  ({:.1f} s)\n", face_model->shape_components(),
+             face_model->texture_components(), face_model->y_dims(), elapsed(t0));
+
+  // 3. Alignment and the bilinear model.
+  t0 = std::chrono::steady_clock::now();
+  face::PerformerModel::Workspace ws;
+  face::FaceConfiguration cfg;
+  std::vector<bilinear::Sequence> seqs;
+  std::vector<std::vector<Eigen::VectorXd>> shapes(tracked.size());
+  for (std::size_t c = 0; c < tracked.size(); ++c) {
+    const Tracked& t = tracked[c];
+    bilinear::Sequence s;
+    s.expression = t.spec.expression;
+    s.y.resize(static_cast<Eigen::Index>(t.frames.size()), face_model->y_dims());
+    for (std::size_t i = 0; i < t.frames.size(); ++i) {
+      if (Status st = face_model->configure(as_mat(t.frames[i].get<VideoFrame>()), t.points[i], ws, cfg); !st.is_ok()) {
+        fmt::print(stderr, "moodflow: {}: frame {}: {}\n", t.spec.video, i, st.message());
+        return 1;
+      }
+      s.y.row(static_cast<Eigen::Index>(i)) = cfg.y.transpose();
+      shapes[c].push_back(ws.x);
+    }
+    if (!t.spec.audio.empty()) {
+      std::vector<float> mono;
+      int rate = 0;
+      for (const auto& b : run_source("audio_file", fmt::format("path = {}\nsample_rate = 16000", quoted(t.spec.audio)), "audio")) {
+        const auto& a = b.get<AudioBlock>();
+        rate = a.sample_rate;
+        mono.insert(mono.end(), a.samples.begin(), a.samples.end());
+      }
+      std::vector<double> times;
+      for (double tt : t.times) times.push_back(tt + t.spec.start);
+      if (rate > 0) s.audio = bilinear::mfcc_at(mono, rate, times);
+    }
+    seqs.push_back(std::move(s));
+  }
+  bilinear::AlignOptions ao;
+  ao.reference = reference;
+  auto table = bilinear::align_sequences(seqs, ao);
+  if (!table) {
+    fmt::print(stderr, "moodflow: {}\n", table.status().message());
+    return 1;
+  }
+  auto model = bilinear::BilinearModel::fit(table->table, bo);
+  if (!model) {
+    fmt::print(stderr, "moodflow: {}\n", model.status().message());
+    return 1;
+  }
+  if (Status st = model->save(bundle); !st.is_ok()) {
+    fmt::print(stderr, "moodflow: {}\n", st.message());
+    return 1;
+  }
+  fmt::print("[3/5] bilinear model: {} expressions, e {} dims, c {} dims, {} content samples, explains {:.1f}% after {} iterations  ({:.1f} s)\n",
+             model->styles(), model->expression_dims(), model->content_dims(), table->table.contents(),
+             100 * (model->diagnostics().explained.empty() ? 0.0 : model->diagnostics().explained.back()), model->diagnostics().iterations, elapsed(t0));
+
+  // 4. Keyshapes and keymorphs.
+  t0 = std::chrono::steady_clock::now();
+  std::vector<retarget::KeyshapeSet> sets;
+  for (std::size_t c = 0; c < tracked.size(); ++c) {
+    Eigen::MatrixXd rows(static_cast<Eigen::Index>(shapes[c].size()), face_model->shape_pca().dims());
+    std::vector<retarget::FrameRef> refs;
+    for (std::size_t i = 0; i < shapes[c].size(); ++i) {
+      rows.row(static_cast<Eigen::Index>(i)) = shapes[c][i].transpose();
+      refs.push_back({fs::path(tracked[c].spec.video).stem().string(), static_cast<int>(i)});
+    }
+    auto ks = retarget::select_keyshapes(tracked[c].spec.expression, rows, refs, ko);
+    if (!ks) {
+      fmt::print(stderr, "moodflow: {}\n", ks.status().message());
+      return 1;
+    }
+    std::vector<retarget::KeyshapeFrame> kf;
+    for (const auto& k : ks->keyshapes) {
+      retarget::KeyshapeFrame f{as_mat(tracked[c].frames[static_cast<std::size_t>(k.frame)].get<VideoFrame>()).clone(), {}};
+      const face::Points2& p = tracked[c].points[static_cast<std::size_t>(k.frame)];
+      for (int j = 0; j < kLandmarks; ++j) f.points.emplace_back(static_cast<float>(p(j, 0)), static_cast<float>(p(j, 1)));
+      kf.push_back(std::move(f));
+    }
+    if (Status st = retarget::write_keyshape_images(bundle, *ks, kf); !st.is_ok()) {
+      fmt::print(stderr, "moodflow: {}\n", st.message());
+      return 1;
+    }
+    sets.push_back(std::move(*ks));
+  }
+  if (Status st = retarget::save_keyshapes(bundle, sets); !st.is_ok()) {
+    fmt::print(stderr, "moodflow: {}\n", st.message());
+    return 1;
+  }
+  auto morphs = retarget::suggest_keymorphs(sets, reference);
+  if (!morphs) {
+    fmt::print(stderr, "moodflow: {}\n", morphs.status().message());
+    return 1;
+  }
+  if (Status st = retarget::save_keymorphs(bundle, sets, *morphs, retarget::Rig::arkit()); !st.is_ok()) {
+    fmt::print(stderr, "moodflow: {}\n", st.message());
+    return 1;
+  }
+  std::size_t nk = 0;
+  for (const auto& s : sets) nk += s.keyshapes.size();
+  fmt::print("[4/5] {} keyshapes in {} expressions, contact sheets in {}/keyshapes/, ARKit keymorphs suggested in keymorphs.toml  ({:.1f} s)\n",
+             nk, sets.size(), bundle, elapsed(t0));
+
+  // 5. Head motion.
+  t0 = std::chrono::steady_clock::now();
+  if (const toml::array* harr = doc.get_as<toml::array>("headmotion"); harr != nullptr && !harr->empty()) {
+    std::vector<headmotion::MotionClip> hclips;
+    for (const toml::node& n : *harr) {
+      const toml::table* t = n.as_table();
+      const auto* a = t ? t->get_as<std::string>("audio") : nullptr;
+      const auto* p = t ? t->get_as<std::string>("pose") : nullptr;
+      if (a == nullptr || p == nullptr) {
+        fmt::print(stderr, "{}: error: a [[headmotion]] needs 'audio' and 'pose'\n", pos(file, &n));
+        return 2;
+      }
+      auto c = headmotion::load_motion_clip(resolve(a->get()), resolve(p->get()));
+      if (!c) {
+        fmt::print(stderr, "{}: error: {}\n", pos(file, &n), c.status().message());
+        return 1;
+      }
+      hclips.push_back(std::move(c->clip));
+    }
+    auto db = headmotion::MotionDatabase::build(hclips);
+    if (!db || !db->save(bundle).is_ok()) {
+      fmt::print(stderr, "moodflow: head-motion database: {}\n", db ? "cannot save" : db.status().message());
+      return 1;
+    }
+    fmt::print("[5/5] head-motion database: {} clips, {} segments (mirrored), {} phrases  ({:.1f} s)\n", hclips.size(), db->segments().size(),
+               db->phrases().size(), elapsed(t0));
+  } else {
+    fmt::print("[5/5] head motion: no [[headmotion]] entries, skipped\n");
+  }
+  fmt::print("wrote the performer bundle {} in {:.1f} s\n", bundle, elapsed(t_all));
+  return 0;
+}
+
+}  // namespace moodflow::app
