@@ -31,6 +31,7 @@ add_subdirectory(tracking)
 add_subdirectory(bilinear)
 add_subdirectory(retarget)
 add_subdirectory(headmotion)
+add_subdirectory(output)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

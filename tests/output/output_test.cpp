@@ -1,0 +1,137 @@
+// Output nodes. vmc_sender against a real OSC receiver (a liblo server in the test): every message of a run arrives,
+// with the exact names, values and order of the VMC protocol, and the head quaternion equals Eigen's composition of
+// the same Euler angles. csv_writer: header and rows, empty fields for missing values, valid after close.
+#include <gtest/gtest.h>
+#include <lo/lo.h>
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <numbers>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/rig.hpp"
+
+namespace moodflow {
+namespace {
+
+struct Received {
+  std::string path;
+  std::string name;
+  std::vector<float> floats;
+};
+
+std::mutex mu;
+std::vector<Received> received;
+
+int handler(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void*) {
+  Received r;
+  r.path = path;
+  for (int i = 0; i < argc; ++i) {
+    if (types[i] == 's') r.name = &argv[i]->s;
+    if (types[i] == 'f') r.floats.push_back(argv[i]->f);
+  }
+  std::lock_guard<std::mutex> lock(mu);
+  received.push_back(std::move(r));
+  return 0;
+}
+
+TEST(VmcSender, EveryMessageArrivesAsTheProtocolSays) {
+  lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
+  ASSERT_NE(st, nullptr);
+  lo_server_thread_add_method(st, nullptr, nullptr, handler, nullptr);
+  lo_server_thread_start(st);
+  const int port = lo_server_thread_get_port(st);
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}", port));
+  ASSERT_TRUE(h);
+  ASSERT_TRUE((*h)->open().is_ok());
+  auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "eyeBlinkLeft", "mouthSmileRight"});
+  const int frames = 20;
+  for (int i = 0; i < frames; ++i) {
+    RigFrame r;
+    r.valid = true;
+    r.names = names;
+    r.values = {0.01f * i, 0.5f, 1.0f - 0.01f * i};
+    HeadPose p{true, 10.0 + i, -20.0, 5.0, 0, 0, 0};
+    (*h)->push("channels", Packet::make<RigFrame>(i * 33333, std::move(r)));
+    (*h)->push("pose", Packet::make<HeadPose>(i * 33333, p));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const std::size_t expected = static_cast<std::size_t>(frames) * (3 + 1 + 1);
+  for (int wait = 0; wait < 200; ++wait) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (received.size() >= expected) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  lo_server_thread_free(st);
+  std::lock_guard<std::mutex> lock(mu);
+  ASSERT_EQ(received.size(), expected);
+  for (int i = 0; i < frames; ++i) {
+    const Received* m = &received[static_cast<std::size_t>(5 * i)];
+    EXPECT_EQ(m[0].path, "/VMC/Ext/Blend/Val");
+    EXPECT_EQ(m[0].name, "jawOpen");
+    EXPECT_FLOAT_EQ(m[0].floats.at(0), 0.01f * i);
+    EXPECT_EQ(m[1].name, "eyeBlinkLeft");
+    EXPECT_EQ(m[2].name, "mouthSmileRight");
+    EXPECT_FLOAT_EQ(m[2].floats.at(0), 1.0f - 0.01f * i);
+    EXPECT_EQ(m[3].path, "/VMC/Ext/Blend/Apply");
+    EXPECT_EQ(m[4].path, "/VMC/Ext/Bone/Pos");
+    EXPECT_EQ(m[4].name, "Head");
+    ASSERT_EQ(m[4].floats.size(), 7u);
+    // Unity: Euler Z, X, Y applied in that order = q_y * q_x * q_z; yaw and roll flip sign (left-handed).
+    const double d = std::numbers::pi / 180;
+    const Eigen::Quaterniond q = Eigen::AngleAxisd(20.0 * d, Eigen::Vector3d::UnitY()) *
+                                 Eigen::AngleAxisd((10.0 + i) * d, Eigen::Vector3d::UnitX()) *
+                                 Eigen::AngleAxisd(-5.0 * d, Eigen::Vector3d::UnitZ());
+    EXPECT_NEAR(m[4].floats[3], q.x(), 1e-6);
+    EXPECT_NEAR(m[4].floats[4], q.y(), 1e-6);
+    EXPECT_NEAR(m[4].floats[5], q.z(), 1e-6);
+    EXPECT_NEAR(m[4].floats[6], q.w(), 1e-6);
+  }
+}
+
+TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {
+  const auto path = std::filesystem::temp_directory_path() / ("moodflow_csv_" + std::to_string(::getpid()) + ".csv");
+  auto h = testing::NodeHarness::create("csv_writer", "path = \"" + path.string() + "\"", RunMode::kReplay, {"expression", "channels", "head"});
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  for (int i = 0; i < 50; ++i) {
+    FaceObservation o;
+    o.success = i % 10 != 3;  // some frames without a face
+    o.frame_index = i;
+    o.confidence = 0.9f;
+    for (int k = 0; k < 2 * kLandmarks; ++k) o.landmarks[static_cast<std::size_t>(k)] = static_cast<float>(k + i);
+    o.pose = HeadPose{true, 1, 2, 3, 4, 5, 6};
+    (*h)->push("face", Packet::make<FaceObservation>(i * 40000, std::move(o)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  std::ifstream in(path);
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("frame,timestamp,confidence,success,pose_Tx", 0), 0u) << header;
+  const auto cols = std::count(header.begin(), header.end(), ',') + 1;
+  EXPECT_EQ(cols, 4 + 6 + 136);
+  int rows = 0;
+  while (std::getline(in, line)) {
+    EXPECT_EQ(std::count(line.begin(), line.end(), ',') + 1, cols);
+    if (rows % 10 == 3) EXPECT_NE(line.find(",0,,"), std::string::npos) << line;  // success 0, then empty fields
+    ++rows;
+  }
+  EXPECT_EQ(rows, 50);
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace moodflow
