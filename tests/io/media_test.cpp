@@ -431,11 +431,14 @@ TEST(Recorder, FilesAreCompleteAfterCtrlC) {
   fs::remove_all(dir);
   const fs::path g = fs::temp_directory_path() / "moodflow_rec_sigint.toml";
   std::ofstream(g) << "mode = \"paced\"\n[[node]]\nid = \"in\"\ntype = \"media_file\"\npath = \""
-                   << test::fixture("media/crema1001_neu.mp4").string()
+                   << test::fixture("performer/crema1001_ang.mp4").string()
                    << "\"\n[[node]]\nid = \"rec\"\ntype = \"recorder\"\ndir = \"" << dir.string()
                    << "\"\nin = { video = \"in.frames\", audio = \"in.audio\" }\n";
+  // SIGINT once the recorder has written a few frames (polled, so a loaded machine cannot let the clip end first).
   const std::string cmd = std::string(MOODFLOW_BINARY) + " run '" + g.string() + "' > /dev/null 2>&1 & pid=$!; "
-                          "sleep 0.6; kill -INT $pid; wait $pid; echo $?";
+                          "for i in $(seq 1 400); do n=$(grep -c '^video,' '" + (dir / "timeline.csv").string() +
+                          "' 2>/dev/null || true); [ \"${n:-0}\" -ge 8 ] && break; sleep 0.01; done; "
+                          "kill -INT $pid; wait $pid; echo $?";
   const int rc = std::atoi(sh(cmd).c_str());
   EXPECT_EQ(rc, 130);  // interrupted, drained, closed
   std::ifstream tl(dir / "timeline.csv");
@@ -446,7 +449,7 @@ TEST(Recorder, FilesAreCompleteAfterCtrlC) {
     if (line.rfind("audio,", 0) == 0) audio_frames += std::atol(line.substr(line.rfind(',') + 1).c_str());
   }
   ASSERT_GT(video_rows, 5);
-  EXPECT_LT(video_rows, 36);  // stopped before the end of the 1.2 s clip
+  EXPECT_LT(video_rows, 68);  // stopped before the end of the 2.3 s clip (68 frames)
   EXPECT_EQ(static_cast<long>(ffprobe_video_pts(dir / "video.mkv").size()), video_rows);
   const long wav_frames = std::atol(sh("soxi -s '" + (dir / "audio.wav").string() + "'").c_str());
   EXPECT_EQ(wav_frames, audio_frames);
