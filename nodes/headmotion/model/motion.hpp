@@ -18,7 +18,8 @@
 //
 // Blending: each chosen motion segment is resampled to its test segment's length and started at the previous
 // segment's end; at the end of each phrase a linear warp pulls the accumulated pose back to the chosen segment's
-// own end (drift correction); seams are smoothed over ±`smooth` frames.
+// own end (drift correction); seams can be smoothed over ±`smooth` frames (off by default: the position offsets
+// already join the segments, and on HDTF the smoothing raised the largest seam step 2-5×).
 #pragma once
 
 #include <Eigen/Core>
@@ -133,7 +134,7 @@ class StreamingDecoder {
 };
 
 struct BlendOptions {
-  int smooth = 3;  // frames each side of a seam
+  int smooth = 0;  // frames each side of a seam to smooth (0: off; on HDTF smoothing made the seam steps larger)
 };
 
 // Pose per frame (rows = test frames, 6 columns) for the test segmentation with the chosen database segment per
