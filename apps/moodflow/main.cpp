@@ -60,7 +60,7 @@ int main(int argc, char** argv) {
   hm->require_subcommand(1);
   auto* hb = hm->add_subcommand("build", "Segment speech + head pose pairs and store them (with mirrored copies) in the bundle");
   hb->add_option("--out", hbundle, "performer bundle directory")->required();
-  hb->add_option("pairs", hpairs, "AUDIO:POSE_CSV pairs (CSV: frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz)")->required();
+  hb->add_option("pairs", hpairs, "AUDIO:POSE pairs (POSE: CSV frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz, or .bvh)")->required();
   hb->add_flag("--no-mirror", hno_mirror, "do not add mirrored copies (yaw and roll negated)");
 
   try {

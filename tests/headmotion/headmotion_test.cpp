@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <random>
 #include <sndfile.h>
 #include <sstream>
@@ -318,6 +319,58 @@ TEST(HeadMotionNode, StreamsPosesFromAudio) {
               lags.empty() ? 0.0 : lags[lags.size() / 2], lags.empty() ? 0.0 : lags[lags.size() * 99 / 100]);
   EXPECT_LE(worst, 1.5 * real_worst);
   fs::remove_all(bundle);
+}
+
+
+// Pose sources: the same known motion written as CSV and as BVH (Head joint with Z X Y rotation order, root position)
+// loads to identical poses at the pitch frames; a BVH with fewer frames than announced is an error naming the file.
+TEST(HeadMotionSources, BvhAndCsvGiveTheSamePoses) {
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_bvh_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // 2 s of a voiced tone, so the pitch tracker gives frames.
+  const int rate = 16000;
+  std::vector<float> tone(2 * rate);
+  for (std::size_t i = 0; i < tone.size(); ++i) tone[i] = static_cast<float>(0.3 * std::sin(2 * M_PI * 140.0 * static_cast<double>(i) / rate));
+  SF_INFO info{};
+  info.samplerate = rate;
+  info.channels = 1;
+  info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  SNDFILE* f = sf_open((dir / "a.wav").c_str(), SFM_WRITE, &info);
+  ASSERT_NE(f, nullptr);
+  sf_writef_float(f, tone.data(), static_cast<sf_count_t>(tone.size()));
+  sf_close(f);
+  auto pose_at = [](double t) { return std::array<double, 6>{10 * std::sin(t), 20 * t - 5, 3 * std::cos(2 * t), 0.1 * t, -0.2 * t, 1.0}; };
+  {
+    std::ofstream csv(dir / "p.csv");
+    csv << "frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz\n";
+    std::ofstream bvh(dir / "p.bvh");
+    bvh << "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+           "  JOINT Neck\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT Head\n    {\n"
+           "      OFFSET 0 5 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n      End Site\n      {\n        OFFSET 0 3 0\n      }\n    }\n  }\n}\n"
+           "MOTION\nFrames: 61\nFrame Time: 0.0333333333333\n";
+    for (int i = 0; i < 61; ++i) {
+      const double t = i * 0.0333333333333;
+      const auto p = pose_at(t);
+      csv << i << "," << std::setprecision(12) << t << "," << p[0] << "," << p[1] << "," << p[2] << "," << p[3] << "," << p[4] << "," << p[5] << "\n";
+      bvh << std::setprecision(12) << p[3] << " " << p[4] << " " << p[5] << " 0 0 0 " << 7.0 << " " << 8.0 << " " << 9.0 << " " << p[2] << " " << p[0] << " " << p[1] << "\n";
+    }
+  }
+  auto a = load_motion_clip((dir / "a.wav").string(), (dir / "p.csv").string());
+  auto b = load_motion_clip((dir / "a.wav").string(), (dir / "p.bvh").string());
+  ASSERT_TRUE(a) << a.status().message();
+  ASSERT_TRUE(b) << b.status().message();
+  ASSERT_EQ(a->clip.pose.rows(), b->clip.pose.rows());
+  EXPECT_LT((a->clip.pose - b->clip.pose).cwiseAbs().maxCoeff(), 1e-9);
+  // Truncated: an error naming the file.
+  {
+    std::ifstream in(dir / "p.bvh");
+    std::string all((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(dir / "short.bvh") << all.substr(0, all.size() / 2);
+  }
+  auto c = load_motion_clip((dir / "a.wav").string(), (dir / "short.bvh").string());
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.status().message().find("short.bvh"), std::string::npos) << c.status().message();
+  fs::remove_all(dir);
 }
 
 }  // namespace

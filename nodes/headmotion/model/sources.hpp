@@ -1,6 +1,7 @@
 // Building a head-motion database from files: speech audio (WAV/FLAC/OGG, any rate; mixed to mono) and its head
 // pose as CSV `frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz` (the format of face_tracker-derived and HDTF
-// pose files), the pose interpolated linearly at the pitch frames' times. Errors name the file and line.
+// pose files) or as BVH (`.bvh`: the Head joint's rotations, else the Neck's; the root's position), the pose
+// interpolated linearly at the pitch frames' times. Errors name the file and line.
 #pragma once
 
 #include <moodflow/status.hpp>
