@@ -5,7 +5,7 @@ add_executable(bench_engine engine_bench.cpp)
 target_link_libraries(bench_engine PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
 
 add_executable(bench_face_model face_model_bench.cpp)
-target_include_directories(bench_face_model PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_include_directories(bench_face_model PRIVATE ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(bench_face_model PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
 
 add_executable(bench_expression expression_bench.cpp)

@@ -20,54 +20,12 @@
 #include <string>
 #include <vector>
 
-#include "common/frame_mat.hpp"
-#include "moodflow/testing/harness.hpp"
-#include "moodflow/types/face.hpp"
-#include "moodflow/types/media.hpp"
-#include "tracking/face/performer.hpp"
+#include "../tests/bilinear/expression_data.hpp"
 
 namespace fs = std::filesystem;
 using namespace moodflow;
 
 namespace {
-
-struct Frame {
-  Packet video;
-  face::Points2 points;
-  bool train = false;
-};
-
-std::vector<Packet> run_source(const std::string& type, const std::string& params) {
-  auto h = testing::NodeHarness::create(type, params);
-  if (!h || !(*h)->open().is_ok()) return {};
-  while ((*h)->run().is_ok()) {
-  }
-  return (*h)->output("frames");
-}
-
-std::vector<Frame> track_clip(const fs::path& clip) {
-  const auto video = run_source("video_file", fmt::format("path = \"{}\"", clip.string()));
-  auto h = testing::NodeHarness::create("face_tracker", "");
-  std::vector<Frame> out;
-  if (!h || !(*h)->open().is_ok()) return out;
-  for (const auto& v : video) {
-    (*h)->push("frames", v);
-    if (!(*h)->run().is_ok()) return out;
-  }
-  const auto faces = (*h)->output("face");
-  const std::size_t n_train = video.size() * 6 / 10;
-  for (std::size_t i = 0; i < faces.size(); ++i) {
-    const auto& o = faces[i].get<FaceObservation>();
-    if (!o.success) continue;
-    face::Points2 p(kLandmarks, 2);
-    for (int j = 0; j < kLandmarks; ++j) {
-      p(j, 0) = o.landmarks[static_cast<std::size_t>(2 * j)];
-      p(j, 1) = o.landmarks[static_cast<std::size_t>(2 * j + 1)];
-    }
-    out.push_back({video[i], std::move(p), i < n_train});
-  }
-  return out;
-}
 
 double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
@@ -83,14 +41,14 @@ int main(int argc, char** argv) {
   }
   const fs::path out_dir = argv[1];
   fs::create_directories(out_dir);
-  std::vector<Frame> frames;
+  std::vector<expression_data::TrackedFrame> frames;
   std::vector<std::string> names;
   face::PerformerOptions all;
   all.shape_variance = 1.0;
   all.texture_variance = 1.0;
   face::PerformerTrainer full(all), deflt;
   for (int a = 2; a < argc; ++a) {
-    auto f = track_clip(argv[a]);
+    auto f = expression_data::track_clip(fs::path(argv[a]).stem().string(), argv[a], 0.6).frames;
     std::fprintf(stderr, "%s: %zu tracked frames\n", argv[a], f.size());
     names.push_back(fs::path(argv[a]).filename().string());
     for (auto& fr : f) {
@@ -119,7 +77,7 @@ int main(int argc, char** argv) {
     bool train;
   };
   std::vector<Sample> samples;
-  for (const Frame& f : frames) {
+  for (const expression_data::TrackedFrame& f : frames) {
     if (!m.configure(as_mat(f.video.get<VideoFrame>()), f.points, ws, c).is_ok()) return 1;
     samples.push_back({ws.x, ws.g, f.train});
   }
@@ -152,7 +110,7 @@ int main(int argc, char** argv) {
   const face::PerformerModel& dm = *dmodel;
   std::vector<double> us;
   for (int rep = 0; rep < 5; ++rep) {
-    for (const Frame& f : frames) {
+    for (const expression_data::TrackedFrame& f : frames) {
       const cv::Mat img = as_mat(f.video.get<VideoFrame>());
       const auto t0 = std::chrono::steady_clock::now();
       if (!dm.configure(img, f.points, ws, c).is_ok()) return 1;
@@ -160,7 +118,7 @@ int main(int argc, char** argv) {
     }
   }
   int n_train = 0;
-  for (const Frame& f : frames) n_train += f.train;
+  for (const expression_data::TrackedFrame& f : frames) n_train += f.train;
   std::string md;
   md += fmt::format("Clips: {} ({} tracked frames; the first 60% of each clip trains, the last 40% is held out: {} / {}).\n\n",
                     fmt::join(names, ", "), frames.size(), n_train, frames.size() - static_cast<std::size_t>(n_train));

@@ -61,12 +61,7 @@ int main(int argc, char** argv) {
           StreamingDecoder d(*db, o, o.candidates, kDefaultDecoderLag);
           for (int k = test.phrases[p].first_segment; k < test.phrases[p].last_segment; ++k) {
             const auto t0 = std::chrono::steady_clock::now();
-            Segmentation one = test;
-            one.phrases = {test.phrases[p]};
-            one.phrases[0].first_segment = k;
-            one.phrases[0].last_segment = k + 1;
-            const auto stage = build_trellis(*db, one, 0, o);
-            d.push(stage[0]);
+            d.push(match_segment(*db, test.segments[static_cast<std::size_t>(k)], test.phrases[p].features, o));
             us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
           }
           d.finish();

@@ -4,9 +4,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/model/bilinear.cmake)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_bilinear)
 
 # The shader's renderer (OpenCV + the face model).
-add_library(moodflow_shader STATIC render/face_morph.cpp)
-target_include_directories(moodflow_shader PUBLIC ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/include)
-set_target_properties(moodflow_shader PROPERTIES POSITION_INDEPENDENT_CODE ON)
+moodflow_model_library(moodflow_shader ${CMAKE_CURRENT_SOURCE_DIR}/render/face_morph.cpp)
 target_link_libraries(moodflow_shader PUBLIC moodflow_face)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_shader)
 

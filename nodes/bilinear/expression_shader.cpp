@@ -7,7 +7,6 @@
 // through unchanged.
 #include <fmt/format.h>
 
-#include <sstream>
 
 #include "bilinear/model/factorizer.hpp"
 #include "bilinear/render/face_morph.hpp"
@@ -47,9 +46,12 @@ class ExpressionShader final : public Node {
       return invalid_argument(fmt::format("performer bundle '{}': the bilinear model has {} dims, the face model's y {}",
                                           b, model_->dims(), face_->y_dims()));
     }
-    auto target = parse_mix(ctx.param(kExpression));
-    if (!target) return target.status();
-    target_ = std::move(*target);
+    if (ctx.param(kExpression).empty()) {
+      return invalid_argument("expression_shader needs 'expression' (a name or a mix like \"happy:0.5, neutral:0.5\")");
+    }
+    auto mix = bilinear::expression_mix(ctx.param(kExpression), model_->expressions());
+    if (!mix) return mix.status();
+    target_ = model_->expression_vectors() * *mix;  // Σ w_s e_s
     amount_ = ctx.param(kAmount);
     bilinear::FactorOptions o;
     o.prior = ctx.param(kPrior);
@@ -63,6 +65,11 @@ class ExpressionShader final : public Node {
     bs_new_.resize(face_->shape_components());
     bg_.resize(face_->texture_components());
     bg_new_.resize(face_->texture_components());
+    pts_.resize(kLandmarks, 2);
+    moved_.resize(kLandmarks, 2);
+    target_pts_.resize(kLandmarks, 2);
+    dx_.resize(face_->shape_pca().dims());
+    dg_.resize(face_->texture_pca().dims());
     return Status::ok();
   }
 
@@ -79,83 +86,55 @@ class ExpressionShader final : public Node {
       return invalid_argument(fmt::format("frame {}: y has {} dims, the bundle's model {}", f->index, o->y.size(), model_->dims()));
     }
     const cv::Mat frame = as_mat(*f);
-    face::Points2 pts(kLandmarks, 2);
     for (int i = 0; i < kLandmarks; ++i) {
-      pts(i, 0) = o->landmarks[static_cast<std::size_t>(2 * i)];
-      pts(i, 1) = o->landmarks[static_cast<std::size_t>(2 * i + 1)];
+      pts_(i, 0) = o->landmarks[static_cast<std::size_t>(2 * i)];
+      pts_(i, 1) = o->landmarks[static_cast<std::size_t>(2 * i + 1)];
     }
     for (int k = 0; k < model_->dims(); ++k) y_[k] = o->y[static_cast<std::size_t>(k)];
     if (Status st = factorizer_->solve(y_); !st.is_ok()) return invalid_argument(fmt::format("frame {}: {}", f->index, st.message()));
     const Eigen::VectorXd& e = factorizer_->result().e;
     const Eigen::VectorXd& c = factorizer_->result().c;
-    const Eigen::VectorXd e_new = (1 - amount_) * e + amount_ * target_;
+    e_new_ = (1 - amount_) * e + amount_ * target_;
     model_->synthesize(e, c, y_cur_);
-    model_->synthesize(e_new, c, y_new_);
-    y_new_ = y_ + (y_new_ - y_cur_);
+    model_->synthesize(e_new_, c, y_new_);
+    y_new_ += y_ - y_cur_;
     face_->split(y_, bs_, bg_);
     face_->split(y_new_, bs_new_, bg_new_);
     // Shape: the aligned shape moved by the predicted change, back into the image.
-    if (Status st = face_->configure(frame, pts, ws_, cfg_); !st.is_ok()) return st;
-    const Eigen::VectorXd dx = face_->shape_pca().basis() * (bs_new_ - bs_);
-    face::Points2 moved = ws_.aligned;
+    if (Status st = face_->configure(frame, pts_, ws_, cfg_); !st.is_ok()) return st;
+    bs_new_ -= bs_;
+    dx_.noalias() = face_->shape_pca().basis() * bs_new_;
     for (int i = 0; i < kLandmarks; ++i) {
-      moved(i, 0) += dx[2 * i];
-      moved(i, 1) += dx[2 * i + 1];
+      moved_(i, 0) = ws_.aligned(i, 0) + dx_[2 * i];
+      moved_(i, 1) = ws_.aligned(i, 1) + dx_[2 * i + 1];
     }
     const face::Similarity to_image = cfg_.to_model.inverse();
-    const face::Points2 target_pts = to_image.apply(moved);
+    to_image.apply(moved_, target_pts_);
     // Texture: the predicted change of the normalised gray levels, in this frame's gray units.
-    const Eigen::VectorXd dg = face_->texture_pca().basis() * (bg_new_ - bg_) * cfg_.gray.stddev;
-    face_->warp().from_vector(dg, delta_);
-    cv::Mat out;
-    if (Status st = morph_->render(frame, pts, target_pts, to_image, delta_, out); !st.is_ok()) return st;
+    bg_new_ -= bg_;
+    dg_.noalias() = face_->texture_pca().basis() * bg_new_;
+    dg_ *= cfg_.gray.stddev;
+    face_->warp().from_vector(dg_, delta_);
+    if (Status st = morph_->render(frame, pts_, target_pts_, to_image, delta_, out_); !st.is_ok()) return st;
     auto w = pool_.acquire();
-    *w = *f;
-    assign(*w, out, f->format);
+    w->index = f->index;
+    w->capture_ns = f->capture_ns;
+    w->dropped_before = f->dropped_before;
+    assign(*w, out_, f->format);
     ctx.emit(kOut, std::move(w));
     return Status::ok();
   }
 
  private:
-  // "happy" or "happy:0.5, neutral:0.5" → Σ w_s e_s.
-  Result<Eigen::VectorXd> parse_mix(const std::string& spec) const {
-    if (spec.empty()) return invalid_argument("expression_shader needs 'expression' (a name or a mix like \"happy:0.5, neutral:0.5\")");
-    Eigen::VectorXd e = Eigen::VectorXd::Zero(model_->expression_dims());
-    std::stringstream ss(spec);
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      const auto trim = [](std::string s) {
-        s.erase(0, s.find_first_not_of(" \t"));
-        s.erase(s.find_last_not_of(" \t") + 1);
-        return s;
-      };
-      std::string name = trim(item);
-      double weight = 1.0;
-      if (const auto colon = name.find(':'); colon != std::string::npos) {
-        try {
-          weight = std::stod(name.substr(colon + 1));
-        } catch (const std::exception&) {
-          return invalid_argument(fmt::format("expression '{}': '{}' is not a number", spec, name.substr(colon + 1)));
-        }
-        name = trim(name.substr(0, colon));
-      }
-      const int s = model_->expression_index(name);
-      if (s < 0) {
-        return invalid_argument(fmt::format("expression '{}': the performer has no expression '{}' (it has: {})", spec, name,
-                                            fmt::join(model_->expressions(), ", ")));
-      }
-      e += weight * model_->expression_vectors().col(s);
-    }
-    return e;
-  }
-
   std::unique_ptr<face::PerformerModel> face_;
   std::unique_ptr<bilinear::BilinearModel> model_;
   std::unique_ptr<bilinear::Factorizer> factorizer_;
   std::unique_ptr<shader::FaceMorph> morph_;
   Eigen::VectorXd target_;
   double amount_ = 1;
-  Eigen::VectorXd y_, y_cur_, y_new_, bs_, bs_new_, bg_, bg_new_;
+  Eigen::VectorXd y_, y_cur_, y_new_, bs_, bs_new_, bg_, bg_new_, e_new_, dx_, dg_;
+  face::Points2 pts_, moved_, target_pts_;
+  cv::Mat out_;
   face::PerformerModel::Workspace ws_;
   face::FaceConfiguration cfg_;
   cv::Mat delta_;

@@ -1,8 +1,10 @@
 // The performer bundle manifest (see bundle_manifest.hpp).
 #include "common/bundle_manifest.hpp"
 
+#include "common/binary_file.hpp"
+
 #include <filesystem>
-#include <fstream>
+#include <sstream>
 
 namespace moodflow {
 namespace {
@@ -55,16 +57,9 @@ Status update_bundle_manifest(const std::string& bundle_dir, const std::string& 
   }
   doc.insert_or_assign("format", kBundleFormat);
   doc.insert_or_assign(key, std::move(table));
-  const fs::path tmp = manifest.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    out << "# moodflow performer bundle: one table per capability, each naming its model files\n" << doc << "\n";
-    out.flush();
-    if (!out) return io_error("performer bundle '" + tmp.string() + "': write failed");
-  }
-  fs::rename(tmp, manifest, ec);
-  if (ec) return io_error("performer bundle '" + manifest.string() + "': rename failed: " + ec.message());
-  return Status::ok();
+  std::ostringstream text;
+  text << "# moodflow performer bundle: one table per capability, each naming its model files\n" << doc << "\n";
+  return write_file_atomically(manifest.string(), text.str(), "performer bundle '" + manifest.string() + "': ");
 }
 
 }  // namespace moodflow

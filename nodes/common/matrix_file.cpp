@@ -1,12 +1,13 @@
 // Named-matrix container (see matrix_file.hpp).
 #include "common/matrix_file.hpp"
 
+#include "common/binary_file.hpp"
+
 #include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <fstream>
 
 namespace moodflow {
@@ -17,20 +18,6 @@ namespace {
 
 constexpr char kMagic[8] = {'M', 'F', 'M', 'A', 'T', '\0', '\0', '\0'};
 constexpr std::uint64_t kMaxCount = 1024, kMaxName = 256, kMaxElems = std::uint64_t{1} << 28;
-
-std::uint64_t fnv1a(const char* data, std::size_t n) {
-  std::uint64_t h = 14695981039346656037ull;
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= static_cast<unsigned char>(data[i]);
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
-void put(std::vector<char>& out, const void* p, std::size_t n) {
-  const char* c = static_cast<const char*>(p);
-  out.insert(out.end(), c, c + n);
-}
 
 std::string err(const std::string& path, const std::string& what) { return "model file '" + path + "': " + what; }
 
@@ -52,38 +39,27 @@ const Eigen::MatrixXd* MatrixFile::find(std::string_view name) const {
 Status save_matrices(const std::string& path, std::string_view kind, std::uint32_t version,
                      const std::vector<NamedMatrix>& matrices) {
   std::vector<char> bytes;
-  put(bytes, kMagic, 8);
+  append_bytes(bytes, kMagic, 8);
   const auto t = tag(kind);
-  put(bytes, t.data(), 8);
+  append_bytes(bytes, t.data(), 8);
   const std::uint32_t reserved = 0;
-  put(bytes, &version, 4);
-  put(bytes, &reserved, 4);
+  append_bytes(bytes, &version, 4);
+  append_bytes(bytes, &reserved, 4);
   const std::uint64_t count = matrices.size();
-  put(bytes, &count, 8);
+  append_bytes(bytes, &count, 8);
   for (const auto& m : matrices) {
     if (!m.value.allFinite()) return invalid_argument(err(path, "matrix '" + m.name + "' has non-finite values"));
     const std::uint64_t len = m.name.size(), rows = static_cast<std::uint64_t>(m.value.rows()),
                         cols = static_cast<std::uint64_t>(m.value.cols());
-    put(bytes, &len, 8);
-    put(bytes, m.name.data(), len);
-    put(bytes, &rows, 8);
-    put(bytes, &cols, 8);
-    put(bytes, m.value.data(), 8 * rows * cols);
+    append_bytes(bytes, &len, 8);
+    append_bytes(bytes, m.name.data(), len);
+    append_bytes(bytes, &rows, 8);
+    append_bytes(bytes, &cols, 8);
+    append_bytes(bytes, m.value.data(), 8 * rows * cols);
   }
-  const std::uint64_t sum = fnv1a(bytes.data(), bytes.size());
-  put(bytes, &sum, 8);
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return io_error(err(path, "cannot open '" + tmp + "' for writing"));
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) return io_error(err(path, "write failed"));
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return io_error(err(path, "cannot rename '" + tmp + "': " + ec.message()));
-  return Status::ok();
+  const std::uint64_t sum = fnv1a64(bytes.data(), bytes.size());
+  append_bytes(bytes, &sum, 8);
+  return write_file_atomically(path, std::string_view(bytes.data(), bytes.size()), "model file '" + path + "': ");
 }
 
 Result<MatrixFile> load_matrices(const std::string& path, std::string_view kind, std::uint32_t max_version) {
@@ -103,7 +79,7 @@ Result<MatrixFile> load_matrices(const std::string& path, std::string_view kind,
   }
   std::uint64_t stored = 0;
   std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
-  if (fnv1a(bytes.data(), bytes.size() - 8) != stored) return data_loss(err(path, "checksum mismatch: the file is corrupt or truncated"));
+  if (fnv1a64(bytes.data(), bytes.size() - 8) != stored) return data_loss(err(path, "checksum mismatch: the file is corrupt or truncated"));
   MatrixFile f;
   std::memcpy(&f.version, bytes.data() + 16, 4);
   if (f.version < 1 || f.version > max_version) {

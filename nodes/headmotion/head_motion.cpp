@@ -68,7 +68,15 @@ class HeadMotionNode final : public Node {
     }
     f0_.push_back(p->f0);
     ++frames_;
-    step(ctx, false);
+    // Segmentation only changes at a voiced onset (a segment is complete once the onset after it is max_gap + 2
+    // frames old, when cleaning around it has settled) and when a pause grows into a breath; re-segment then only.
+    const bool voiced = p->f0 >= so_.min_f0 && p->f0 <= so_.max_f0;
+    if (voiced && !last_voiced_) due_.push_back(frames_ - 1 + so_.max_gap + 2);
+    trailing_ = voiced ? 0 : trailing_ + 1;
+    last_voiced_ = voiced;
+    bool due = trailing_ == so_.breath;
+    while (!due_.empty() && due_.front() <= frames_) due_.pop_front(), due = true;
+    if (due) step(ctx, false);
     return Status::ok();
   }
 
@@ -81,6 +89,8 @@ class HeadMotionNode final : public Node {
   void new_phrase() {
     phrase_start_ = frames_;
     f0_.clear();
+    trailing_ = 0;
+    last_voiced_ = false;
     pushed_ = 0;
     pending_.clear();
     decoder_.emplace(*db_, o_, beam_, lag_);
@@ -101,15 +111,10 @@ class HeadMotionNode final : public Node {
       const headmotion::Segment& s = seg.segments[static_cast<std::size_t>(k)];
       if (!phrase_end && s.end > n - so_.max_gap - 2) break;  // cleaning may still change around its end
       // Stage: candidates from the top M phrases of the phrase so far.
-      headmotion::Segmentation one;
-      one.segments = seg.segments;
-      one.phrases = {seg.phrases.back()};
-      one.phrases[0].first_segment = k;
-      one.phrases[0].last_segment = k + 1;
-      const auto stage = headmotion::build_trellis(*db_, one, 0, o_);
-      if (stage.empty() || stage[0].db.empty()) break;
+      const headmotion::Stage stage = headmotion::match_segment(*db_, s, seg.phrases.back().features, o_);
+      if (stage.db.empty()) break;
       pending_.push_back({phrase_start_ + s.begin, s.length()});
-      append(decoder_->push(stage[0]));
+      append(decoder_->push(stage));
       pushed_ = k + 1;
     }
     if (phrase_end && pushed_ == complete) {
@@ -130,12 +135,8 @@ class HeadMotionNode final : public Node {
       while (static_cast<std::int64_t>(track_.size()) < begin) track_.push_back(track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back());
       const Eigen::Matrix<double, 1, 6> start = track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back();
       const Eigen::Matrix<double, 1, 6> offset = start - m.row(0);
-      for (int i = 0; i < len; ++i) {
-        const double x = len == 1 ? 0.0 : static_cast<double>(i) * (m.rows() - 1) / (len - 1);
-        const int a = static_cast<int>(std::floor(x)), b2 = std::min<int>(a + 1, static_cast<int>(m.rows()) - 1);
-        const Eigen::Matrix<double, 1, 6> v = m.row(a) + (x - a) * (m.row(b2) - m.row(a));
-        track_.push_back(v + offset * std::exp(-static_cast<double>(i) / settle_frames_));
-      }
+      const Eigen::MatrixXd r = headmotion::resample_rows(m, len);
+      for (int i = 0; i < len; ++i) track_.push_back(r.row(i) + offset * std::exp(-static_cast<double>(i) / settle_frames_));
     }
   }
 
@@ -165,6 +166,9 @@ class HeadMotionNode final : public Node {
   double fps_ = 30, settle_frames_ = 100;
   std::optional<headmotion::StreamingDecoder> decoder_;
   std::vector<double> f0_;
+  bool last_voiced_ = false;      // the previous frame's f0 within the human range
+  int trailing_ = 0;              // unvoiced frames at the end of the phrase so far
+  std::deque<std::int64_t> due_;  // frame counts at which a voiced onset's segment may complete
   std::int64_t frames_ = 0, phrase_start_ = 0;
   int pushed_ = 0;
   std::deque<std::pair<std::int64_t, int>> pending_;  // pushed, not yet committed: (first frame, length)

@@ -11,7 +11,9 @@
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/rig.hpp"
+#include "bilinear/model/bilinear.hpp"
 #include "retarget/model/keyshapes.hpp"
+#include "retarget/model/retargeter.hpp"
 
 namespace moodflow {
 
@@ -107,10 +109,7 @@ class ExpressionBlend final : public Node {
         }
         for (std::size_t i = 0; i < ws.size(); ++i) out_ += (a * ws[i]) * morphs_[j].values.row(static_cast<Eigen::Index>(i)).transpose();
       }
-      for (int c = 0; c < rig_.size(); ++c) {
-        const auto& ch = rig_.channels()[static_cast<std::size_t>(c)];
-        out_[c] = std::clamp(out_[c], static_cast<double>(ch.min), static_cast<double>(ch.max));
-      }
+      retarget::clamp_to_rig(rig_, out_);
       if (smooth_s_ > 0 && have_last_) {
         const double k = 1.0 - std::exp(-(t - last_t_) / smooth_s_);
         state_ += std::clamp(k, 0.0, 1.0) * (out_ - state_);
@@ -128,32 +127,9 @@ class ExpressionBlend final : public Node {
 
  private:
   Status parse_alpha(const std::string& spec, Eigen::VectorXd& a) const {
-    a = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(sets_.size()));
-    if (spec.empty()) return Status::ok();
-    std::stringstream ss(spec);
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      auto trim = [](std::string s) {
-        s.erase(0, s.find_first_not_of(" \t"));
-        s.erase(s.find_last_not_of(" \t") + 1);
-        return s;
-      };
-      std::string name = trim(item);
-      double weight = 1.0;
-      if (const auto c = name.find(':'); c != std::string::npos) {
-        try {
-          weight = std::stod(name.substr(c + 1));
-        } catch (const std::exception&) {
-          return invalid_argument("expression '" + spec + "': '" + name.substr(c + 1) + "' is not a number");
-        }
-        name = trim(name.substr(0, c));
-      }
-      const auto it = std::find(names_in_order_.begin(), names_in_order_.end(), name);
-      if (it == names_in_order_.end()) {
-        return invalid_argument(fmt::format("expression '{}': the performer has no expression '{}' (it has: {})", spec, name, fmt::join(names_in_order_, ", ")));
-      }
-      a[it - names_in_order_.begin()] += weight;
-    }
+    auto mix = bilinear::expression_mix(spec, names_in_order_);
+    if (!mix) return mix.status();
+    a = std::move(*mix);
     return Status::ok();
   }
 

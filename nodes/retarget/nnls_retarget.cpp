@@ -31,10 +31,8 @@ class NnlsRetarget final : public Node {
     if (!ks) return ks.status();
     face_ = std::make_unique<face::PerformerModel>(std::move(*face));
     model_ = std::make_unique<bilinear::BilinearModel>(std::move(*model));
-    // Keymorphs are not needed for the weights; zero ones keep the Retargeter's checks simple.
-    std::vector<retarget::KeymorphSet> zero;
-    for (const auto& s : *ks) zero.push_back({s.expression, Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(s.keyshapes.size()), 1)});
-    auto r = retarget::Retargeter::create(*face_, *model_, *ks, zero, retarget::Rig("none", {{"none", 0, 1}}));
+    // Weights only: the keymorphs are expression_blend's business.
+    auto r = retarget::Retargeter::create(*face_, *model_, *ks, {}, retarget::Rig());
     if (!r) return r.status();
     retarget_ = std::move(*r);
     names_ = std::make_shared<const std::vector<std::string>>(model_->expressions());

@@ -4,6 +4,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <filesystem>
 #include <toml++/toml.h>
 
@@ -41,9 +42,39 @@ Eigen::MatrixXd leading_rows(const Eigen::MatrixXd& m, int n, Eigen::VectorXd* s
   return v;
 }
 
-std::string where(const fs::path& f, const toml::node* n) { return manifest_position(f.string(), n); }
 
 }  // namespace
+
+Result<Eigen::VectorXd> expression_mix(const std::string& spec, const std::vector<std::string>& names) {
+  Eigen::VectorXd a = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(names.size()));
+  auto trim = [](std::string s) {
+    s.erase(0, s.find_first_not_of(" \t"));
+    s.erase(s.find_last_not_of(" \t") + 1);
+    return s;
+  };
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::string name = trim(item);
+    double weight = 1.0;
+    if (const auto c = name.find(':'); c != std::string::npos) {
+      try {
+        weight = std::stod(name.substr(c + 1));
+      } catch (const std::exception&) {
+        return invalid_argument("expression '" + spec + "': '" + name.substr(c + 1) + "' is not a number");
+      }
+      name = trim(name.substr(0, c));
+    }
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end()) {
+      std::string all;
+      for (const auto& n : names) all += (all.empty() ? "" : ", ") + n;
+      return invalid_argument("expression '" + spec + "': the performer has no expression '" + name + "' (it has: " + all + ")");
+    }
+    a[it - names.begin()] += weight;
+  }
+  return a;
+}
 
 int BilinearModel::expression_index(const std::string& name) const {
   for (std::size_t i = 0; i < names_.size(); ++i) {
@@ -65,11 +96,10 @@ void BilinearModel::build_layouts(const std::vector<Eigen::MatrixXd>& w) {
 
 void BilinearModel::synthesize(const Eigen::Ref<const Eigen::VectorXd>& e, const Eigen::Ref<const Eigen::VectorXd>& c,
                                Eigen::Ref<Eigen::VectorXd> y) const {
-  const int ni = expression_dims(), nj = content_dims();
+  const int ni = expression_dims();
   for (int k = 0; k < k_; ++k) {
     y[k] = e.dot(w_by_content_.middleRows(static_cast<Eigen::Index>(k) * ni, ni) * c);
   }
-  (void)nj;
 }
 
 Result<BilinearModel> BilinearModel::fit(const Table& t, const FitOptions& o) {
@@ -210,7 +240,7 @@ Result<BilinearModel> BilinearModel::load(const std::string& bundle_dir) {
   const toml::table* b = doc.get_as<toml::table>("bilinear");
   if (b == nullptr) return invalid_argument(manifest.string() + ": error: no [bilinear] table: the bundle has no expression model");
   auto fail = [&](const toml::node* n, const std::string& what) {
-    return invalid_argument(where(manifest, n ? n : b) + ": error: " + what);
+    return invalid_argument(manifest_position(manifest.string(), n ? n : b) + ": error: " + what);
   };
   const auto* version = b->get_as<std::int64_t>("version");
   if (version == nullptr || version->get() < 1 || version->get() > kVersion) {
@@ -246,11 +276,11 @@ Result<BilinearModel> BilinearModel::load(const std::string& bundle_dir) {
   const auto ns = static_cast<std::int64_t>(m.names_.size());
   if (e->rows() != ni || e->cols() != ns) {
     return data_loss("model file '" + path + "': expression vectors are " + std::to_string(e->rows()) + " × " +
-                     std::to_string(e->cols()) + ", but " + where(manifest, b) + " says " + std::to_string(ni) + " dims × " +
+                     std::to_string(e->cols()) + ", but " + manifest_position(manifest.string(), b) + " says " + std::to_string(ni) + " dims × " +
                      std::to_string(ns) + " expressions");
   }
   if (c->rows() != nj || w->rows() != nk * ni || w->cols() != nj) {
-    return data_loss("model file '" + path + "': basis sizes do not match " + where(manifest, b) + " (I = " +
+    return data_loss("model file '" + path + "': basis sizes do not match " + manifest_position(manifest.string(), b) + " (I = " +
                      std::to_string(ni) + ", J = " + std::to_string(nj) + ", K = " + std::to_string(nk) + ")");
   }
   m.expr_ = *e;

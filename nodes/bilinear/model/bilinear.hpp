@@ -98,4 +98,9 @@ class BilinearModel {
   FitDiagnostics diag_;
 };
 
+// A mix of named expressions, "happy" or "happy:0.5, neutral:0.5" (weights may be any number: outside [0, 1]
+// they extrapolate), as weights over `names` (one entry per name; "" gives all zeros). Errors name the spec and
+// list the names there are.
+Result<Eigen::VectorXd> expression_mix(const std::string& spec, const std::vector<std::string>& names);
+
 }  // namespace moodflow::bilinear

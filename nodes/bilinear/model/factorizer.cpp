@@ -103,6 +103,22 @@ void Factorizer::barycentric(const Eigen::Ref<const Eigen::VectorXd>& e, Eigen::
   }
 }
 
+void Factorizer::ridge_step(const Eigen::Map<const Eigen::MatrixXd>& mt, const Eigen::Ref<const Eigen::VectorXd>& y,
+                            bool prior, const Eigen::VectorXd& prev, Eigen::MatrixXd& normal, Eigen::VectorXd& rhs,
+                            Eigen::LLT<Eigen::MatrixXd>& llt, Eigen::VectorXd& out) const {
+  normal.noalias() = mt * mt.transpose();
+  rhs.noalias() = mt * y;
+  if (prior) {
+    const double lam = o_.prior * normal.trace() / static_cast<double>(normal.rows());
+    normal.diagonal().array() += lam;
+    rhs += lam * prev;
+  } else {
+    normal.diagonal().array() += 1e-12 * std::max(normal.trace(), 1e-300);
+  }
+  llt.compute(normal);
+  out = llt.solve(rhs);
+}
+
 double Factorizer::als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, bool c_first, int& iterations) {
   const Eigen::MatrixXd& wc = m_.by_content();
   const Eigen::MatrixXd& we = m_.by_expression();
@@ -113,18 +129,7 @@ double Factorizer::als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, b
     if (!(c_first && it == 0)) {
       // e-step (Eq. 5): M_eᵀ = reshape(W_by_content · c) as I × K.
       v_.noalias() = wc * r_.c;
-      const Eigen::Map<const Eigen::MatrixXd> met(v_.data(), ni_, nk_);
-      ne_.noalias() = met * met.transpose();
-      rhs_e_.noalias() = met * y;
-      if (prior) {
-        const double lam = o_.prior * ne_.trace() / ni_;
-        ne_.diagonal().array() += lam;
-        rhs_e_ += lam * e_prev_;
-      } else {
-        ne_.diagonal().array() += 1e-12 * std::max(ne_.trace(), 1e-300);
-      }
-      llt_e_.compute(ne_);
-      r_.e = llt_e_.solve(rhs_e_);
+      ridge_step(Eigen::Map<const Eigen::MatrixXd>(v_.data(), ni_, nk_), y, prior, e_prev_, ne_, rhs_e_, llt_e_, r_.e);
       if (!rescale()) {
         const double en = r_.e.norm();
         if (en > 0) r_.e *= e_norm_ / en;
@@ -133,17 +138,7 @@ double Factorizer::als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, b
     // c-step (Eq. 6): M_cᵀ = reshape(W_by_expression · e) as J × K.
     u_.noalias() = we * r_.e;
     const Eigen::Map<const Eigen::MatrixXd> mct(u_.data(), nj_, nk_);
-    nc_.noalias() = mct * mct.transpose();
-    rhs_c_.noalias() = mct * y;
-    if (prior) {
-      const double lam = o_.prior * nc_.trace() / nj_;
-      nc_.diagonal().array() += lam;
-      rhs_c_ += lam * c_prev_;
-    } else {
-      nc_.diagonal().array() += 1e-12 * std::max(nc_.trace(), 1e-300);
-    }
-    llt_c_.compute(nc_);
-    r_.c = llt_c_.solve(rhs_c_);
+    ridge_step(mct, y, prior, c_prev_, nc_, rhs_c_, llt_c_, r_.c);
     // Fit: ŷ = M_c c.
     y_hat_.noalias() = mct.transpose() * r_.c;
     const double res = (y - y_hat_).norm();

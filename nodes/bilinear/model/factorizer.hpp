@@ -67,6 +67,11 @@ class Factorizer {
   Eigen::MatrixXd ne_, nc_, gram_;
   Eigen::LLT<Eigen::MatrixXd> llt_e_, llt_c_;
   bool rescale();  // γ for the current e (see above); false when ill-defined
+  // One half-step: out = argmin ‖y − mtᵀ x‖² (+ λ‖x − prev‖²) over x, mt = Mᵀ (one row per unknown), the ridge toward `prev`
+  // when `prior` (λ = prior · tr(MMᵀ)/rows), a vanishing one otherwise. Allocates nothing.
+  void ridge_step(const Eigen::Map<const Eigen::MatrixXd>& mt, const Eigen::Ref<const Eigen::VectorXd>& y, bool prior,
+                  const Eigen::VectorXd& prev, Eigen::MatrixXd& normal, Eigen::VectorXd& rhs,
+                  Eigen::LLT<Eigen::MatrixXd>& llt, Eigen::VectorXd& out) const;
   // ALS from the current r_.e / r_.c until convergence; returns ‖y − ŷ‖.
   double als(const Eigen::Ref<const Eigen::VectorXd>& y, bool prior, bool c_first, int& iterations);
   Eigen::VectorXd e_best_, c_best_;

@@ -124,10 +124,10 @@ Status FaceMorph::render(const cv::Mat& frame, const face::Points2& from, const 
   // Feather: the hull of the new shape, blurred by ~4% of the face's size.
   mask_.create(frame.size(), CV_8UC1);
   mask_.setTo(0);
-  std::vector<cv::Point> poly(static_cast<std::size_t>(n)), hull;
-  for (int i = 0; i < n; ++i) poly[static_cast<std::size_t>(i)] = cv::Point(static_cast<int>(std::lround(to(i, 0))), static_cast<int>(std::lround(to(i, 1))));
-  cv::convexHull(poly, hull);
-  cv::fillConvexPoly(mask_, hull, cv::Scalar(255));
+  poly_.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) poly_[static_cast<std::size_t>(i)] = cv::Point(static_cast<int>(std::lround(to(i, 0))), static_cast<int>(std::lround(to(i, 1))));
+  cv::convexHull(poly_, hull_);
+  cv::fillConvexPoly(mask_, hull_, cv::Scalar(255));
   const double size = (to.colwise().maxCoeff() - to.colwise().minCoeff()).maxCoeff();
   const double sigma = std::max(1.0, 0.04 * size);
   cv::erode(mask_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * static_cast<int>(sigma) + 1, 2 * static_cast<int>(sigma) + 1)));

@@ -6,12 +6,14 @@
 // ring of 8 anchor points on a box 1.5 × the face's size around it, which stay where they are: outside the ring
 // the frame is untouched, inside it the morph is continuous, so a jaw that moves leaves no seam. The texture
 // change is faded in over a band at the face's hull (Gaussian-feathered mask).
-// Not thread-safe per instance (it keeps scratch); allocates only when the frame size changes.
+// Not thread-safe per instance (it keeps scratch); its own buffers are reused across frames (OpenCV's erode and
+// Gaussian blur keep scratch of their own).
 #pragma once
 
 #include <array>
 #include <moodflow/status.hpp>
 #include <opencv2/core/mat.hpp>
+#include <opencv2/core/types.hpp>
 #include <vector>
 
 #include "tracking/face/performer.hpp"
@@ -35,6 +37,7 @@ class FaceMorph {
   face::Points2 ring_model_;               // the ring in the model frame
   face::Points2 src_, dst_;
   cv::Mat delta_, mask_, feather_;
+  std::vector<cv::Point> poly_, hull_;
 };
 
 }  // namespace moodflow::shader

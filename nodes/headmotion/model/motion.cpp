@@ -15,6 +15,8 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+}  // namespace
+
 Eigen::MatrixXd resample_rows(const Eigen::MatrixXd& m, int n) {
   Eigen::MatrixXd out(n, m.cols());
   const int k = static_cast<int>(m.rows());
@@ -25,8 +27,6 @@ Eigen::MatrixXd resample_rows(const Eigen::MatrixXd& m, int n) {
   }
   return out;
 }
-
-}  // namespace
 
 Result<MotionDatabase> MotionDatabase::build(const std::vector<MotionClip>& clips, const SegmentOptions& so, bool mirror) {
   MotionDatabase db;
@@ -141,24 +141,41 @@ std::vector<int> MotionDatabase::top_phrases(const Eigen::VectorXd& f, int m) co
   return out;
 }
 
-std::vector<Stage> build_trellis(const MotionDatabase& db, const Segmentation& test, int phrase, const MatchOptions& o) {
-  const Phrase& p = test.phrases[static_cast<std::size_t>(phrase)];
+namespace {
+
+// The candidate pool of stage 1: every segment of the top M database phrases.
+std::vector<int> phrase_pool(const MotionDatabase& db, const Eigen::VectorXd& phrase_features, const MatchOptions& o) {
   std::vector<int> pool;
-  for (int ph : db.top_phrases(p.features, o.phrases)) {
+  for (int ph : db.top_phrases(phrase_features, o.phrases)) {
     const DbPhrase& q = db.phrases()[static_cast<std::size_t>(ph)];
     for (int s = q.first; s < q.last; ++s) pool.push_back(s);
   }
+  return pool;
+}
+
+// Stage 2 over a pool: the top K by node cost.
+Stage top_candidates(const MotionDatabase& db, const Segment& test, const std::vector<int>& pool, const MatchOptions& o) {
+  std::vector<std::pair<double, int>> c;
+  for (int s : pool) c.emplace_back(db.node_cost(test, s, o), s);
+  const int k = std::min<int>(o.candidates, static_cast<int>(c.size()));
+  std::partial_sort(c.begin(), c.begin() + k, c.end());
+  Stage st;
+  for (int i = 0; i < k; ++i) st.db.push_back(c[static_cast<std::size_t>(i)].second), st.cost.push_back(c[static_cast<std::size_t>(i)].first);
+  return st;
+}
+
+}  // namespace
+
+std::vector<Stage> build_trellis(const MotionDatabase& db, const Segmentation& test, int phrase, const MatchOptions& o) {
+  const Phrase& p = test.phrases[static_cast<std::size_t>(phrase)];
+  const std::vector<int> pool = phrase_pool(db, p.features, o);
   std::vector<Stage> stages;
-  for (int t = p.first_segment; t < p.last_segment; ++t) {
-    std::vector<std::pair<double, int>> c;
-    for (int s : pool) c.emplace_back(db.node_cost(test.segments[static_cast<std::size_t>(t)], s, o), s);
-    const int k = std::min<int>(o.candidates, static_cast<int>(c.size()));
-    std::partial_sort(c.begin(), c.begin() + k, c.end());
-    Stage st;
-    for (int i = 0; i < k; ++i) st.db.push_back(c[static_cast<std::size_t>(i)].second), st.cost.push_back(c[static_cast<std::size_t>(i)].first);
-    stages.push_back(std::move(st));
-  }
+  for (int t = p.first_segment; t < p.last_segment; ++t) stages.push_back(top_candidates(db, test.segments[static_cast<std::size_t>(t)], pool, o));
   return stages;
+}
+
+Stage match_segment(const MotionDatabase& db, const Segment& test, const Eigen::VectorXd& phrase_features, const MatchOptions& o) {
+  return top_candidates(db, test, phrase_pool(db, phrase_features, o), o);
 }
 
 DecodedPath viterbi(const MotionDatabase& db, const std::vector<Stage>& stages, const MatchOptions& o) {
@@ -285,9 +302,9 @@ std::vector<int> StreamingDecoder::push(const Stage& s) {
   if (converged >= first_ && converged < newest) {
     out = commit_upto(converged + 1, best);  // stages up to the meeting point are settled
   }
-  if (newest - first_ >= lag_ && !stages_.empty() && newest - first_ + 1 > 0 && first_ <= newest - lag_) {
+  if (newest - first_ >= lag_) {  // the oldest uncommitted stage is L stages old: force it
     ++forced_;
-    // Recompute the best state (the newest stage is unchanged by commit_upto unless it was pruned).
+    // The best state again: commit_upto may have pruned the newest stage.
     best = 0;
     for (std::size_t j = 1; j < stages_.back().size(); ++j)
       if (stages_.back()[j].cost < stages_.back()[static_cast<std::size_t>(best)].cost) best = static_cast<int>(j);

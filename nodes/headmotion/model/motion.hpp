@@ -94,6 +94,8 @@ struct Stage {
 };
 
 std::vector<Stage> build_trellis(const MotionDatabase& db, const Segmentation& test, int phrase, const MatchOptions& o);
+// One stage on its own (streaming): the candidates for `test` among the top M phrases for `phrase_features`.
+Stage match_segment(const MotionDatabase& db, const Segment& test, const Eigen::VectorXd& phrase_features, const MatchOptions& o);
 
 struct DecodedPath {
   std::vector<int> db;  // chosen database segment per stage
@@ -132,6 +134,9 @@ class StreamingDecoder {
   int first_ = 0, forced_ = 0;
   std::vector<int> lags_;
 };
+
+// The rows of m resampled linearly to n rows (first and last rows kept).
+Eigen::MatrixXd resample_rows(const Eigen::MatrixXd& m, int n);
 
 struct BlendOptions {
   int smooth = 0;  // frames each side of a seam to smooth (0: off; on HDTF smoothing made the seam steps larger)

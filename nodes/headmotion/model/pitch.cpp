@@ -179,7 +179,8 @@ void PitchTracker::analyse(double t, Frame& fr) {
   r[0] = 1.0;
   for (int i = 1; i <= brent_ixmax_; ++i) r[i] = r[-i] = ac_[static_cast<std::size_t>(i)] / (ac_[0] * window_r_[static_cast<std::size_t>(i)]);
   const int lo = -brent_ixmax_, hi = brent_ixmax_;
-  std::vector<int> imax(1, 0);
+  std::vector<int>& imax = imax_;
+  imax.assign(1, 0);
   for (int i = 2; i < max_lag_ && i < brent_ixmax_; ++i) {
     if (!(r[i] > 0.5 * o_.voicing_threshold && r[i] > r[i - 1] && r[i] >= r[i + 1])) continue;
     const double dr = 0.5 * (r[i + 1] - r[i - 1]), d2r = 2.0 * r[i] - r[i - 1] - r[i + 1];
@@ -254,7 +255,8 @@ void PitchTracker::emit(std::int64_t upto, std::vector<PitchFrame>& out) {
   // Backtrack from the best state of the newest frame.
   const std::vector<double>& last = delta_.back();
   int place = static_cast<int>(std::max_element(last.begin(), last.end()) - last.begin());
-  std::vector<int> chosen(frames_.size());
+  std::vector<int>& chosen = chosen_;
+  chosen.resize(frames_.size());
   for (std::size_t i = frames_.size(); i-- > 0;) {
     chosen[i] = place;
     place = psi_[i][static_cast<std::size_t>(place)];

@@ -11,7 +11,8 @@
 // best current state; default 20 frames = 200 ms), which on speech almost always equals the whole-utterance
 // Viterbi decision (measured in the tests). Intensity is the frame's peak relative to the loudest sample so far
 // (Praat uses the whole sound's: `set_global_peak` gives the same when it is known, as for files).
-// Allocates only in its constructor (and when a path buffer grows).
+// Scratch is reused across frames; the frames awaiting the path finder's decision (at most lag + 1) each hold
+// their candidate list.
 #pragma once
 
 #include <complex>
@@ -95,6 +96,7 @@ class PitchTracker {
   // FFT scratch.
   std::vector<double> frame_, ac_, r_buf_;
   std::vector<std::complex<double>> spec_;
+  std::vector<int> imax_, chosen_;  // per-frame scratch: candidate lags, backtracked choices
 };
 
 }  // namespace moodflow::headmotion

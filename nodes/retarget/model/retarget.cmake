@@ -5,14 +5,11 @@ include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 find_package(TinyGLTF REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(fmt REQUIRED)
-add_library(moodflow_retarget STATIC
+moodflow_model_library(moodflow_retarget
   ${CMAKE_CURRENT_LIST_DIR}/contact_sheet.cpp
   ${CMAKE_CURRENT_LIST_DIR}/keyshapes.cpp
   ${CMAKE_CURRENT_LIST_DIR}/retargeter.cpp
   ${CMAKE_CURRENT_LIST_DIR}/rig.cpp
 )
-target_include_directories(moodflow_retarget PUBLIC ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/include)
-target_compile_features(moodflow_retarget PUBLIC cxx_std_20)
-set_target_properties(moodflow_retarget PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(moodflow_retarget PUBLIC moodflow_common moodflow_face moodflow_bilinear opencv_core
                       PRIVATE TinyGLTF::TinyGLTF opencv_imgproc opencv_imgcodecs fmt::fmt)

@@ -17,18 +17,19 @@ Result<std::unique_ptr<Retargeter>> Retargeter::create(const face::PerformerMode
     auto ks = std::find_if(keyshapes.begin(), keyshapes.end(), [&](const KeyshapeSet& k) { return k.expression == name; });
     auto km = std::find_if(keymorphs.begin(), keymorphs.end(), [&](const KeymorphSet& k) { return k.expression == name; });
     if (ks == keyshapes.end() || ks->keyshapes.empty()) return invalid_argument("retarget: no keyshapes for expression '" + name + "'");
-    if (km == keymorphs.end()) return invalid_argument("retarget: no keymorphs for expression '" + name + "'");
+    const bool weights_only = keymorphs.empty();
+    if (!weights_only && km == keymorphs.end()) return invalid_argument("retarget: no keymorphs for expression '" + name + "'");
     Set set;
     set.style = s;
     set.b = ks->basis();
     if (set.b.rows() != x0.size()) return invalid_argument("retarget: keyshapes of '" + name + "' have the wrong size");
-    if (km->values.rows() != set.b.cols() || km->values.cols() != rig.size()) {
+    if (!weights_only && (km->values.rows() != set.b.cols() || km->values.cols() != rig.size())) {
       return invalid_argument("retarget: keymorphs of '" + name + "' need " + std::to_string(set.b.cols()) + " × " +
                               std::to_string(rig.size()) + " values");
     }
     set.bx0 = set.b.transpose() * x0;
     set.bp = set.b.transpose() * ps;
-    set.g = km->values;
+    if (!weights_only) set.g = km->values;
     set.nnls = Nnls(set.b.transpose() * set.b);
     set.w = Eigen::VectorXd::Zero(set.b.cols());
     set.rhs = Eigen::VectorXd::Zero(set.b.cols());
@@ -81,12 +82,16 @@ double Retargeter::kkt(int s) const {
 void Retargeter::blend(const Eigen::Ref<const Eigen::VectorXd>& alpha, Eigen::Ref<Eigen::VectorXd> out) const {
   out.setZero();
   for (std::size_t j = 0; j < sets_.size(); ++j) {
-    if (alpha[static_cast<Eigen::Index>(j)] == 0) continue;
+    if (alpha[static_cast<Eigen::Index>(j)] == 0 || sets_[j].g.size() == 0) continue;
     out.noalias() += alpha[static_cast<Eigen::Index>(j)] * (sets_[j].g.transpose() * sets_[j].w);
   }
-  for (int c = 0; c < rig_.size(); ++c) {
-    const Channel& ch = rig_.channels()[static_cast<std::size_t>(c)];
-    out[c] = std::clamp(out[c], static_cast<double>(ch.min), static_cast<double>(ch.max));
+  clamp_to_rig(rig_, out);
+}
+
+void clamp_to_rig(const Rig& rig, Eigen::Ref<Eigen::VectorXd> values) {
+  for (int c = 0; c < rig.size() && c < values.size(); ++c) {
+    const Channel& ch = rig.channels()[static_cast<std::size_t>(c)];
+    values[c] = std::clamp(values[c], static_cast<double>(ch.min), static_cast<double>(ch.max));
   }
 }
 

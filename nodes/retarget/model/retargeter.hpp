@@ -22,7 +22,8 @@ namespace moodflow::retarget {
 
 class Retargeter {
  public:
-  // Keyshape and keymorph sets are matched to the bilinear model's expressions by name; every expression needs both.
+  // Keyshape and keymorph sets are matched to the bilinear model's expressions by name; every expression needs its
+  // keyshapes, and its keymorphs unless `keymorphs` is empty (weights only: blend() then gives zeros).
   static Result<std::unique_ptr<Retargeter>> create(const face::PerformerModel& face, const bilinear::BilinearModel& model,
                                                     const std::vector<KeyshapeSet>& keyshapes,
                                                     const std::vector<KeymorphSet>& keymorphs, const Rig& rig);
@@ -71,5 +72,8 @@ class Retargeter {
   Eigen::VectorXd y_, bs_, bg_;
   bool warm_ = true;
 };
+
+// Clamps each value to its channel's range (values: the rig's channel order).
+void clamp_to_rig(const Rig& rig, Eigen::Ref<Eigen::VectorXd> values);
 
 }  // namespace moodflow::retarget

@@ -2,6 +2,8 @@
 // fraction or count, a validated binary file. fit()/load() allocate; project()/reconstruct() into sized outputs don't.
 #include "tracking/face/pca.hpp"
 
+#include "common/binary_file.hpp"
+
 #include <Eigen/SVD>
 #include <algorithm>
 #include <bit>
@@ -23,21 +25,7 @@ constexpr std::size_t kHeaderBytes = 8 + 4 + 4 + 4 * 8;
 // Far beyond any face model (a 256×256 texture is 65536 dims); guards the size arithmetic of corrupt headers.
 constexpr std::uint64_t kMaxDim = std::uint64_t{1} << 26;
 
-std::uint64_t fnv1a(const char* data, std::size_t n) {
-  std::uint64_t h = 14695981039346656037ull;
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= static_cast<unsigned char>(data[i]);
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
 std::string file_error(const std::string& path, const std::string& what) { return "pca file '" + path + "': " + what; }
-
-void append_bytes(std::vector<char>& out, const void* p, std::size_t n) {
-  const char* c = static_cast<const char*>(p);
-  out.insert(out.end(), c, c + n);
-}
 
 }  // namespace
 
@@ -157,21 +145,10 @@ Status Pca::save(const std::string& path) const {
   append_bytes(bytes, basis_.data(), 8 * d * k);  // Eigen is column-major
   append_bytes(bytes, eigenvalues_.data(), 8 * k);
   append_bytes(bytes, spectrum_.data(), 8 * m);
-  const std::uint64_t sum = fnv1a(bytes.data(), bytes.size());
+  const std::uint64_t sum = fnv1a64(bytes.data(), bytes.size());
   append_bytes(bytes, &sum, 8);
 
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return io_error(file_error(path, "cannot open '" + tmp + "' for writing"));
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) return io_error(file_error(path, "write failed"));
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return io_error(file_error(path, "cannot rename '" + tmp + "': " + ec.message()));
-  return Status::ok();
+  return write_file_atomically(path, std::string_view(bytes.data(), bytes.size()), "pca file '" + path + "': ");
 }
 
 Result<Pca> Pca::load(const std::string& path) {
@@ -218,7 +195,7 @@ Result<Pca> Pca::load(const std::string& path) {
   if (!in) return io_error(file_error(path, "read failed"));
   std::uint64_t stored_sum = 0;
   std::memcpy(&stored_sum, bytes.data() + expected - 8, 8);
-  if (fnv1a(bytes.data(), expected - 8) != stored_sum) {
+  if (fnv1a64(bytes.data(), expected - 8) != stored_sum) {
     return data_loss(file_error(path, "checksum mismatch: the file is corrupt"));
   }
 

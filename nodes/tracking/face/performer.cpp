@@ -21,9 +21,7 @@ namespace fs = std::filesystem;
 constexpr const char* kShapeFile = "face_shape.pca";
 constexpr const char* kTextureFile = "face_texture.pca";
 
-std::string where(const fs::path& file, const toml::node* n) { return manifest_position(file.string(), n); }
-
-// A buffer that only grows: `view(w, h, type)` is a w × h header into it, reallocated only when larger than any
+// A buffer that only grows: the result is a w × h header into it, reallocated only when larger than any
 // earlier request, so per-frame crops of varying size allocate nothing once warm.
 cv::Mat grow_view(cv::Mat& buffer, int w, int h, int type) {
   if (buffer.empty() || buffer.type() != type || buffer.cols < w || buffer.rows < h) {
@@ -82,9 +80,6 @@ Status prepare_face_crop(const cv::Mat& image, const Points2& points, double ove
   }
   return Status::ok();
 }
-
-namespace {
-}  // namespace
 
 Status PerformerModel::finish_setup() {
   if (shape_.dims() % 2 != 0 || shape_.dims() < 6) {
@@ -157,18 +152,6 @@ void PerformerModel::split(const Eigen::Ref<const Eigen::VectorXd>& y, Eigen::Re
   b_g = y.tail(texture_components());
 }
 
-void PerformerModel::shape_points(const Eigen::Ref<const Eigen::VectorXd>& b_s, Points2& out) const {
-  Eigen::VectorXd x(shape_.dims());
-  shape_.reconstruct(b_s, x);
-  from_shape_vector(x, out);
-}
-
-void PerformerModel::texture_patch(const Eigen::Ref<const Eigen::VectorXd>& b_g, cv::Mat& patch_f32) const {
-  Eigen::VectorXd g(texture_.dims());
-  texture_.reconstruct(b_g, g);
-  warp_.from_vector(g, patch_f32);
-}
-
 Status PerformerModel::save(const std::string& bundle_dir) const {
   if (empty()) return invalid_argument("performer model: nothing to save");
   const fs::path dir(bundle_dir);
@@ -220,7 +203,7 @@ Result<PerformerModel> PerformerModel::load(const std::string& bundle_dir) {
   if (!loaded) return loaded.status();
   const toml::table& doc = *loaded;
   auto fail = [&](const toml::node* n, const std::string& what) {
-    return invalid_argument(where(manifest, n) + ": error: " + what);
+    return invalid_argument(manifest_position(manifest.string(), n) + ": error: " + what);
   };
   const toml::table* face = doc.get_as<toml::table>("face");
   if (face == nullptr) return fail(nullptr, "no [face] table: the bundle has no face model (train one first)");
@@ -273,20 +256,20 @@ Result<PerformerModel> PerformerModel::load(const std::string& bundle_dir) {
   const std::string tf = file_of("texture_model", kTextureFile).string();
   if (m.shape_.dims() != 2 * points) {
     return data_loss("pca file '" + sf + "': dimension " + std::to_string(m.shape_.dims()) + " does not match " +
-                     where(manifest, face->get("landmarks")) + " (landmarks = " + std::to_string(points) + ", so " +
+                     manifest_position(manifest.string(), face->get("landmarks")) + " (landmarks = " + std::to_string(points) + ", so " +
                      std::to_string(2 * points) + ")");
   }
   if (m.shape_.components() != ks) {
     return data_loss("pca file '" + sf + "': " + std::to_string(m.shape_.components()) + " components, but " +
-                     where(manifest, face->get("shape_components")) + " says " + std::to_string(ks));
+                     manifest_position(manifest.string(), face->get("shape_components")) + " says " + std::to_string(ks));
   }
   if (m.texture_.components() != kg) {
     return data_loss("pca file '" + tf + "': " + std::to_string(m.texture_.components()) + " components, but " +
-                     where(manifest, face->get("texture_components")) + " says " + std::to_string(kg));
+                     manifest_position(manifest.string(), face->get("texture_components")) + " says " + std::to_string(kg));
   }
   if (m.texture_.dims() != kdims) {
     return data_loss("pca file '" + tf + "': dimension " + std::to_string(m.texture_.dims()) + ", but " +
-                     where(manifest, face->get("texture_dims")) + " says " + std::to_string(kdims));
+                     manifest_position(manifest.string(), face->get("texture_dims")) + " says " + std::to_string(kdims));
   }
   const toml::array* weights = face->get_as<toml::array>("shape_weights");
   if (weights == nullptr) return fail(face, "[face] needs the array 'shape_weights'");

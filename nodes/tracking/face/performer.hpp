@@ -3,8 +3,8 @@
 // diagonal weighting B_s of Eq. 3, giving the facial configuration y = [B_s·b_s ; b_g] per frame.
 //
 // PerformerTrainer collects tracked frames (landmarks + a downscaled crop of the face) and fits the model;
-// PerformerModel turns one frame into (b_s, b_g, y), synthesises shape and texture back from them (for the
-// expression shader), and saves to / loads from a performer bundle: a directory with a TOML manifest
+// PerformerModel turns one frame into (b_s, b_g, y), splits a y back into b_s and b_g (for the expression
+// shader, which maps them through the PCA bases), and saves to / loads from a performer bundle: a directory with a TOML manifest
 // (`performer.toml`, its [face] table) and the two PCA files. Other capabilities add their own tables and files to
 // the same bundle; saving the face model keeps them.
 //
@@ -115,11 +115,6 @@ class PerformerModel {
   // Inverse of Eq. 3: b_s = B_s⁻¹ y[0:ks], b_g = y[ks:]. Sizes must match.
   void split(const Eigen::Ref<const Eigen::VectorXd>& y, Eigen::Ref<Eigen::VectorXd> b_s,
              Eigen::Ref<Eigen::VectorXd> b_g) const;
-  // Eq. 1 inverted: the shape x0 + P_s b_s in the model frame (reference_shape()'s frame). out resized if needed.
-  void shape_points(const Eigen::Ref<const Eigen::VectorXd>& b_s, Points2& out) const;
-  // Eq. 2 inverted: the gray-normalised patch g0 + P_g b_g (CV_32FC1, patch size; 0 outside the mask).
-  void texture_patch(const Eigen::Ref<const Eigen::VectorXd>& b_g, cv::Mat& patch_f32) const;
-
   // Writes the [face] table of DIR/performer.toml (creating DIR and the manifest if needed, keeping every
   // other table of an existing manifest), DIR/face_shape.pca and DIR/face_texture.pca. Each file is written to
   // a temporary name and renamed.

@@ -1,0 +1,33 @@
+// Checksum and atomic file writing (see binary_file.hpp).
+#include "common/binary_file.hpp"
+
+#include <filesystem>
+#include <fstream>
+
+namespace moodflow {
+
+std::uint64_t fnv1a64(const char* data, std::size_t n) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (std::size_t i = 0; i < n; ++i) {
+    h ^= static_cast<unsigned char>(data[i]);
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+Status write_file_atomically(const std::string& path, std::string_view bytes, const std::string& prefix) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return io_error(prefix + "cannot open '" + tmp + "' for writing");
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.flush();
+    if (!out) return io_error(prefix + "write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return io_error(prefix + "cannot rename '" + tmp + "': " + ec.message());
+  return Status::ok();
+}
+
+}  // namespace moodflow
