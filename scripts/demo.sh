@@ -6,6 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
+bash scripts/setup-tools.sh
 cmake --preset release -DMOODFLOW_BUILD_TESTS=OFF -DMOODFLOW_BUILD_BENCH=OFF > /dev/null
 cmake --build --preset release -j "$(nproc)"
 out=out/demo

@@ -29,6 +29,10 @@ packages=(
   praat
 )
 
+# The glTF validator (npm gltf-validator, scripts/setup-tools.sh) runs on Node.js: Debian's, unless the machine
+# already has a node and npm.
+if ! command -v npm > /dev/null; then packages+=(nodejs npm); fi
+
 if [ "$(id -u)" -ne 0 ]; then
   echo "install-deps.sh: run as root (it calls apt-get)" >&2
   exit 1

@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 preset=release
 if [ "${1:-}" = "--preset" ]; then preset=$2; fi
 bash scripts/install-deps.sh
+bash scripts/setup-tools.sh
 jobs=$(nproc)
 cmake --preset "$preset" -DMOODFLOW_BUILD_TESTS=ON
 cmake --build --preset "$preset" -j "$jobs"

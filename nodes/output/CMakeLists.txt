@@ -1,8 +1,16 @@
-# Outputs (the product's sinks): files and network senders for avatar apps. liblo for OSC (VMC protocol).
+# Outputs (the product's sinks): files and network senders for avatar apps. liblo for OSC (VMC protocol); the
+# engine-free glTF animation library moodflow_output (model/output.cmake, tinygltf).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
-target_link_libraries(moodflow_nodes PUBLIC PkgConfig::LIBLO)
+include(${CMAKE_CURRENT_SOURCE_DIR}/model/output.cmake)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio highgui)
+target_link_libraries(moodflow_nodes PUBLIC PkgConfig::LIBLO moodflow_output nlohmann_json::nlohmann_json opencv_videoio opencv_highgui)
 moodflow_add_nodes(
+  bvh_export.cpp
   csv_writer.cpp
+  gltf_export.cpp
+  jsonl_writer.cpp
+  preview.cpp
+  video_writer.cpp
   vmc_sender.cpp
 )

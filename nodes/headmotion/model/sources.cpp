@@ -13,7 +13,6 @@
 #include "headmotion/model/pitch.hpp"
 
 namespace moodflow::headmotion {
-namespace {
 
 Status read_pose_csv(const std::string& pose_csv, std::vector<double>& times, std::vector<Eigen::Matrix<double, 1, 6>>& poses) {
   std::ifstream in(pose_csv);
@@ -118,8 +117,6 @@ Status read_pose_bvh(const std::string& path, std::vector<double>& times, std::v
   }
   return Status::ok();
 }
-
-}  // namespace
 
 Result<LoadedClip> load_motion_clip(const std::string& audio_path, const std::string& pose_csv) {
   LoadedClip l;

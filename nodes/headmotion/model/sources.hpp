@@ -17,6 +17,10 @@ struct LoadedClip {
   std::vector<double> intensity;  // per pitch frame
 };
 
+// The pose files alone: times (s) and rows pitch, yaw, roll (degrees), tx, ty, tz. Errors name the file and line.
+Status read_pose_csv(const std::string& path, std::vector<double>& times, std::vector<Eigen::Matrix<double, 1, 6>>& poses);
+Status read_pose_bvh(const std::string& path, std::vector<double>& times, std::vector<Eigen::Matrix<double, 1, 6>>& poses);
+
 Result<LoadedClip> load_motion_clip(const std::string& audio_path, const std::string& pose_csv);
 
 }  // namespace moodflow::headmotion

@@ -1,0 +1,104 @@
+// video_writer: any frame stream to a video file through FFmpeg (OpenCV videoio): H.264 in .mp4 (what every player
+// and browser plays; MPEG-4 Part 2 when this FFmpeg has no H.264 encoder, said once on stderr), FFV1 (lossless) in
+// .mkv, MJPEG in .avi. The file's size is the first frame's; a frame of another size is an error naming the node and
+// the timestamp. Timing: `timestamps` (default) keeps each frame at its time on a constant-rate timeline (a gap
+// repeats the last frame, a frame early for its slot is dropped; both counted), `frames` writes one per frame.
+// The container is finalised at close, also after an error or Ctrl-C.
+#include <fmt/format.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "common/frame_mat.hpp"
+#include "moodflow/registry.hpp"
+
+namespace moodflow {
+
+class VideoWriter final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "Encodes a frame stream to .mp4 (H.264), .mkv (FFV1) or .avi (MJPEG).";
+  static constexpr In<VideoFrame> kFrames{"frames", "frames to encode"};
+  static constexpr Param<Path> kPath{"path", Required{}, "output file: .mp4, .mkv or .avi (replaced)"};
+  static constexpr Param<Choice> kCodec{"codec", "auto", "auto|h264|mpeg4|ffv1|mjpeg", "auto: by the file's extension"};
+  static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "the file's frame rate"};
+  static constexpr Param<Choice> kTiming{"timing", "timestamps", "timestamps|frames", "timestamps: frames at their time (gaps repeat the last); frames: one per frame"};
+  MOODFLOW_NODE_SPEC(kFrames, kPath, kCodec, kFps, kTiming);
+
+  Status open(OpenContext& ctx) override {
+    path_ = ctx.param(kPath);
+    id_ = ctx.node_id();
+    fps_ = ctx.param(kFps);
+    by_time_ = ctx.param(kTiming) == "timestamps";
+    codec_ = ctx.param(kCodec);
+    const std::string ext = path_.size() >= 4 ? path_.substr(path_.size() - 4) : "";
+    if (codec_ == "auto") codec_ = ext == ".mkv" ? "ffv1" : ext == ".avi" ? "mjpeg" : "h264";
+    return Status::ok();
+  }
+
+  Status process(ProcessContext& ctx) override {
+    const VideoFrame* f = ctx.get(kFrames);
+    if (f == nullptr) return Status::ok();
+    cv::Mat m = as_mat(*f);
+    if (f->format == PixelFormat::kGray8) cv::cvtColor(m, bgr_, cv::COLOR_GRAY2BGR), m = bgr_;
+    if (!writer_.isOpened()) {
+      if (Status s = start(m.size()); !s.is_ok()) return s;
+      t0_ = ctx.timestamp();
+    }
+    if (m.size() != size_)
+      return invalid_argument(fmt::format("{}: frame {} at {:.3f} s is {}x{}, the video is {}x{}", id_, f->index, ts::to_seconds(ctx.timestamp()), m.cols,
+                                          m.rows, size_.width, size_.height));
+    if (!by_time_) {
+      writer_.write(m), ++written_;
+      return Status::ok();
+    }
+    const long long slot = std::llround(ts::to_seconds(ctx.timestamp() - t0_) * fps_);
+    if (slot < written_) {
+      ++dropped_;
+      return Status::ok();
+    }
+    while (written_ < slot) writer_.write(last_), ++written_, ++repeated_;
+    writer_.write(m), ++written_;
+    m.copyTo(last_);
+    return Status::ok();
+  }
+
+  Status close() override {
+    if (writer_.isOpened()) writer_.release();
+    if (repeated_ + dropped_ > 0)
+      std::fprintf(stderr, "%s: %s: %lld frames written (%lld repeated for gaps, %lld dropped as early)\n", id_.c_str(), path_.c_str(), written_,
+                   repeated_, dropped_);
+    return Status::ok();
+  }
+
+ private:
+  Status start(cv::Size size) {
+    size_ = size;
+    auto open = [&](const std::string& c) {
+      const int fourcc = c == "h264"    ? cv::VideoWriter::fourcc('a', 'v', 'c', '1')
+                         : c == "mpeg4" ? cv::VideoWriter::fourcc('m', 'p', '4', 'v')
+                         : c == "ffv1"  ? cv::VideoWriter::fourcc('F', 'F', 'V', '1')
+                                        : cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
+      return writer_.open(path_, cv::CAP_FFMPEG, fourcc, fps_, size, true);
+    };
+    if (open(codec_)) return Status::ok();
+    if (codec_ == "h264" && open("mpeg4")) {
+      std::fprintf(stderr, "%s: no H.264 encoder in this FFmpeg: %s is MPEG-4 Part 2\n", id_.c_str(), path_.c_str());
+      return Status::ok();
+    }
+    return io_error(fmt::format("{}: {}: cannot open a {} writer for {}x{} frames", id_, path_, codec_, size.width, size.height));
+  }
+
+  std::string path_, id_, codec_;
+  double fps_ = 30;
+  bool by_time_ = true;
+  cv::VideoWriter writer_;
+  cv::Size size_;
+  cv::Mat bgr_, last_;
+  Timestamp t0_ = 0;
+  long long written_ = 0, repeated_ = 0, dropped_ = 0;
+};
+
+MOODFLOW_REGISTER_NODE(video_writer, VideoWriter);
+
+}  // namespace moodflow

@@ -1,0 +1,425 @@
+// File exports, each read back by an independent reader: gltf_export through tinygltf's loader (keyframe times,
+// the weights of named targets, the head rotation against Eigen's composition of the same angles, a user's
+// character with aliased target names and a rest rotation), bvh_export through the head-motion BVH reader that
+// `moodflow headmotion build` uses (and which is tested against the same motion as CSV), jsonl_writer through
+// nlohmann::json, video_writer through ffprobe (codec, frame count, gap filling), preview by the pixels it draws.
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include <fmt/format.h>
+
+#include "headmotion/model/sources.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/expression.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/media.hpp"
+#include "moodflow/types/rig.hpp"
+#include "output/model/gltf_animation.hpp"
+
+namespace moodflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+// MOODFLOW_EXPORT_DIR keeps the files (tests/output/gltf_validate.sh runs the Khronos validator on them).
+const char* keep_dir() { return std::getenv("MOODFLOW_EXPORT_DIR"); }
+fs::path temp(const std::string& name) {
+  return keep_dir() != nullptr ? fs::path(keep_dir()) / name : fs::temp_directory_path() / fmt::format("moodflow_export_{}_{}", ::getpid(), name);
+}
+void remove_unless_kept(const fs::path& p) {
+  if (keep_dir() == nullptr) fs::remove(p);
+}
+
+std::string run(const std::string& cmd) {
+  std::string out;
+  if (FILE* p = ::popen(cmd.c_str(), "r")) {
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+    ::pclose(p);
+  }
+  return out;
+}
+
+// The test's own expectation of a pose's rotation: Eigen's AngleAxis, R = Ry(−yaw)·Rx(pitch)·Rz(−roll).
+Eigen::Quaterniond expected_rotation(double pitch, double yaw, double roll) {
+  const double d = std::numbers::pi / 180;
+  return Eigen::AngleAxisd(-yaw * d, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(pitch * d, Eigen::Vector3d::UnitX()) *
+         Eigen::AngleAxisd(-roll * d, Eigen::Vector3d::UnitZ());
+}
+
+std::vector<float> read_floats(const tinygltf::Model& m, int accessor) {
+  const auto& a = m.accessors[static_cast<std::size_t>(accessor)];
+  const auto& v = m.bufferViews[static_cast<std::size_t>(a.bufferView)];
+  const auto& b = m.buffers[static_cast<std::size_t>(v.buffer)];
+  const int comps = a.type == TINYGLTF_TYPE_VEC4 ? 4 : a.type == TINYGLTF_TYPE_VEC3 ? 3 : 1;
+  std::vector<float> out(a.count * static_cast<std::size_t>(comps));
+  std::memcpy(out.data(), b.data.data() + v.byteOffset + a.byteOffset, out.size() * sizeof(float));
+  return out;
+}
+
+tinygltf::Model load(const fs::path& p) {
+  tinygltf::TinyGLTF g;
+  tinygltf::Model m;
+  std::string err, warn;
+  const bool ok = p.extension() == ".glb" ? g.LoadBinaryFromFile(&m, &err, &warn, p.string()) : g.LoadASCIIFromFile(&m, &err, &warn, p.string());
+  EXPECT_TRUE(ok) << err;
+  return m;
+}
+
+// A track of `frames` with channel values that are a known function of (frame, channel), and a pose per frame.
+output::AnimationTrack make_track(const std::vector<std::string>& names, int frames) {
+  output::AnimationTrack t;
+  t.channels = names;
+  for (int f = 0; f < frames; ++f) {
+    t.times.push_back(static_cast<float>(f) / 30.0f);
+    for (std::size_t c = 0; c < names.size(); ++c) t.weights.push_back(0.5f + 0.5f * std::sin(0.1f * static_cast<float>(f) + static_cast<float>(c)));
+  }
+  return t;
+}
+
+TEST(GltfExport, ReferenceHeadWeightsTimesAndRotationReadBack) {
+  const auto path = temp("ref.glb");
+  auto h = testing::NodeHarness::create("gltf_export", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "mouthSmile_L", "eyeBlinkRight", "notAChannel"});
+  const int n = 40;
+  for (int f = 0; f < n; ++f) {
+    RigFrame r;
+    r.valid = true;
+    r.names = names;
+    r.values = {0.02f * f, 1.0f - 0.02f * f, f % 2 == 0 ? 1.0f : 0.0f, 0.3f};
+    if (f == 7) r.values[0] = std::nanf("");  // never reaches the file
+    (*h)->push("channels", Packet::make<RigFrame>(f * 40000 + 1000000, std::move(r)));
+    HeadPose p{true, 10.0 * std::sin(0.2 * f), 20.0 * std::cos(0.1 * f), 5.0, 0, 0, 0};
+    (*h)->push("pose", Packet::make<HeadPose>(f * 40000 + 1000000, p));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  const auto m = load(path);
+  ASSERT_EQ(m.animations.size(), 1u);
+  const auto& anim = m.animations[0];
+  ASSERT_EQ(m.meshes.size(), 1u);
+  std::vector<std::string> targets;
+  const auto& tn = m.meshes[0].extras.Get("targetNames");
+  for (std::size_t i = 0; i < tn.ArrayLen(); ++i) targets.push_back(tn.Get(static_cast<int>(i)).Get<std::string>());
+  EXPECT_EQ(targets, output::reference_head_targets());
+  EXPECT_EQ(targets.size(), 52u);
+  EXPECT_EQ(m.meshes[0].primitives[0].targets.size(), 52u);
+  auto at = [&](const std::string& name) { return static_cast<std::size_t>(std::find(targets.begin(), targets.end(), name) - targets.begin()); };
+  bool saw_weights = false, saw_rotation = false;
+  for (const auto& ch : anim.channels) {
+    const auto& s = anim.samplers[static_cast<std::size_t>(ch.sampler)];
+    const auto times = read_floats(m, s.input);
+    ASSERT_EQ(times.size(), static_cast<std::size_t>(n));
+    for (int f = 0; f < n; ++f) EXPECT_NEAR(times[static_cast<std::size_t>(f)], f * 0.04, 1e-6);
+    const auto out = read_floats(m, s.output);
+    if (ch.target_path == "weights") {
+      saw_weights = true;
+      ASSERT_EQ(out.size(), static_cast<std::size_t>(n) * 52);
+      for (int f = 0; f < n; ++f) {
+        const float* w = out.data() + static_cast<std::size_t>(f) * 52;
+        EXPECT_FLOAT_EQ(w[at("jawOpen")], f == 7 ? 0.0f : 0.02f * f);
+        EXPECT_FLOAT_EQ(w[at("mouthSmileLeft")], 1.0f - 0.02f * f);  // "mouthSmile_L" resolved
+        EXPECT_FLOAT_EQ(w[at("eyeBlinkRight")], f % 2 == 0 ? 1.0f : 0.0f);
+        EXPECT_FLOAT_EQ(w[at("browInnerUp")], 0.0f);
+      }
+    } else if (ch.target_path == "rotation") {
+      saw_rotation = true;
+      EXPECT_EQ(m.nodes[static_cast<std::size_t>(ch.target_node)].name, "Head");
+      for (int f = 0; f < n; ++f) {
+        const auto q = expected_rotation(10.0 * std::sin(0.2 * f), 20.0 * std::cos(0.1 * f), 5.0);
+        const float* g = out.data() + 4 * static_cast<std::size_t>(f);
+        const Eigen::Quaterniond got(g[3], g[0], g[1], g[2]);
+        EXPECT_LT(got.angularDistance(q), 1e-5) << f;
+      }
+    }
+  }
+  EXPECT_TRUE(saw_weights);
+  EXPECT_TRUE(saw_rotation);
+  remove_unless_kept(path);
+}
+
+// A user's character: a glTF with two meshes, target names in another spelling, a head node with a rest rotation.
+TEST(GltfExport, UserCharacterTargetsByAliasAndRestRotation) {
+  tinygltf::Model m;
+  m.asset.version = "2.0";
+  m.buffers.resize(1);
+  std::vector<float> tri = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  auto view = [&](const std::vector<float>& v) {
+    tinygltf::BufferView bv;
+    bv.buffer = 0;
+    bv.byteOffset = m.buffers[0].data.size();
+    bv.byteLength = v.size() * 4;
+    const auto* p = reinterpret_cast<const unsigned char*>(v.data());
+    m.buffers[0].data.insert(m.buffers[0].data.end(), p, p + v.size() * 4);
+    m.bufferViews.push_back(bv);
+    tinygltf::Accessor a;
+    a.bufferView = static_cast<int>(m.bufferViews.size()) - 1;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    a.type = TINYGLTF_TYPE_VEC3;
+    a.count = 3;
+    a.minValues = {0, 0, 0};
+    a.maxValues = {1, 1, 0};
+    m.accessors.push_back(a);
+    return static_cast<int>(m.accessors.size()) - 1;
+  };
+  for (const std::vector<std::string>& names : {std::vector<std::string>{"EyeBlink_L", "jaw_open", "Custom"}, std::vector<std::string>{"tongueOut"}}) {
+    tinygltf::Primitive pr;
+    pr.mode = TINYGLTF_MODE_TRIANGLES;
+    pr.attributes["POSITION"] = view(tri);
+    for (std::size_t i = 0; i < names.size(); ++i) pr.targets.push_back({{"POSITION", view(tri)}});
+    tinygltf::Mesh mesh;
+    mesh.primitives.push_back(pr);
+    std::vector<tinygltf::Value> v;
+    for (const auto& s : names) v.emplace_back(s);
+    tinygltf::Value::Object ex;
+    ex["targetNames"] = tinygltf::Value(v);
+    mesh.extras = tinygltf::Value(ex);
+    m.meshes.push_back(mesh);
+  }
+  tinygltf::Node root, head, face, tongue;
+  root.name = "Hips";
+  root.children = {1};
+  head.name = "J_Bip_C_Head";
+  const double r = std::sqrt(0.5);
+  head.rotation = {0, r, 0, r};  // a quarter turn about y at rest
+  head.children = {2, 3};
+  face.name = "Face";
+  face.mesh = 0;
+  tongue.name = "Tongue";
+  tongue.mesh = 1;
+  m.nodes = {root, head, face, tongue};
+  m.scenes.resize(1);
+  m.scenes[0].nodes = {0};
+  m.defaultScene = 0;
+  const auto rig = temp("rig.gltf");
+  tinygltf::TinyGLTF g;
+  ASSERT_TRUE(g.WriteGltfSceneToFile(&m, rig.string(), true, true, true, false));
+  auto track = make_track({"eyeBlinkLeft", "jawOpen", "tongueOut", "mouthClose"}, 12);
+  for (int f = 0; f < 12; ++f) track.rotations.push_back(output::head_rotation(0, 30, 0));
+  const auto out = temp("user.glb");
+  auto s = output::write_gltf_animation(track, rig.string(), out.string());
+  ASSERT_TRUE(s) << s.status().message();
+  EXPECT_EQ(s->morph_targets, 4);
+  EXPECT_EQ(s->matched, 3);
+  EXPECT_EQ(s->head_node, "J_Bip_C_Head");
+  EXPECT_EQ(s->unmatched_channels, std::vector<std::string>{"mouthClose"});
+  const auto back = load(out);
+  ASSERT_EQ(back.nodes.size(), 4u);  // the character is kept as it was
+  EXPECT_EQ(back.nodes[2].name, "Face");
+  const auto& anim = back.animations.at(0);
+  int weights = 0;
+  for (const auto& ch : anim.channels) {
+    const auto o = read_floats(back, anim.samplers[static_cast<std::size_t>(ch.sampler)].output);
+    if (ch.target_path == "weights" && ch.target_node == 2) {
+      ++weights;
+      ASSERT_EQ(o.size(), 36u);
+      for (int f = 0; f < 12; ++f) {
+        EXPECT_FLOAT_EQ(o[static_cast<std::size_t>(3 * f)], track.weights[static_cast<std::size_t>(4 * f)]);
+        EXPECT_FLOAT_EQ(o[static_cast<std::size_t>(3 * f + 1)], track.weights[static_cast<std::size_t>(4 * f + 1)]);
+        EXPECT_FLOAT_EQ(o[static_cast<std::size_t>(3 * f + 2)], 0.0f);  // "Custom": no channel
+      }
+    } else if (ch.target_path == "weights" && ch.target_node == 3) {
+      ++weights;
+      for (int f = 0; f < 12; ++f) EXPECT_FLOAT_EQ(o[static_cast<std::size_t>(f)], track.weights[static_cast<std::size_t>(4 * f + 2)]);
+    } else if (ch.target_path == "rotation") {
+      EXPECT_EQ(ch.target_node, 1);
+      const Eigen::Quaterniond want = Eigen::Quaterniond(r, 0, r, 0) * expected_rotation(0, 30, 0);
+      EXPECT_LT(Eigen::Quaterniond(o[3], o[0], o[1], o[2]).angularDistance(want), 1e-5);
+    }
+  }
+  EXPECT_EQ(weights, 2);
+  EXPECT_FALSE(output::write_gltf_animation(track, temp("missing.glb").string(), out.string()));
+  fs::remove(rig);
+  remove_unless_kept(out);
+}
+
+TEST(BvhExport, ReadsBackThroughTheDatabaseReaderWithGapsFilled) {
+  const auto path = temp("head.bvh");
+  auto h = testing::NodeHarness::create("bvh_export", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const int n = 75;
+  std::vector<HeadPose> want;
+  for (int f = 0; f < n; ++f) {
+    HeadPose p{true, 8 * std::sin(0.1 * f), 15 * std::cos(0.05 * f), 3 * std::sin(0.3 * f), 1.0 * f, -2.0, 600.0};
+    if (f == 0 || f == 40 || f == 41) p.valid = false;  // a leading gap repeats the first pose, a later one the last
+    if (f == 50) p.yaw_deg = std::nan("");              // not finite: treated as missing
+    (*h)->push("pose", Packet::make<HeadPose>(f * 33333, p));
+    ASSERT_TRUE((*h)->run().is_ok());
+    const bool ok = p.valid && std::isfinite(p.yaw_deg);
+    want.push_back(ok ? p : want.empty() ? HeadPose{} : want.back());
+  }
+  want[0] = want[1];
+  // Mid-run the file is already a valid BVH whose header counts the flushed frames: 2 when the header went out (the
+  // second pose gives the interval), then every 30: 62 of 75 (rows the stdio buffer wrote beyond them are whole too).
+  std::vector<double> times;
+  std::vector<Eigen::Matrix<double, 1, 6>> poses;
+  ASSERT_TRUE(headmotion::read_pose_bvh(path.string(), times, poses).is_ok());
+  EXPECT_GE(poses.size(), 62u);
+  {
+    std::ifstream in(path);
+    std::string l;
+    while (std::getline(in, l) && l.rfind("Frames:", 0) != 0) {
+    }
+    EXPECT_EQ(std::stoi(l.substr(7)), 62) << l;
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  times.clear(), poses.clear();
+  const Status st = headmotion::read_pose_bvh(path.string(), times, poses);
+  ASSERT_TRUE(st.is_ok()) << st.message();
+  ASSERT_EQ(poses.size(), static_cast<std::size_t>(n));
+  for (int f = 0; f < n; ++f) {
+    const auto& w = want[static_cast<std::size_t>(f)];
+    const auto& g = poses[static_cast<std::size_t>(f)];
+    EXPECT_NEAR(times[static_cast<std::size_t>(f)], f * 0.033333, 1e-4);
+    EXPECT_NEAR(g(0), w.pitch_deg, 1e-3) << f;
+    EXPECT_NEAR(g(1), w.yaw_deg, 1e-3) << f;
+    EXPECT_NEAR(g(2), w.roll_deg, 1e-3) << f;
+    EXPECT_NEAR(g(3), w.tx, 1e-3) << f;
+    EXPECT_NEAR(g(5), w.tz, 1e-3) << f;
+  }
+  fs::remove(path);
+}
+
+TEST(JsonlWriter, OneObjectPerFrameNullsForMissing) {
+  const auto path = temp("rows.jsonl");
+  auto h = testing::NodeHarness::create("jsonl_writer", fmt::format("path = \"{}\"", path.string()), RunMode::kReplay, {"head"});
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"neutral", "happy"});
+  const auto ch = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen"});
+  for (int i = 0; i < 20; ++i) {
+    FaceObservation o;
+    o.success = i != 5;
+    o.frame_index = i;
+    o.confidence = 0.8f;
+    for (int k = 0; k < 2 * kLandmarks; ++k) o.landmarks[static_cast<std::size_t>(k)] = static_cast<float>(k);
+    o.landmarks[3] = i == 9 ? std::nanf("") : 3.0f;
+    o.pose = HeadPose{true, 1, 2, 3, 4, 5, 6};
+    (*h)->push("face", Packet::make<FaceObservation>(i * 40000, std::move(o)));
+    ExpressionEstimate e;
+    e.valid = true;
+    e.names = names;
+    e.alpha = {0.25f, 0.75f};
+    e.label = 1;
+    e.e = {0.1f, 0.2f};
+    (*h)->push("expression", Packet::make<ExpressionEstimate>(i * 40000, std::move(e)));
+    RigFrame r;
+    r.valid = true;
+    r.names = ch;
+    r.values = {0.01f * i};
+    (*h)->push("channels", Packet::make<RigFrame>(i * 40000, std::move(r)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  std::ifstream in(path);
+  std::string line;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    const auto j = nlohmann::json::parse(line);  // throws (fails the test) on a malformed line
+    EXPECT_EQ(j["frame"], rows);
+    EXPECT_NEAR(j["timestamp"].get<double>(), rows * 0.04, 1e-9);
+    EXPECT_EQ(j["landmarks"].size(), 68u);
+    if (rows == 5) EXPECT_TRUE(j["landmarks"][0][0].is_null());
+    if (rows == 9) EXPECT_TRUE(j["landmarks"][1][1].is_null());
+    if (rows != 5 && rows != 9) EXPECT_EQ(j["landmarks"][1][1], 3.0);
+    EXPECT_EQ(j["expression"]["label"], "happy");
+    EXPECT_NEAR(j["expression"]["alpha"]["happy"].get<double>(), 0.75, 1e-6);
+    EXPECT_NEAR(j["channels"]["jawOpen"].get<double>(), 0.01 * rows, 1e-6);
+    EXPECT_FALSE(j.contains("head"));
+    ++rows;
+  }
+  EXPECT_EQ(rows, 20);
+  fs::remove(path);
+}
+
+VideoFrame solid(int w, int h, std::uint8_t v, std::int64_t index) {
+  VideoFrame f;
+  f.width = w, f.height = h, f.stride = 3 * w, f.index = index;
+  f.pixels.assign(static_cast<std::size_t>(f.stride * h), v);
+  return f;
+}
+
+TEST(VideoWriter, H264Mp4WithEveryFrameAndGapsFilled) {
+  if (run("command -v ffprobe").empty()) GTEST_SKIP() << "ffprobe not installed";
+  const auto path = temp("v.mp4");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"\nfps = 25", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  // 30 frames at 25 fps, with frames 10..14 missing (a 200 ms gap): 35 frames in the file.
+  for (int i = 0; i < 35; ++i) {
+    if (i >= 10 && i < 15) continue;
+    (*h)->push("frames", Packet::make<VideoFrame>(i * 40000, solid(160, 120, static_cast<std::uint8_t>(5 * i), i)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  // A frame of another size: an error naming the node and the time.
+  (*h)->push("frames", Packet::make<VideoFrame>(35 * 40000, solid(320, 240, 0, 35)));
+  const Status bad = (*h)->run();
+  EXPECT_FALSE(bad.is_ok());
+  EXPECT_NE(bad.message().find("1.400 s"), std::string::npos) << bad.message();
+  EXPECT_NE(bad.message().find("320x240"), std::string::npos) << bad.message();
+  ASSERT_TRUE((*h)->close().is_ok());
+  const auto probe = run(fmt::format("ffprobe -v error -count_frames -select_streams v -show_entries stream=codec_name,nb_read_frames,width,height -of csv=p=0 '{}'", path.string()));
+  EXPECT_EQ(probe, "h264,160,120,35\n");
+  fs::remove(path);
+}
+
+
+// Pixels of (b, g, r) within ±12 in the rectangle.
+int count(const VideoFrame& f, int x0, int x1, int b, int g, int r) {
+  int n = 0;
+  for (int y = 0; y < f.height; ++y)
+    for (int x = x0; x < x1; ++x) {
+      const std::uint8_t* p = f.pixels.data() + static_cast<std::size_t>(y) * f.stride + 3 * x;
+      if (std::abs(p[0] - b) < 12 && std::abs(p[1] - g) < 12 && std::abs(p[2] - r) < 12) ++n;
+    }
+  return n;
+}
+
+TEST(Preview, TheFaceFollowsTheChannels) {
+  auto frame_for = [](std::vector<std::pair<std::string, float>> set) {
+    auto h = testing::NodeHarness::create("preview", "height = 240", RunMode::kReplay, {"frames", "face", "expression", "pose"});
+    EXPECT_TRUE(h) << h.status().message();
+    EXPECT_TRUE((*h)->open().is_ok());
+    RigFrame r;
+    r.valid = true;
+    std::vector<std::string> names;
+    for (const auto& [n, v] : set) names.push_back(n), r.values.push_back(v);
+    r.names = std::make_shared<const std::vector<std::string>>(names);
+    (*h)->push("channels", Packet::make<RigFrame>(0, std::move(r)));
+    EXPECT_TRUE((*h)->run().is_ok());
+    auto& out = (*h)->output("preview");
+    EXPECT_EQ(out.size(), 1u);
+    return out.at(0).get<VideoFrame>();
+  };
+  const VideoFrame rest = frame_for({{"jawOpen", 0}});
+  const VideoFrame open = frame_for({{"jawOpen", 1}});
+  EXPECT_EQ(rest.height, 240);
+  EXPECT_EQ(rest.width % 2, 0);
+  // The face canvas is the first 240 columns (no input frame): the open mouth shows more of its dark inside.
+  const int inside_rest = count(rest, 0, 240, 40, 30, 90), inside_open = count(open, 0, 240, 40, 30, 90);
+  EXPECT_GT(inside_open, 4 * std::max(inside_rest, 10)) << inside_rest << " " << inside_open;
+  // A left blink closes the eye drawn on the image's right (the character faces the viewer), not the other one.
+  const VideoFrame blink = frame_for({{"eyeBlink_L", 1}});
+  const int white_l_rest = count(rest, 120, 240, 245, 245, 245), white_r_rest = count(rest, 0, 120, 245, 245, 245);
+  const int white_l = count(blink, 120, 240, 245, 245, 245), white_r = count(blink, 0, 120, 245, 245, 245);
+  EXPECT_GT(white_l_rest, 50);
+  EXPECT_LT(white_l, white_l_rest / 5);
+  EXPECT_NEAR(white_r, white_r_rest, white_r_rest / 10 + 2);
+}
+
+}  // namespace
+}  // namespace moodflow
