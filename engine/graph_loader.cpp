@@ -44,10 +44,12 @@ struct NodeDecl {
     std::string key;
     SourcePos key_pos;
     ValueRef value;
+    bool from_file = true;  // false: given with --set
   };
   std::vector<ParamDecl> params;  // in file order; overrides replace
   std::vector<InputDecl> inputs;
   std::optional<ValueRef> sync, on_error, run_inline;
+  bool type_overridden = false;  // --set id.type=...: the file's parameters the new type lacks are dropped
 };
 
 constexpr std::string_view kGraphKeys[] = {"description", "mode", "threads", "capacity", "in_flight", "node"};
@@ -264,15 +266,26 @@ class Loader {
         it->on_error = ref;
       } else if (key == "inline") {
         it->run_inline = ref;
-      } else if (key == "id" || key == "type" || key == "in") {
+      } else if (key == "type") {
+        // Swapping a node's type (a camera for a paced recording, say): the inputs stay, and the file's parameters
+        // the new type does not have are dropped (validate_params says which).
+        if (!v->is_string()) {
+          diags_.error(pos, "'type' must be a string");
+        } else {
+          it->type = v->as_string()->get();
+          it->type_pos = pos;
+          it->type_overridden = true;
+        }
+      } else if (key == "id" || key == "in") {
         diags_.error(pos, fmt::format("'{}' cannot be overridden from the command line", key));
       } else {
         auto p = std::find_if(it->params.begin(), it->params.end(), [&](const auto& kv) { return kv.key == key; });
         if (p != it->params.end()) {
           p->value = ref;
           p->key_pos = pos;
+          p->from_file = false;
         } else {
-          it->params.push_back({key, pos, ref});
+          it->params.push_back({key, pos, ref, false});
         }
       }
     }
@@ -494,8 +507,13 @@ class Loader {
     std::vector<std::string_view> names;
     for (const auto& p : s.params) names.push_back(p.name);
     for (const auto& k : kNodeKeys) names.push_back(k);
-    for (const auto& [key, key_pos, ref] : d.params) {
+    std::vector<std::string> dropped;
+    for (const auto& [key, key_pos, ref, from_file] : d.params) {
       const int pi = s.find_param(key);
+      if (pi < 0 && d.type_overridden && from_file) {
+        dropped.push_back(key);
+        continue;
+      }
       if (pi < 0) {
         diags_.error(key_pos, fmt::format("node '{}' ({}) has no parameter '{}'{}", d.id, s.type, key,
                                           suggestion(key, names)));
@@ -506,6 +524,11 @@ class Loader {
         n.params[static_cast<std::size_t>(pi)] = std::move(*v);
       }
       given[static_cast<std::size_t>(pi)] = true;
+    }
+    if (!dropped.empty()) {
+      std::string list;
+      for (const auto& k : dropped) list += (list.empty() ? "" : ", ") + k;
+      diags_.warning(d.type_pos, fmt::format("node '{}' is a {} now: the file's parameters {} do not apply to it and are dropped", d.id, s.type, list));
     }
     for (std::size_t i = 0; i < s.params.size(); ++i) {
       if (given[i]) continue;

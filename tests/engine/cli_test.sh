@@ -36,6 +36,31 @@ out=$("$mf" run "$tmp/ok.toml" --set src.count=7 --trace "$tmp/t.json" 2>&1); ch
 python3 -c "import json,sys; j=json.load(open('$tmp/t.json')); sys.exit(0 if any(e.get('ph')=='X' for e in j['traceEvents']) else 1)"
 check trace_json 0 $?
 
+# --set id.type= swaps a node (a camera for a recording): the file's parameters the new type lacks are dropped with a
+# warning naming them; --set parameters are still checked against the new type.
+out=$("$mf" run "$tmp/ok.toml" --set src.type=busy 2>&1); check set_type_needs_inputs 2 $? "$out" "busy"
+cat > "$tmp/swap.toml" <<'G'
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 20
+rate = 1000
+[[node]]
+id = "pass"
+type = "busy"
+cost_us = 10.0
+in = { in = "src.out" }
+[[node]]
+id = "sink"
+type = "latency_sink"
+in = { in = "pass.out" }
+G
+out=$("$mf" run "$tmp/swap.toml" --set pass.type=passthrough 2>&1); check set_type_swap 0 $? "$out" "latency_sink 'sink': 20 packets"
+check set_type_swap_warns 0 0 "$out" "node 'pass' is a passthrough now: the file's parameters cost_us do not apply to it and are dropped"
+out=$("$mf" run "$tmp/swap.toml" --set pass.type=passthrough --set pass.nosuch=1 2>&1); check set_type_checks_set_params 2 $? "$out" \
+  "node 'pass' (passthrough) has no parameter 'nosuch'"
+out=$("$mf" run "$tmp/swap.toml" --set pass.type=nosuch_type 2>&1); check set_type_unknown 2 $? "$out" "unknown node type 'nosuch_type'"
+
 out=$("$mf" run "$tmp/ok.toml" --set src.count=x 2>&1); check set_bad_type 2 $? "$out" \
   "--set src.count=x: error: parameter 'count' of node 'src' expects an integer, got a string (\"x\")"
 out=$("$mf" run "$tmp/ok.toml" --set nosuch 2>&1); check set_syntax 2 $? "$out" "expected node_id.param=value"
