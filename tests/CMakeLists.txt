@@ -50,3 +50,11 @@ set_tests_properties(cli_test PROPERTIES LABELS engine)
 add_test(NAME train_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/train_test.sh $<TARGET_FILE:moodflow>
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(train_test PROPERTIES LABELS product SKIP_RETURN_CODE 77)
+
+# The product end to end: train, replay every take to CSV/glTF/BVH/preview, the live graph over VMC (shipped takes
+# always; CREMA-D and MEAD from ../shared/data, skipping without it).
+foreach(set shipped crema mead)
+  add_test(NAME product_test.${set} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/product/product_test.sh $<TARGET_FILE:moodflow> ${set}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(product_test.${set} PROPERTIES LABELS product SKIP_RETURN_CODE 77 TIMEOUT 900)
+endforeach()

@@ -6,4 +6,5 @@ target_link_libraries(moodflow_nodes PUBLIC moodflow_headmotion)
 moodflow_add_nodes(
   head_motion.cpp
   pitch_tracker.cpp
+  pose_select.cpp
 )

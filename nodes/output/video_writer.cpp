@@ -21,7 +21,7 @@ class VideoWriter final : public Node {
   static constexpr In<VideoFrame> kFrames{"frames", "frames to encode"};
   static constexpr Param<Path> kPath{"path", Required{}, "output file: .mp4, .mkv or .avi (replaced)"};
   static constexpr Param<Choice> kCodec{"codec", "auto", "auto|h264|mpeg4|ffv1|mjpeg", "auto: by the file's extension"};
-  static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "the file's frame rate"};
+  static constexpr Param<double> kFps{"fps", 0.0, Range{0, 1000}, "the file's frame rate; 0: the stream's (its first two frames' interval)"};
   static constexpr Param<Choice> kTiming{"timing", "timestamps", "timestamps|frames", "timestamps: frames at their time (gaps repeat the last); frames: one per frame"};
   MOODFLOW_NODE_SPEC(kFrames, kPath, kCodec, kFps, kTiming);
 
@@ -42,12 +42,23 @@ class VideoWriter final : public Node {
     cv::Mat m = as_mat(*f);
     if (f->format == PixelFormat::kGray8) cv::cvtColor(m, bgr_, cv::COLOR_GRAY2BGR), m = bgr_;
     if (!writer_.isOpened()) {
-      if (Status s = start(m.size()); !s.is_ok()) return s;
-      t0_ = ctx.timestamp();
+      // The first frame waits for the second when the rate comes from the stream.
+      if (fps_ <= 0 && first_.empty()) {
+        m.copyTo(first_);
+        t0_ = ctx.timestamp();
+        return Status::ok();
+      }
+      if (fps_ <= 0) fps_ = rate_from(ctx.timestamp() - t0_);
+      if (first_.empty()) t0_ = ctx.timestamp();
+      if (Status s = start(first_.empty() ? m.size() : first_.size()); !s.is_ok()) return s;
+      if (!first_.empty()) {
+        if (first_.size() != m.size()) return size_error(*f, m, ctx.timestamp());
+        writer_.write(first_), ++written_;
+        first_.copyTo(last_);
+        first_.release();
+      }
     }
-    if (m.size() != size_)
-      return invalid_argument(fmt::format("{}: frame {} at {:.3f} s is {}x{}, the video is {}x{}", id_, f->index, ts::to_seconds(ctx.timestamp()), m.cols,
-                                          m.rows, size_.width, size_.height));
+    if (m.size() != size_) return size_error(*f, m, ctx.timestamp());
     if (!by_time_) {
       writer_.write(m), ++written_;
       return Status::ok();
@@ -64,6 +75,10 @@ class VideoWriter final : public Node {
   }
 
   Status close() override {
+    if (!writer_.isOpened() && !first_.empty()) {  // one frame only
+      if (fps_ <= 0) fps_ = 30;
+      if (start(first_.size()).is_ok()) writer_.write(first_), ++written_;
+    }
     if (writer_.isOpened()) writer_.release();
     if (repeated_ + dropped_ > 0)
       std::fprintf(stderr, "%s: %s: %lld frames written (%lld repeated for gaps, %lld dropped as early)\n", id_.c_str(), path_.c_str(), written_,
@@ -72,6 +87,19 @@ class VideoWriter final : public Node {
   }
 
  private:
+  // A frame interval as a rate, snapped to the common ones (29.97 = 30000/1001) when within 0.1%.
+  static double rate_from(Timestamp dt) {
+    const double r = dt > 0 ? 1.0 / ts::to_seconds(dt) : 30.0;
+    for (double c : {23.976, 24.0, 25.0, 29.97, 30.0, 50.0, 59.94, 60.0})
+      if (std::abs(r - c) < 0.001 * c) return c == 29.97 ? 30000.0 / 1001 : c == 59.94 ? 60000.0 / 1001 : c == 23.976 ? 24000.0 / 1001 : c;
+    return r;
+  }
+
+  Status size_error(const VideoFrame& f, const cv::Mat& m, Timestamp t) const {
+    return invalid_argument(fmt::format("{}: frame {} at {:.3f} s is {}x{}, the video is {}x{}", id_, f.index, ts::to_seconds(t), m.cols, m.rows,
+                                        size_.width, size_.height));
+  }
+
   Status start(cv::Size size) {
     size_ = size;
     auto open = [&](const std::string& c) {
@@ -94,7 +122,7 @@ class VideoWriter final : public Node {
   bool by_time_ = true;
   cv::VideoWriter writer_;
   cv::Size size_;
-  cv::Mat bgr_, last_;
+  cv::Mat bgr_, last_, first_;
   Timestamp t0_ = 0;
   long long written_ = 0, repeated_ = 0, dropped_ = 0;
 };

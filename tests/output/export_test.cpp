@@ -356,10 +356,10 @@ VideoFrame solid(int w, int h, std::uint8_t v, std::int64_t index) {
 TEST(VideoWriter, H264Mp4WithEveryFrameAndGapsFilled) {
   if (run("command -v ffprobe").empty()) GTEST_SKIP() << "ffprobe not installed";
   const auto path = temp("v.mp4");
-  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"\nfps = 25", path.string()));
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
   ASSERT_TRUE(h) << h.status().message();
   ASSERT_TRUE((*h)->open().is_ok());
-  // 30 frames at 25 fps, with frames 10..14 missing (a 200 ms gap): 35 frames in the file.
+  // 30 frames 40 ms apart, with frames 10..14 missing (a 200 ms gap): 35 frames in the file, at 25 fps.
   for (int i = 0; i < 35; ++i) {
     if (i >= 10 && i < 15) continue;
     (*h)->push("frames", Packet::make<VideoFrame>(i * 40000, solid(160, 120, static_cast<std::uint8_t>(5 * i), i)));
@@ -372,8 +372,8 @@ TEST(VideoWriter, H264Mp4WithEveryFrameAndGapsFilled) {
   EXPECT_NE(bad.message().find("1.400 s"), std::string::npos) << bad.message();
   EXPECT_NE(bad.message().find("320x240"), std::string::npos) << bad.message();
   ASSERT_TRUE((*h)->close().is_ok());
-  const auto probe = run(fmt::format("ffprobe -v error -count_frames -select_streams v -show_entries stream=codec_name,nb_read_frames,width,height -of csv=p=0 '{}'", path.string()));
-  EXPECT_EQ(probe, "h264,160,120,35\n");
+  const auto probe = run(fmt::format("ffprobe -v error -count_frames -select_streams v -show_entries stream=codec_name,width,height,r_frame_rate,nb_read_frames -of csv=p=0 '{}'", path.string()));
+  EXPECT_EQ(probe, "h264,160,120,25/1,35\n");  // the rate from the stream: 40 ms frames
   fs::remove(path);
 }
 

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# The product end to end (issue #9): train a performer on neutral/happy/angry takes, replay each take through
+# graphs/replay_file.toml, and check every output: the CSV has one row per input frame (ffprobe's count), the preview
+# MP4 has one frame per input frame, the BVH parses with its header's frame count, the glTF validates (Khronos
+# validator, where installed), and α averaged over the clip peaks on the clip's expression. Then graphs/webcam_puppet.toml
+# with its camera and microphone swapped for a recording (--set cam.type=video_file ...) sends VMC to a real OSC
+# receiver (liblo's oscdump) that must get one Blend/Apply and one Head bone message per tracked frame.
+# Usage: product_test.sh MOODFLOW shipped|crema|mead   (crema and mead read ../shared/data and skip (77) without it)
+set -uo pipefail
+mf=$(realpath "$1"); set_=$2
+data=../shared/data
+tmp=$(mktemp -d)
+trap 'pkill -f "oscdump -L $port" 2>/dev/null; rm -rf "$tmp"' EXIT
+port=$((40000 + $$ % 20000))
+fails=0
+fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+case $set_ in
+  shipped)
+    fx=tests/fixtures/performer
+    declare -A video=([neutral]=$fx/crema1001_neu.mp4 [happy]=$fx/crema1001_hap.mp4 [angry]=$fx/crema1001_ang.mp4)
+    extra=() ;;
+  crema)
+    [ -d "$data/crema-d/actor1001" ] || { echo "SKIP: $data/crema-d not here (the shared data is not in a user's clone)"; exit 77; }
+    c=$data/crema-d/actor1001
+    declare -A video=([neutral]=$c/video/1001_DFA_NEU_XX.flv [happy]=$c/video/1001_DFA_HAP_XX.flv [angry]=$c/video/1001_DFA_ANG_XX.flv)
+    extra=() ;;
+  mead)
+    [ -d "$data/mead/M030" ] || { echo "SKIP: $data/mead not here (the shared data is not in a user's clone)"; exit 77; }
+    m=$data/mead/M030/video
+    declare -A video=([neutral]=$m/M030_front_neutral_level1_001.mp4 [happy]=$m/M030_front_happy_level3_001.mp4 [angry]=$m/M030_front_angry_level3_001.mp4)
+    # MEAD's cropped takes have no sound: head motion from an HDTF talk (speech + its pose).
+    extra=(--headmotion "$data/hdtf/wav/Obama_clip1.wav:$data/hdtf/headpose_3dmm/Obama_clip1.csv") ;;
+  *) echo "usage: $0 MOODFLOW shipped|crema|mead"; exit 2 ;;
+esac
+args=()
+for e in neutral happy angry; do args+=("$e=${video[$e]}"); done
+start=$(date +%s)
+if ! bash scripts/train-performer.sh "$mf" "$tmp" "${args[@]}" "${extra[@]}" > "$tmp/train.log" 2>&1; then
+  cat "$tmp/train.log"; echo "FAIL: training"; exit 1
+fi
+echo "trained in $(( $(date +%s) - start )) s"
+p=$tmp/performer
+perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" --set "motion.performer=$p")
+validator=tools/gltf-validator/validate.mjs
+[ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
+for e in neutral happy angry; do
+  v=${video[$e]}
+  speech=$tmp/clips/$e.wav
+  [ -f "$speech" ] || speech=$data/hdtf/wav/Obama_clip1.wav
+  o=$tmp/replay_$e
+  if ! "$mf" run graphs/replay_file.toml --set "video.path=$v" --set "speech.path=$speech" "${perf[@]}" --set "csv.path=$o.csv" \
+       --set "gltf.path=$o.glb" --set "bvh.path=$o.bvh" --set "mp4.path=$o.mp4" > "$o.log" 2>&1; then
+    cat "$o.log"; fail "$e: replay_file.toml"; continue
+  fi
+  frames=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$v")
+  rows=$(($(wc -l < "$o.csv") - 1))
+  [ "$rows" = "$frames" ] || fail "$e: $rows CSV rows for $frames frames"
+  pframes=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4")
+  [ "$pframes" = "$frames" ] || fail "$e: the preview has $pframes frames for $frames"
+  bvh_n=$(awk '/^Frames:/ { n = $2 } /^Frame Time:/ { body = 1; next } body && NF == 6 { r++ } END { print (n == r ? n : "mismatch " n " " r) }' "$o.bvh")
+  [[ "$bvh_n" =~ ^[0-9]+$ ]] && [ "$bvh_n" -gt 0 ] || fail "$e: BVH frames: $bvh_n"
+  if [ -n "$validator" ]; then node "$validator" --strict "$o.glb" > "$o.gltf.log" || { cat "$o.gltf.log"; fail "$e: glTF invalid"; }; fi
+  # α averaged over the clip's tracked frames: the largest must be the clip's own expression.
+  peak=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^alpha_/) { col[i] = substr($i, 7) } next }
+                  { for (i in col) if ($i != "") { s[col[i]] += $i; n[col[i]]++ } }
+                  END { best = ""; for (k in s) if (best == "" || s[k] / n[k] > s[best] / n[best]) best = k;
+                        printf "%s", best; for (k in s) printf " %s=%.2f", k, s[k] / n[k]; print "" }' "$o.csv")
+  echo "$e: $rows rows, preview $pframes frames, BVH $bvh_n frames; mean alpha: ${peak#* }"
+  [ "${peak%% *}" = "$e" ] || fail "$e: alpha peaks on ${peak%% *}"
+done
+# The live graph, sources swapped for a recording, VMC into oscdump.
+if command -v oscdump > /dev/null; then
+  oscdump -L "$port" > "$tmp/osc.txt" 2>&1 &
+  sleep 0.5
+  v=${video[happy]}
+  speech=$tmp/clips/happy.wav
+  [ -f "$speech" ] || speech=$data/hdtf/wav/Obama_clip1.wav
+  if "$mf" run graphs/webcam_puppet.toml --set cam.type=video_file --set "cam.path=$v" --set cam.width=0 --set cam.height=0 \
+       --set mic.type=audio_file --set "mic.path=$speech" --set preview.window=false --set "vmc.port=$port" "${perf[@]}" \
+       --set "csv.path=$tmp/live.csv" > "$tmp/live.log" 2>&1; then
+    sleep 0.5
+    tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/live.csv" | wc -l)
+    rows=$(($(wc -l < "$tmp/live.csv") - 1))
+    applies=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt")
+    heads=$(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt")
+    vals=$(grep -c '/VMC/Ext/Blend/Val sf "jawOpen"' "$tmp/osc.txt")
+    echo "webcam_puppet (swapped sources): $rows frames, $tracked tracked; VMC received: $applies Apply, $vals jawOpen, $heads Head"
+    [ "$applies" = "$rows" ] || fail "VMC: $applies Blend/Apply for $rows frames"
+    [ "$vals" = "$rows" ] || fail "VMC: $vals jawOpen values for $rows frames"
+    [ "$heads" = "$tracked" ] || fail "VMC: $heads Head bones for $tracked tracked frames"
+  else
+    cat "$tmp/live.log"; fail "webcam_puppet.toml with swapped sources"
+  fi
+else
+  echo "oscdump not installed: the VMC check skipped"
+fi
+[ "$fails" = 0 ] && echo "product end to end ($set_): all checks passed"
+[ "$fails" = 0 ]
