@@ -1,4 +1,13 @@
-add_executable(moodflow moodflow/main.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp)
+# moodflow_app_util: small helpers of the command line with their own unit tests (tests/train/): terminal
+# progress bars and SVG plots (the training report).
+add_library(moodflow_app_util STATIC moodflow/progress.cpp moodflow/svg_plot.cpp)
+target_include_directories(moodflow_app_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/moodflow ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(moodflow_app_util PUBLIC fmt::fmt)
+
+add_executable(moodflow moodflow/main.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
+               moodflow/report.cpp)
 find_package(tomlplusplus REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_include_directories(moodflow PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
-target_link_libraries(moodflow PRIVATE moodflow_nodes moodflow_engine CLI11::CLI11 fmt::fmt spdlog::spdlog tomlplusplus::tomlplusplus)
+target_link_libraries(moodflow PRIVATE moodflow_nodes moodflow_engine moodflow_app_util CLI11::CLI11 fmt::fmt spdlog::spdlog
+                      tomlplusplus::tomlplusplus opencv_core opencv_imgproc opencv_imgcodecs)

@@ -32,6 +32,7 @@ add_subdirectory(bilinear)
 add_subdirectory(retarget)
 add_subdirectory(headmotion)
 add_subdirectory(output)
+add_subdirectory(train)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

@@ -21,10 +21,16 @@
 //   expression_dims = 0                # ...or given (0: by variance)
 //   content_dims = 0
 //   keyshapes = 20
+//
+// Long loops show a progress bar on stderr when it is a terminal (progress.hpp); each step prints a one-line
+// summary on stdout. At the end an HTML report with plots goes to BUNDLE/report/index.html (report.hpp); a report
+// that cannot be written is a warning, not an error: the bundle is complete without it.
 #include <fmt/format.h>
 
 #include <chrono>
+#include <exception>
 #include <filesystem>
+#include <optional>
 #include <toml++/toml.h>
 
 #include "bilinear/model/bilinear.hpp"
@@ -35,6 +41,8 @@
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
+#include "progress.hpp"
+#include "report.hpp"
 #include "retarget/model/contact_sheet.hpp"
 #include "retarget/model/keyshapes.hpp"
 #include "tracking/face/performer.hpp"
@@ -52,6 +60,7 @@ struct ClipSpec {
 
 struct Tracked {
   ClipSpec spec;
+  int decoded = 0;              // frames decoded
   std::vector<Packet> frames;   // decoded frames that have a face
   std::vector<face::Points2> points;
   std::vector<double> times;    // s, from the clip's start
@@ -61,11 +70,14 @@ std::string pos(const std::string& file, const toml::node* n) {
   return n != nullptr ? fmt::format("{}:{}:{}", file, n->source().begin.line, n->source().begin.column) : file;
 }
 
-std::vector<Packet> run_source(const std::string& type, const std::string& params, const char* port) {
+// Runs a source node to its end; `bar` (if any) ticks once per run.
+std::vector<Packet> run_source(const std::string& type, const std::string& params, const char* port, Progress* bar = nullptr) {
   auto h = testing::NodeHarness::create(type, params);
   if (!h || !(*h)->open().is_ok()) return {};
   while ((*h)->run().is_ok()) {
+    if (bar != nullptr) bar->tick();
   }
+  if (bar != nullptr) bar->finish();
   return (*h)->output(port);
 }
 
@@ -144,11 +156,19 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     ko.count = static_cast<int>((*m)["keyshapes"].value_or(std::int64_t{20}));
   }
 
+  // The report's record of each step: name, its one-line summary (printed too), seconds.
+  std::vector<ReportStep> steps;
+  auto summary = [&steps](const char* step, std::string name, std::string line, double seconds) {
+    fmt::print("{} {}  ({:.1f} s)\n", step, line, seconds);
+    steps.push_back({std::move(name), std::move(line), seconds});
+  };
+
   // 1. Tracking.
   std::vector<Tracked> tracked;
   for (const ClipSpec& c : clips) {
     const auto t0 = std::chrono::steady_clock::now();
-    const auto frames = run_source("video_file", fmt::format("path = {}\nstart = {}\nstop = {}", quoted(c.video), c.start, c.stop), "frames");
+    Progress dbar(fmt::format("[1/5] decoding {}", c.expression), 0);
+    const auto frames = run_source("video_file", fmt::format("path = {}\nstart = {}\nstop = {}", quoted(c.video), c.start, c.stop), "frames", &dbar);
     if (frames.empty()) {
       fmt::print(stderr, "{}: error: {}: no video frames decoded\n", pos(file, nullptr), c.video);
       return 1;
@@ -158,14 +178,18 @@ int cmd_train(const std::string& file, const std::string& bundle) {
       fmt::print(stderr, "moodflow: the face tracker does not open (is libdlib-data installed?)\n");
       return 1;
     }
-    Tracked tr{c, {}, {}, {}};
+    Tracked tr{c, static_cast<int>(frames.size()), {}, {}, {}};
+    Progress bar(fmt::format("[1/5] tracking {}", c.expression), frames.size());
     for (const auto& f : frames) {
       (*h)->push("frames", f);
       if (Status st = (*h)->run(); !st.is_ok()) {
+        bar.finish();
         fmt::print(stderr, "moodflow: {}: {}\n", c.video, st.message());
         return 1;
       }
+      bar.tick();
     }
+    bar.finish();
     const auto faces = (*h)->output("face");
     for (std::size_t i = 0; i < faces.size(); ++i) {
       const auto& o = faces[i].get<FaceObservation>();
@@ -176,7 +200,8 @@ int cmd_train(const std::string& file, const std::string& bundle) {
       tr.points.push_back(std::move(p));
       tr.times.push_back(ts::to_seconds(frames[i].timestamp() - frames[0].timestamp()));
     }
-    fmt::print("[1/5] tracked {:<10} {:4} of {:4} frames with a face  ({:.1f} s)\n", c.expression, tr.frames.size(), frames.size(), elapsed(t0));
+    summary("[1/5]", "tracking " + c.expression, fmt::format("tracked {:<10} {:4} of {:4} frames with a face", c.expression, tr.frames.size(), frames.size()),
+            elapsed(t0));
     if (tr.frames.size() < 4) {
       fmt::print(stderr, "moodflow: {}: a face on only {} frames: too few to train on\n", c.video, tr.frames.size());
       return 1;
@@ -187,13 +212,20 @@ int cmd_train(const std::string& file, const std::string& bundle) {
   // 2. Face model.
   auto t0 = std::chrono::steady_clock::now();
   face::PerformerTrainer trainer(fo);
-  for (const Tracked& t : tracked)
-    for (std::size_t i = 0; i < t.frames.size(); ++i) {
-      if (Status st = trainer.add(t.spec.expression, as_mat(t.frames[i].get<VideoFrame>()), t.points[i]); !st.is_ok()) {
-        fmt::print(stderr, "moodflow: {}\n", st.message());
-        return 1;
+  std::size_t total_frames = 0;
+  for (const Tracked& t : tracked) total_frames += t.frames.size();
+  {
+    Progress bar("[2/5] face crops", total_frames);
+    for (const Tracked& t : tracked)
+      for (std::size_t i = 0; i < t.frames.size(); ++i) {
+        if (Status st = trainer.add(t.spec.expression, as_mat(t.frames[i].get<VideoFrame>()), t.points[i]); !st.is_ok()) {
+          bar.finish();
+          fmt::print(stderr, "moodflow: {}\n", st.message());
+          return 1;
+        }
+        bar.tick();
       }
-    }
+  }
   auto face_model = trainer.fit();
   if (!face_model) {
     fmt::print(stderr, "moodflow: {}\n", face_model.status().message());
@@ -203,8 +235,10 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
   }
-  fmt::print("[2/5] face model: {} shape + {} texture components, y has {} dims  ({:.1f} s)\n", face_model->shape_components(),
-             face_model->texture_components(), face_model->y_dims(), elapsed(t0));
+  summary("[2/5]", "face model",
+          fmt::format("face model: {} shape + {} texture components, y has {} dims", face_model->shape_components(),
+                      face_model->texture_components(), face_model->y_dims()),
+          elapsed(t0));
 
   // 3. Alignment and the bilinear model.
   t0 = std::chrono::steady_clock::now();
@@ -212,6 +246,10 @@ int cmd_train(const std::string& file, const std::string& bundle) {
   face::FaceConfiguration cfg;
   std::vector<bilinear::Sequence> seqs;
   std::vector<std::vector<Eigen::VectorXd>> shapes(tracked.size());
+  std::vector<float> speech;  // the first clip's audio, for the report when there is no head-motion speech
+  int speech_rate = 0;
+  std::string speech_name;
+  Progress cbar("[3/5] configuring frames", total_frames);
   for (std::size_t c = 0; c < tracked.size(); ++c) {
     const Tracked& t = tracked[c];
     bilinear::Sequence s;
@@ -219,11 +257,13 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     s.y.resize(static_cast<Eigen::Index>(t.frames.size()), face_model->y_dims());
     for (std::size_t i = 0; i < t.frames.size(); ++i) {
       if (Status st = face_model->configure(as_mat(t.frames[i].get<VideoFrame>()), t.points[i], ws, cfg); !st.is_ok()) {
+        cbar.finish();
         fmt::print(stderr, "moodflow: {}: frame {}: {}\n", t.spec.video, i, st.message());
         return 1;
       }
       s.y.row(static_cast<Eigen::Index>(i)) = cfg.y.transpose();
       shapes[c].push_back(ws.x);
+      cbar.tick();
     }
     if (!t.spec.audio.empty()) {
       std::vector<float> mono;
@@ -236,9 +276,11 @@ int cmd_train(const std::string& file, const std::string& bundle) {
       std::vector<double> times;
       for (double tt : t.times) times.push_back(tt + t.spec.start);
       if (rate > 0) s.audio = bilinear::mfcc_at(mono, rate, times);
+      if (speech.empty() && rate > 0) speech = std::move(mono), speech_rate = rate, speech_name = fs::path(t.spec.audio).filename().string();
     }
     seqs.push_back(std::move(s));
   }
+  cbar.finish();
   bilinear::AlignOptions ao;
   ao.reference = reference;
   auto table = bilinear::align_sequences(seqs, ao);
@@ -255,13 +297,16 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
   }
-  fmt::print("[3/5] bilinear model: {} expressions, e {} dims, c {} dims, {} content samples, explains {:.1f}% after {} iterations  ({:.1f} s)\n",
-             model->styles(), model->expression_dims(), model->content_dims(), table->table.contents(),
-             100 * (model->diagnostics().explained.empty() ? 0.0 : model->diagnostics().explained.back()), model->diagnostics().iterations, elapsed(t0));
+  summary("[3/5]", "bilinear model",
+          fmt::format("bilinear model: {} expressions, e {} dims, c {} dims, {} content samples, explains {:.1f}% after {} iterations",
+                      model->styles(), model->expression_dims(), model->content_dims(), table->table.contents(),
+                      100 * (model->diagnostics().explained.empty() ? 0.0 : model->diagnostics().explained.back()), model->diagnostics().iterations),
+          elapsed(t0));
 
   // 4. Keyshapes and keymorphs.
   t0 = std::chrono::steady_clock::now();
   std::vector<retarget::KeyshapeSet> sets;
+  Progress kbar("[4/5] keyshapes", tracked.size());
   for (std::size_t c = 0; c < tracked.size(); ++c) {
     Eigen::MatrixXd rows(static_cast<Eigen::Index>(shapes[c].size()), face_model->shape_pca().dims());
     std::vector<retarget::FrameRef> refs;
@@ -271,6 +316,7 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     }
     auto ks = retarget::select_keyshapes(tracked[c].spec.expression, rows, refs, ko);
     if (!ks) {
+      kbar.finish();
       fmt::print(stderr, "moodflow: {}\n", ks.status().message());
       return 1;
     }
@@ -282,11 +328,14 @@ int cmd_train(const std::string& file, const std::string& bundle) {
       kf.push_back(std::move(f));
     }
     if (Status st = retarget::write_keyshape_images(bundle, *ks, kf); !st.is_ok()) {
+      kbar.finish();
       fmt::print(stderr, "moodflow: {}\n", st.message());
       return 1;
     }
     sets.push_back(std::move(*ks));
+    kbar.tick();
   }
+  kbar.finish();
   if (Status st = retarget::save_keyshapes(bundle, sets); !st.is_ok()) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
@@ -302,39 +351,89 @@ int cmd_train(const std::string& file, const std::string& bundle) {
   }
   std::size_t nk = 0;
   for (const auto& s : sets) nk += s.keyshapes.size();
-  fmt::print("[4/5] {} keyshapes in {} expressions, contact sheets in {}/keyshapes/, ARKit keymorphs suggested in keymorphs.toml  ({:.1f} s)\n",
-             nk, sets.size(), bundle, elapsed(t0));
+  summary("[4/5]", "keyshapes",
+          fmt::format("{} keyshapes in {} expressions, contact sheets in {}/keyshapes/, ARKit keymorphs suggested in keymorphs.toml", nk,
+                      sets.size(), bundle),
+          elapsed(t0));
 
   // 5. Head motion.
   t0 = std::chrono::steady_clock::now();
+  std::vector<headmotion::MotionClip> hclips;
+  std::optional<headmotion::MotionDatabase> hdb;
   if (const toml::array* harr = doc.get_as<toml::array>("headmotion"); harr != nullptr && !harr->empty()) {
-    std::vector<headmotion::MotionClip> hclips;
+    Progress bar("[5/5] speech + pose", harr->size());
     for (const toml::node& n : *harr) {
       const toml::table* t = n.as_table();
       const auto* a = t ? t->get_as<std::string>("audio") : nullptr;
       const auto* p = t ? t->get_as<std::string>("pose") : nullptr;
       if (a == nullptr || p == nullptr) {
+        bar.finish();
         fmt::print(stderr, "{}: error: a [[headmotion]] needs 'audio' and 'pose'\n", pos(file, &n));
         return 2;
       }
       auto c = headmotion::load_motion_clip(resolve(a->get()), resolve(p->get()));
       if (!c) {
+        bar.finish();
         fmt::print(stderr, "{}: error: {}\n", pos(file, &n), c.status().message());
         return 1;
       }
       hclips.push_back(std::move(c->clip));
+      bar.tick();
     }
+    bar.finish();
     auto db = headmotion::MotionDatabase::build(hclips);
     if (!db || !db->save(bundle).is_ok()) {
       fmt::print(stderr, "moodflow: head-motion database: {}\n", db ? "cannot save" : db.status().message());
       return 1;
     }
-    fmt::print("[5/5] head-motion database: {} clips, {} segments (mirrored), {} phrases  ({:.1f} s)\n", hclips.size(), db->segments().size(),
-               db->phrases().size(), elapsed(t0));
+    summary("[5/5]", "head motion",
+            fmt::format("head-motion database: {} clips, {} segments (mirrored), {} phrases", hclips.size(), db->segments().size(),
+                        db->phrases().size()),
+            elapsed(t0));
+    hdb = std::move(*db);
   } else {
     fmt::print("[5/5] head motion: no [[headmotion]] entries, skipped\n");
+    steps.push_back({"head motion", "no [[headmotion]] entries, skipped", 0.0});
   }
-  fmt::print("wrote the performer bundle {} in {:.1f} s\n", bundle, elapsed(t_all));
+
+  // The report: only reads what was trained; failing to write it leaves a valid bundle (a warning, exit 0).
+  t0 = std::chrono::steady_clock::now();
+  ReportInput ri;
+  ri.bundle = bundle;
+  ri.training_file = file;
+  ri.performer = doc["performer"].value_or(std::string());
+  ri.steps = std::move(steps);
+  for (std::size_t c = 0; c < tracked.size(); ++c) {
+    const Tracked& t = tracked[c];
+    ReportClip rc{t.spec.expression, t.spec.video, t.decoded, static_cast<int>(t.frames.size()), {}, seqs[c].y, t.times};
+    const std::size_t n = t.frames.size();
+    for (std::size_t i : {std::size_t{0}, n / 2, n - 1}) {
+      if (!rc.samples.empty() && static_cast<std::size_t>(rc.samples.back().index) == i) continue;
+      rc.samples.push_back({as_mat(t.frames[i].get<VideoFrame>()), t.points[i], static_cast<int>(i), t.times[i]});
+    }
+    ri.clips.push_back(std::move(rc));
+  }
+  ri.face = &*face_model;
+  ri.bilinear = &*model;
+  ri.aligned = &*table;
+  ri.keyshapes = &sets;
+  ri.motion = hdb ? &*hdb : nullptr;
+  ri.motion_clips = &hclips;
+  ri.speech = std::move(speech);
+  ri.speech_rate = speech_rate;
+  ri.speech_name = speech_name;
+  Result<std::string> report = internal_error("not written");
+  try {
+    report = write_report(ri);
+  } catch (const std::exception& e) {
+    report = internal_error(fmt::format("{}/report: {}", bundle, e.what()));
+  }
+  fmt::print("wrote the performer bundle {} in {:.1f} s (the report {:.1f} s)\n", bundle, elapsed(t_all), elapsed(t0));
+  if (report) {
+    fmt::print("report: {}\n", *report);
+  } else {
+    fmt::print(stderr, "moodflow: warning: the training report was not written: {}\n", report.status().message());
+  }
   return 0;
 }
 

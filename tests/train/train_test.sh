@@ -2,7 +2,9 @@
 # `moodflow train` end to end on CREMA-D 1001 (neutral/happy/angry) + two HDTF clips for head motion, from
 # ../shared/data (skips, exit 77, without it): the bundle has every table, its files load in every node, and the
 # happy clip replays through tracking → factoring → retargeting → blending and speech → pitch → head motion with
-# one rig frame per video frame and one pose per 1/30 s. A broken training file is an error naming file:line.
+# one rig frame per video frame and one pose per 1/30 s. The training report has every section with its images
+# (and, trained again without [[headmotion]], says the database is missing). A broken training file is an error
+# naming file:line.
 set -euo pipefail
 mf=$1
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -20,6 +22,83 @@ done
 for f in face_shape.pca face_texture.pca bilinear.mat keyshapes.mat keymorphs.toml headmotion.mat keyshapes/happy_sheet.png; do
   [ -s "$tmp/bundle/$f" ] || { echo "FAIL: $f missing"; exit 1; }
 done
+# The training report: printed at the end, every section's heading in order, every image it references there and
+# non-empty (PNGs with the PNG signature, SVGs well-formed XML with an <svg> root), and, with every step's data
+# present, no section that says it has none.
+check_report() {  # BUNDLE_DIR LOG EXPECTED_NOTES (the sections that must say they have no data, comma-separated ids)
+  grep -qx "report: $1/report/index.html" "$2" || { cat "$2"; echo "FAIL: no 'report: $1/report/index.html' line"; exit 1; }
+  /usr/bin/python3 - "$1/report/index.html" "$3" <<'PY'
+import html.parser, os, sys, xml.dom.minidom
+index, want_notes = sys.argv[1], set(filter(None, sys.argv[2].split(",")))
+base = os.path.dirname(index)
+class Page(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.sections, self.section, self.in_h2 = [], None, False
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "h2":
+            self.section = {"id": a.get("id"), "title": "", "images": [], "notes": 0}
+            self.sections.append(self.section)
+            self.in_h2 = True
+        elif tag == "img" and self.section is not None:
+            self.section["images"].append(a["src"])
+        elif tag == "p" and a.get("class") == "note" and self.section is not None:
+            self.section["notes"] += 1
+    def handle_endtag(self, tag):
+        if tag == "h2":
+            self.in_h2 = False
+    def handle_data(self, d):
+        if self.in_h2:
+            self.section["title"] += d
+page = Page()
+page.feed(open(index, encoding="utf-8").read())
+titles = [s["title"] for s in page.sections]
+want = ["1. Tracked landmarks on sample frames", "2. PCA variance", "3. Bilinear fit convergence",
+        "4. Expression vectors of each clip", "5. Keyshape contact sheets", "6. Pitch contour with segments",
+        "7. Head-motion database coverage"]
+assert titles == want, titles
+images = 0
+for s in page.sections:
+    if s["id"] in want_notes:
+        assert s["notes"] > 0 and not s["images"], f"section {s['id']} should say it has no data: {s}"
+        continue
+    assert s["notes"] == 0, f"section {s['id']} says it has no data"
+    assert s["images"], f"section {s['id']} has no image"
+    for src in s["images"]:
+        f = os.path.normpath(os.path.join(base, src))
+        assert os.path.isfile(f) and os.path.getsize(f) > 0, f"{src}: missing or empty"
+        if f.endswith(".svg"):
+            root = xml.dom.minidom.parse(f).documentElement
+            assert root.tagName == "svg", f"{src}: root <{root.tagName}>"
+            assert root.getElementsByTagName("polyline") or root.getElementsByTagName("circle") or root.getElementsByTagName("rect"), f"{src}: no data"
+        else:
+            assert open(f, "rb").read(8) == b"\x89PNG\r\n\x1a\n", f"{src}: not a PNG"
+        images += 1
+print(f"report: {len(titles)} sections, {images} images checked" + (f", no data in {sorted(want_notes)} as expected" if want_notes else ""))
+PY
+}
+check_report "$tmp/bundle" "$tmp/train.log" ""
+[ -s "$tmp/bundle/report/landmarks_2_2.png" ] || { echo "FAIL: no landmark thumbnails of the third clip"; exit 1; }
+# Without [[headmotion]]: the pitch section falls back to the first clip's audio; the coverage section says there is none.
+# (stderr is no terminal here: no progress bar may reach the log.)
+sed -e '/^\[\[headmotion\]\]/,$d' -e "s#\"\.\./\.\./\.\./shared/data#\"$data#" "$root/tests/train/crema1001.toml" > "$tmp/nohm.toml"
+"$mf" train "$tmp/nohm.toml" --out "$tmp/nohm" > "$tmp/nohm.log" 2>&1 || { cat "$tmp/nohm.log"; echo "FAIL: train without head motion"; exit 1; }
+check_report "$tmp/nohm" "$tmp/nohm.log" "coverage"
+if grep -q $'\r' "$tmp/nohm.log"; then echo "FAIL: progress output without a terminal"; exit 1; fi
+grep -q "training clip audio" "$tmp/nohm/report/index.html" || { echo "FAIL: the pitch section does not use the clip audio"; exit 1; }
+# A report that cannot be written (its folder a read-only mount, where this machine lets the test make one): a warning
+# naming the file, exit 0, the bundle complete.
+mkdir -p "$tmp/ro/report" "$tmp/empty" "$tmp/probe"
+if unshare -m mount --bind -o ro "$tmp/empty" "$tmp/probe" 2> /dev/null; then
+  unshare -m bash -c 'mount --bind -o ro "$1" "$2/report" && exec "$3" train "$4" --out "$2"' _ "$tmp/empty" "$tmp/ro" "$mf" "$tmp/nohm.toml" \
+    > "$tmp/ro.log" 2> "$tmp/ro.err" || { cat "$tmp/ro.log" "$tmp/ro.err"; echo "FAIL: an unwritable report failed the training"; exit 1; }
+  grep -q "warning: the training report was not written: $tmp/ro/report/" "$tmp/ro.err" || { cat "$tmp/ro.err"; echo "FAIL: no warning naming the report file"; exit 1; }
+  [ -s "$tmp/ro/performer.toml" ] && [ -s "$tmp/ro/keymorphs.toml" ] || { echo "FAIL: bundle incomplete"; exit 1; }
+  echo "report: unwritable -> $(cat "$tmp/ro.err")"
+else
+  echo "report: no read-only mount here, the unwritable-report check skipped"
+fi
 "$mf" keymorphs check "$tmp/bundle" > /dev/null || { rc=$?; [ $rc -eq 3 ] || { echo "FAIL: keymorphs check rc $rc"; exit 1; }; }
 "$mf" run "$root/tests/train/replay_retarget.toml" --stats \
   --set "video.path=$data/crema-d/actor1001/video/1001_DFA_HAP_XX.flv" \
