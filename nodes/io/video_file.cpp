@@ -24,17 +24,19 @@ class VideoFile final : public Node {
   static constexpr Param<double> kStart{"start", 0.0, Range{0, 1e7}, "skip frames before this time (s)"};
   static constexpr Param<double> kStop{"stop", 0.0, Range{0, 1e7}, "end before this time (s); 0: the end"};
   static constexpr Param<bool> kLoop{"loop", false, "start again at the end (timestamps keep increasing)"};
+  static constexpr Param<double> kDuration{"duration", 0.0, Range{0, 1e7}, "end once this much stream time (s) has been emitted; 0: no limit (with loop: a soak or a benchmark of fixed length)"};
   static constexpr Param<std::int64_t> kWidth{"width", 0, Range{0, 16384}, "resize to this width (0: keep)"};
   static constexpr Param<std::int64_t> kHeight{"height", 0, Range{0, 16384}, "resize to this height (0: keep)"};
   static constexpr Param<Choice> kColor{"color", "bgr", "bgr|rgb|gray", "pixel format of the frames"};
   static constexpr Param<Choice> kBackend{"backend", "ffmpeg", "ffmpeg|opencv", "decoder: FFmpeg directly, or OpenCV videoio"};
-  MOODFLOW_NODE_SPEC(kFrames, kPath, kStart, kStop, kLoop, kWidth, kHeight, kColor, kBackend);
+  MOODFLOW_NODE_SPEC(kFrames, kPath, kStart, kStop, kLoop, kDuration, kWidth, kHeight, kColor, kBackend);
 
   Status open(OpenContext& ctx) override {
     path_ = ctx.param(kPath);
     start_ = ts::from_seconds(ctx.param(kStart));
     stop_ = ctx.param(kStop) > 0 ? ts::from_seconds(ctx.param(kStop)) : ts::kMax;
     loop_ = ctx.param(kLoop);
+    duration_ = ctx.param(kDuration) > 0 ? ts::from_seconds(ctx.param(kDuration)) : ts::kMax;
     size_ = cv::Size(static_cast<int>(ctx.param(kWidth)), static_cast<int>(ctx.param(kHeight)));
     const auto& c = ctx.param(kColor);
     format_ = c == "gray" ? PixelFormat::kGray8 : c == "rgb" ? PixelFormat::kRgb8 : PixelFormat::kBgr8;
@@ -69,6 +71,7 @@ class VideoFile final : public Node {
       if (frames_this_pass_ == 0) first_of_pass_ = pts - start_;
       Timestamp t = pts - start_ + offset_;
       if (t <= last_) t = last_ + 1;  // a file with repeated or decreasing timestamps stays monotonic
+      if (t >= duration_) return Status::end_of_stream();
       last_ = t;
       w->index = frames_++;
       w->capture_ns = 0;
@@ -134,7 +137,7 @@ class VideoFile final : public Node {
   }
 
   std::string path_;
-  Timestamp start_ = 0, stop_ = ts::kMax, offset_ = 0, last_ = ts::kMin, first_of_pass_ = 0;
+  Timestamp start_ = 0, stop_ = ts::kMax, offset_ = 0, last_ = ts::kMin, first_of_pass_ = 0, duration_ = ts::kMax;
   bool loop_ = false;
   cv::Size size_;
   PixelFormat format_ = PixelFormat::kBgr8;

@@ -4,7 +4,10 @@
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
+#include <thread>
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/objdetect.hpp>
@@ -52,6 +55,83 @@ struct LandmarkDetector::Impl {
   }
   int since_detect = 0, since_verify = 0;
 
+  // The background verify search (verify_in_background): one job at a time, on a copy of the frame.
+  struct Verify {
+    std::thread worker;
+    std::mutex mu;
+    std::condition_variable cv;
+    bool pending = false, done = false, stop = false;
+    cv::Mat gray, small;
+    dlib::frontal_face_detector hog;
+    cv::CascadeClassifier haar;
+    cv::Rect roi;
+    bool found = false;
+    std::pair<cv::Rect2f, double> face;
+    LandmarkResult fit;
+  } bg;
+
+  ~Impl() {
+    if (bg.worker.joinable()) {
+      {
+        std::lock_guard<std::mutex> l(bg.mu);
+        bg.stop = true;
+      }
+      bg.cv.notify_all();
+      bg.worker.join();
+    }
+  }
+
+  void worker_loop() {
+    std::unique_lock<std::mutex> l(bg.mu);
+    for (;;) {
+      bg.cv.wait(l, [&] { return bg.stop || (bg.pending && !bg.done); });
+      if (bg.stop) return;
+      l.unlock();
+      auto faces = detect(bg.gray, bg.roi, bg.small, bg.hog, bg.haar);
+      bool found = !faces.empty();
+      if (found) {
+        std::size_t best = 0;
+        for (std::size_t i = 1; i < faces.size(); ++i)
+          if (faces[i].second > faces[best].second) best = i;
+        bg.face = faces[best];
+        bg.fit = LandmarkResult{};
+        fit(bg.gray, bg.face.first, bg.fit);
+      }
+      l.lock();
+      bg.found = found;
+      bg.done = true;
+      bg.cv.notify_all();
+    }
+  }
+
+  void start_verify(const cv::Mat& gray, const cv::Rect& roi) {
+    if (!bg.worker.joinable()) {
+      if (opt.detector == "haar") {
+        bg.haar.load(opt.haar_path);
+      } else {
+        bg.hog = hog;
+      }
+      bg.worker = std::thread([this] { worker_loop(); });
+    }
+    {
+      std::lock_guard<std::mutex> l(bg.mu);
+      gray.copyTo(bg.gray);
+      bg.roi = roi;
+      bg.pending = true;
+      bg.done = false;
+    }
+    bg.cv.notify_all();
+  }
+
+  // Waits for a pending search; true when there was one, with `found` and the face in bg.
+  bool finish_verify() {
+    std::unique_lock<std::mutex> l(bg.mu);
+    if (!bg.pending) return false;
+    bg.cv.wait(l, [&] { return bg.done; });
+    bg.pending = false;
+    return true;
+  }
+
   // Landmarks from a detector box, and the box's framing relative to them for tracking.
   void anchor(const cv::Mat& gray, const std::pair<cv::Rect2f, double>& face, LandmarkResult& r) {
     r = LandmarkResult{};
@@ -82,7 +162,7 @@ struct LandmarkDetector::Impl {
     return {x0, y0, x1 - x0, y1 - y0};
   }
 
-  void fit(const cv::Mat& gray, const cv::Rect2f& box, LandmarkResult& r) {
+  void fit(const cv::Mat& gray, const cv::Rect2f& box, LandmarkResult& r) const {
     dlib::cv_image<unsigned char> img(cvIplImage(gray));
     const dlib::rectangle rect(static_cast<long>(box.x), static_cast<long>(box.y), static_cast<long>(box.x + box.width),
                                static_cast<long>(box.y + box.height));
@@ -95,7 +175,11 @@ struct LandmarkDetector::Impl {
   }
 
   // Detected faces (boxes in full-frame pixels) with scores; `roi` limits the search (empty: everywhere).
-  std::vector<std::pair<cv::Rect2f, double>> detect(const cv::Mat& gray_full, cv::Rect roi = {}) {
+  std::vector<std::pair<cv::Rect2f, double>> detect(const cv::Mat& gray_full, cv::Rect roi = {}) { return detect(gray_full, roi, small, hog, haar); }
+  // With the caller's buffer and detectors (the background search has its own copies: dlib's and OpenCV's
+  // detectors keep scratch state).
+  std::vector<std::pair<cv::Rect2f, double>> detect(const cv::Mat& gray_full, cv::Rect roi, cv::Mat& small, dlib::frontal_face_detector& hog,
+                                                    cv::CascadeClassifier& haar) const {
     if (roi.area() == 0) roi = cv::Rect(0, 0, gray_full.cols, gray_full.rows);
     const cv::Mat gray = gray_full(roi);
     // In a region around a tracked face, scale so the face is ~100 px (HOG finds faces from ~80 px).
@@ -155,6 +239,7 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
 }
 
 void LandmarkDetector::reset() {
+  impl_->finish_verify();
   impl_->tracking = false;
   impl_->since_detect = 0;
 }
@@ -164,10 +249,26 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   LandmarkResult r;
   const cv::Rect2f frame(0, 0, static_cast<float>(gray.cols), static_cast<float>(gray.rows));
   bool need_detect = !m.tracking || (m.opt.redetect_every > 0 && ++m.since_detect >= m.opt.redetect_every);
+  // A background search started on the last frame: its face re-anchors the track (the anchor's rigid points are
+  // that frame's, so the similarity to the last frame's points carries the box forward); no face there: detect.
+  if (m.finish_verify() && m.tracking) {
+    if (!m.bg.found) {
+      need_detect = true;
+    } else {
+      m.anchor_box = m.bg.face.first;
+      Impl::rigid_points(m.bg.fit.points, m.anchor_rigid);
+      m.last.confidence = static_cast<float>(std::clamp((m.bg.face.second + 1.0) / 2.0, 0.3, 1.0));
+    }
+  }
   // Every few frames while tracking, the detector looks again in the region around the face: this
   // re-anchors a shape that drifted and notices a face that is gone (a shape predictor always returns a
-  // shape, face or no face).
-  if (!need_detect && m.opt.verify_every > 0 && ++m.since_verify >= m.opt.verify_every) {
+  // shape, face or no face). In the background, the search runs while this frame is tracked.
+  if (!need_detect && m.opt.verify_every > 0 && m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every) {
+    m.since_verify = 0;
+    const cv::Rect roi = m.verify_region(Impl::bbox(m.last.points), gray);
+    if (roi.area() > 0) m.start_verify(gray, roi);
+  }
+  if (!need_detect && m.opt.verify_every > 0 && !m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every) {
     m.since_verify = 0;
     const cv::Rect roi = m.verify_region(Impl::bbox(m.last.points), gray);
     auto faces = roi.area() > 0 ? m.detect(gray, roi) : decltype(m.detect(gray)){};
@@ -207,6 +308,7 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
     }
   }
   if (need_detect) {
+    m.finish_verify();  // a search in flight (started this frame) is moot now
     m.since_detect = 0;
     auto faces = m.detect(gray);
     if (faces.empty()) {

@@ -1,8 +1,8 @@
 // Face detection and 68-point landmarks for one frame: dlib's HOG face detector (or an OpenCV Haar
 // cascade) finds a face when there is none to track; dlib's shape predictor (an ensemble of regression
 // trees, Kazemi & Sullivan 2014) places the 68 iBUG points. Between detections the face box follows the
-// last landmarks. Engine-free (OpenCV + dlib; dlib stays inside the .cpp). One thread at a time; buffers
-// are reused.
+// last landmarks. Engine-free (OpenCV + dlib; dlib stays inside the .cpp). One caller thread at a time (a
+// background verify search runs on the detector's own worker thread); buffers are reused.
 #pragma once
 
 #include <array>
@@ -24,6 +24,10 @@ struct DetectorOptions {
   double lost_below = 0.25;        // a tracked shape whose fit score falls below this is lost
   int redetect_every = 0;          // also re-detect on the whole frame every N frames (0: only when lost)
   int verify_every = 5;            // look for the face again around the track every N frames (0: never)
+  // true: the verify search runs on a worker thread while the frame is tracked, and its result re-anchors the next
+  // frame (which waits for it: deterministic, and in live mode the search overlaps the wait for the next frame, so
+  // it leaves the per-frame latency); false: inline, re-anchoring the frame it searched.
+  bool verify_in_background = true;
   double min_texture = 6.0;        // gray-level std-dev below which the tracked region is not a face
 };
 
