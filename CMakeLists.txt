@@ -5,13 +5,16 @@
 #   MOODFLOW_BUILD_BENCH   ON   benchmarks under bench/ (peers are optional: built when found)
 #   MOODFLOW_SANITIZE      ""   "address,undefined" or "thread": instrument everything (see CMakePresets.json)
 #   MOODFLOW_WERROR        OFF  warnings are errors
-# Presets: release, debug, asan (ASan+UBSan), tsan. `cmake --preset release && cmake --build --preset release`.
+#   MOODFLOW_FUZZ          OFF  libFuzzer targets under fuzz/ (clang; the `fuzz` preset); otherwise the same targets
+#                               are built as corpus replayers and run by CTest (fuzz_replay.*)
+# Presets: release, debug, asan (ASan+UBSan), tsan, fuzz. `cmake --preset release && cmake --build --preset release`.
 cmake_minimum_required(VERSION 3.25)
 project(moodflow VERSION 0.1.0 LANGUAGES CXX)
 
 option(MOODFLOW_BUILD_TESTS "Build the test suites" ON)
 option(MOODFLOW_BUILD_BENCH "Build the benchmarks" ON)
 option(MOODFLOW_WERROR "Treat warnings as errors" OFF)
+option(MOODFLOW_FUZZ "Build the fuzz targets as libFuzzer binaries (clang)" OFF)
 set(MOODFLOW_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined | thread | empty")
 
 set(CMAKE_CXX_STANDARD 20)
@@ -34,6 +37,9 @@ endif()
 if(MOODFLOW_SANITIZE)
   add_compile_options(-fsanitize=${MOODFLOW_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${MOODFLOW_SANITIZE})
+endif()
+if(MOODFLOW_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(Threads REQUIRED)
@@ -64,6 +70,9 @@ add_subdirectory(apps)
 if(MOODFLOW_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(MOODFLOW_BUILD_TESTS OR MOODFLOW_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(MOODFLOW_BUILD_BENCH)
   add_subdirectory(bench)
