@@ -59,3 +59,8 @@ foreach(set shipped crema mead)
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(product_test.${set} PROPERTIES LABELS product SKIP_RETURN_CODE 77 TIMEOUT 900)
 endforeach()
+
+# Faults on the product path: signals at random points, unwritable sinks, truncated and corrupt inputs (always runs).
+add_test(NAME fault_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/product/fault_test.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(fault_test PROPERTIES LABELS product TIMEOUT 600)

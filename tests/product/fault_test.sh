@@ -1,0 +1,147 @@
+#!/usr/bin/env bash
+# Faults on the product path (issue #8): SIGINT and SIGTERM at random points of a replay, a sink that cannot write
+# (/dev/full, a read-only directory), a truncated video, a corrupt bundle, a wrong sample rate, NaN in a landmark
+# file. Each must end with the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message
+# naming the file or node, and every output written so far must be valid and complete up to the last processed
+# frame: the CSV parses with one row per frame (frames 0..n-1), the preview MP4 plays (ffprobe) with as many
+# frames, the BVH's header counts its rows, the glTF validates (where the Khronos validator is installed).
+# Usage: fault_test.sh MOODFLOW [SEED]
+set -uo pipefail
+mf=$(realpath "$1"); seed=${2:-$RANDOM}
+RANDOM=$seed
+echo "seed $seed (rerun with: $0 $1 $seed)"
+tmp=$(mktemp -d)
+cleanup() { mountpoint -q "$tmp/ro" 2>/dev/null && umount "$tmp/ro"; rm -rf "$tmp"; }
+trap cleanup EXIT
+fails=0
+fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+fx=tests/fixtures/performer
+bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > "$tmp/train.log" 2>&1 ||
+  { cat "$tmp/train.log"; echo "FAIL: training"; exit 1; }
+p=$tmp/t/performer
+perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" --set "motion.performer=$p")
+validator=tools/gltf-validator/validate.mjs
+[ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
+
+# Checks the outputs of one replay in $1 (prefix): CSV rows = frames 0..n-1 with a constant field count, the preview
+# MP4 with n frames, the BVH consistent, the glTF valid. Sets $frames to n.
+check_outputs() {
+  local o=$1 what=$2
+  local n
+  frames=0
+  [ -f "$o.csv" ] || { fail "$what: no CSV"; return; }
+  n=$(awk -F, 'NR == 1 { nf = NF; next } NF != nf || $1 != NR - 2 { bad = 1 } END { print (bad ? -1 : NR - 1) }' "$o.csv")
+  [ "$n" -gt 0 ] 2>/dev/null || { fail "$what: CSV malformed or empty ($n)"; return; }
+  local v
+  v=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4" 2>&1)
+  [ "$v" = "$n" ] || fail "$what: the preview MP4 has '$v' frames, the CSV $n rows"
+  local b
+  b=$(awk '/^Frames:/ { n = $2 } /^Frame Time:/ { body = 1; next } body && NF == 6 { r++ } END { print (n == r && n > 0 ? "ok" : "header " n " rows " r) }' "$o.bvh")
+  [ "$b" = ok ] || fail "$what: BVH $b"
+  if [ -n "$validator" ]; then node "$validator" --strict "$o.glb" > "$o.val" 2>&1 || { cat "$o.val"; fail "$what: glTF invalid"; }; fi
+  frames=$n
+}
+
+run_replay() {  # run_replay PREFIX [extra --set ...]: a 6 s looped take at its own pace (paced mode); execs
+  local o=$1; shift
+  exec "$mf" run graphs/replay_file.toml --set mode=paced --set "video.path=$fx/crema1001_hap.mp4" --set video.loop=true --set video.duration=6 \
+    --set "speech.path=$tmp/t/clips/happy.wav" "${perf[@]}" --set "csv.path=$o.csv" --set "gltf.path=$o.glb" --set "bvh.path=$o.bvh" \
+    --set "mp4.path=$o.mp4" "$@"
+}
+
+# 1. Signals at random points.
+for i in 1 2 3 4; do
+  sig=INT; want=130
+  [ $((i % 2)) = 0 ] && sig=TERM && want=143
+  delay=$(awk -v r=$RANDOM 'BEGIN { printf "%.2f", 0.8 + 4.0 * r / 32768 }')
+  o=$tmp/sig$i
+  run_replay "$o" > "$o.log" 2>&1 &
+  pid=$!
+  sleep "$delay"
+  kill -s $sig $pid
+  wait $pid; rc=$?
+  [ "$rc" = "$want" ] || { tail -5 "$o.log"; fail "SIG$sig after $delay s: exit $rc, expected $want"; continue; }
+  before=$fails
+  check_outputs "$o" "SIG$sig after $delay s"
+  [ "$fails" = "$before" ] && echo "SIG$sig after $delay s: exit $rc, $frames frames, every output valid"
+done
+
+# 2. A sink that cannot write: /dev/full. The run fails (exit 1) naming the file; the other outputs stay valid.
+o=$tmp/full
+(run_replay "$o" --set mode=replay --set csv.path=/dev/full) > "$o.log" 2>&1; rc=$?
+if [ "$rc" = 1 ] && grep -q "/dev/full: write failed" "$o.log"; then
+  echo "/dev/full: exit 1, '$(grep -m1 -o '/dev/full: write failed[^;]*' "$o.log")'"
+  [ "$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4")" -gt 0 ] || fail "/dev/full: the preview MP4 is not valid"
+else
+  cat "$o.log"; fail "/dev/full: exit $rc"
+fi
+
+# 3. A read-only directory (a read-only bind mount: root ignores file modes). Skipped where mounting is not allowed.
+mkdir -p "$tmp/ro"
+if mount --bind -o ro "$tmp/ro" "$tmp/ro" 2>/dev/null || { mount --bind "$tmp/ro" "$tmp/ro" 2>/dev/null && mount -o remount,bind,ro "$tmp/ro" 2>/dev/null; }; then
+  o=$tmp/rodir
+  (run_replay "$o" --set mode=replay --set "bvh.path=$tmp/ro/head.bvh") > "$o.log" 2>&1; rc=$?
+  { [ "$rc" = 1 ] && grep -q "$tmp/ro/head.bvh: cannot write" "$o.log"; } || { cat "$o.log"; fail "read-only directory: exit $rc"; }
+  [ "$rc" = 1 ] && echo "read-only directory: exit 1, '$(grep -m1 -o "head.bvh: cannot write" "$o.log")'"
+  umount "$tmp/ro"
+else
+  echo "read-only directory: skipped (no permission to mount)"
+fi
+
+# 4. A video truncated mid-stream (an MP4 with its index first, cut at 60%): the replay ends with a message and the
+#    outputs are valid up to the last decoded frame. Cut before its index (the usual MP4), it does not open: exit 1
+#    naming the file, nothing written.
+ffmpeg -v error -y -i "$fx/crema1001_hap.mp4" -c copy -movflags +faststart "$tmp/fast.mp4"
+size=$(stat -c %s "$tmp/fast.mp4")
+head -c $((size * 6 / 10)) "$tmp/fast.mp4" > "$tmp/cut.mp4"
+head -c $((size * 6 / 10)) "$fx/crema1001_hap.mp4" > "$tmp/cut_noindex.mp4"
+for c in cut cut_noindex; do
+  o=$tmp/$c
+  "$mf" run graphs/replay_file.toml --set "video.path=$tmp/$c.mp4" --set "speech.path=$tmp/t/clips/happy.wav" "${perf[@]}" --set "csv.path=$o.csv" \
+    --set "gltf.path=$o.glb" --set "bvh.path=$o.bvh" --set "mp4.path=$o.mp4" > "$o.log" 2>&1; rc=$?
+  if [ "$c" = cut_noindex ]; then
+    { [ "$rc" = 1 ] && grep -q "$tmp/cut_noindex.mp4: cannot open" "$o.log"; } || { cat "$o.log"; fail "MP4 cut before its index: exit $rc"; }
+    [ "$rc" = 1 ] && echo "MP4 cut before its index: exit 1, '$(grep -m1 -o 'cut_noindex.mp4: cannot open[^[]*' "$o.log")'"
+  elif [ "$rc" = 0 ] || [ "$rc" = 1 ]; then
+    before=$fails
+    check_outputs "$o" "truncated video"
+    [ "$fails" = "$before" ] && echo "video truncated mid-stream: exit $rc, $frames of 57 frames, outputs valid"
+  else
+    cat "$o.log"; fail "truncated video: exit $rc"
+  fi
+done
+
+# 5. A corrupt bundle (the texture PCA cut short): the graph does not start; the message names the file.
+cp -r "$p" "$tmp/bad"
+truncate -s 1000 "$tmp/bad/face_texture.pca"
+"$mf" run graphs/replay_file.toml --set "track.performer=$tmp/bad" > "$tmp/bad.log" 2>&1; rc=$?
+{ [ "$rc" = 1 ] && grep -q "face_texture.pca" "$tmp/bad.log"; } || { cat "$tmp/bad.log"; fail "corrupt bundle: exit $rc"; }
+[ "$rc" = 1 ] && echo "corrupt bundle: exit 1, '$(grep -m1 -o 'face_texture.pca[^;]*' "$tmp/bad.log" | head -c 120)'"
+
+# 6. A wrong sample rate where resampling is off: an error naming the file and both rates.
+ffmpeg -v error -y -i "$tmp/t/clips/happy.wav" -ar 44100 "$tmp/44k.wav"
+"$mf" run graphs/head_motion.toml --set "speech.path=$tmp/44k.wav" --set speech.resample=false --set "motion.performer=$p" > "$tmp/rate.log" 2>&1; rc=$?
+{ [ "$rc" != 0 ] && grep -q "44100" "$tmp/rate.log"; } || { cat "$tmp/rate.log"; fail "wrong sample rate: exit $rc"; }
+[ "$rc" != 0 ] && echo "wrong sample rate: exit $rc, '$(grep -m1 -o '[^ ]*44k.wav.*' "$tmp/rate.log" | head -c 140)'"
+
+# 7. NaN in a landmark file: an error naming file:line, and nothing from the file reaches the CSV after it.
+lm=tests/fixtures/landmarks/crema1001_neu_faceapi_rows.csv
+awk -F, -v OFS=, 'NR == 6 { $4 = "nan" } { print }' "$lm" > "$tmp/nan.csv"
+cat > "$tmp/lm.toml" <<TOML
+[[node]]
+id = "lm"
+type = "landmarks_file"
+path = "$tmp/nan.csv"
+[[node]]
+id = "csv"
+type = "csv_writer"
+path = "$tmp/lm_out.csv"
+in = { face = "lm.face" }
+TOML
+"$mf" run "$tmp/lm.toml" > "$tmp/lm.log" 2>&1; rc=$?
+{ [ "$rc" = 1 ] && grep -q "nan.csv:6" "$tmp/lm.log"; } || { cat "$tmp/lm.log"; fail "NaN landmarks: exit $rc"; }
+[ "$rc" = 1 ] && echo "NaN in a landmark file: exit 1, '$(grep -m1 -o 'nan.csv:6[^;]*' "$tmp/lm.log" | head -c 120)'"
+if [ -f "$tmp/lm_out.csv" ] && grep -qi nan "$tmp/lm_out.csv"; then fail "a NaN reached the CSV"; fi
+
+[ "$fails" = 0 ] && echo "faults: all checks passed"
+[ "$fails" = 0 ]
