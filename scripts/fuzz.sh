@@ -21,8 +21,8 @@ for t in "${targets[@]}"; do
     -artifact_prefix="build/fuzz/findings/$t/" "build/fuzz/corpus/$t" "fuzz/corpus/$t" > "build/fuzz/$t.log" 2>&1
   rc=$?
   secs=$(( $(date +%s) - start ))
-  execs=$(awk -F: '/stat::number_of_executed_units/ { gsub(/ /, "", $2); print $2 }' "build/fuzz/$t.log")
-  rss=$(awk -F: '/stat::peak_rss_mb/ { gsub(/ /, "", $2); print $2 }' "build/fuzz/$t.log")
+  execs=$(awk '/stat::number_of_executed_units/ { print $NF }' "build/fuzz/$t.log")
+  rss=$(awk '/stat::peak_rss_mb/ { print $NF }' "build/fuzz/$t.log")
   units=$(find "build/fuzz/corpus/$t" -type f | wc -l)
   result="clean"
   if [ "$rc" != 0 ]; then

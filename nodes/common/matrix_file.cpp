@@ -107,7 +107,7 @@ Result<MatrixFile> load_matrices(const std::string& path, std::string_view kind,
       return data_loss(err(path, "matrix '" + m.name + "': sizes do not fit the file"));
     }
     m.value.resize(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
-    std::memcpy(m.value.data(), bytes.data() + at, 8 * rows * cols);
+    if (rows * cols > 0) std::memcpy(m.value.data(), bytes.data() + at, 8 * rows * cols);  // an empty matrix has no data()
     at += 8 * rows * cols;
     if (!m.value.allFinite()) return data_loss(err(path, "matrix '" + m.name + "' has NaN or infinite values"));
     f.matrices.push_back(std::move(m));

@@ -202,7 +202,7 @@ Result<Pca> Pca::load(const std::string& path) {
   Pca pca;
   const char* p = bytes.data() + kHeaderBytes;
   auto take = [&p](double* dst, std::uint64_t count) {
-    std::memcpy(dst, p, 8 * count);
+    if (count > 0) std::memcpy(dst, p, 8 * count);  // k or m may be 0: an empty vector has no data()
     p += 8 * count;
   };
   pca.mean_.resize(static_cast<Eigen::Index>(d));

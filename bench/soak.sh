@@ -1,0 +1,122 @@
+#!/usr/bin/env bash
+# Soak (issue #8, Load): (1) replay at maximum speed — a real take looped for MINUTES of stream time through
+# tracking, factoring, retargeting and blend into a CSV: RSS sampled every second (flat within 5% after the first
+# 10% of the run?), drops (must be 0 in replay), and every loop's rig channels compared with the first loop's (the
+# trackers and solvers are warm-started, so a loop can differ from the first only by the state it starts from);
+# (2) live overload — a 30 fps paced source into a 50 ms node with `latest` for MINUTES of wall time: latency per
+# minute stays bounded and processed + dropped = sent exactly. Writes bench/results/soak.md.
+# Usage: bench/soak.sh [MINUTES] [replay|overload|both]   (default 10, both)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+minutes=${1:-10}; which=${2:-both}
+mf=build/release/apps/moodflow
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fx=tests/fixtures/performer
+out=bench/results/soak.md
+: > "$tmp/report.md"
+if [ "$which" != overload ]; then
+  bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
+  p=$tmp/t/performer
+  cat > "$tmp/soak.toml" <<TOML
+mode = "replay"
+[[node]]
+id = "video"
+type = "video_file"
+path = "$fx/crema1001_hap.mp4"
+loop = true
+duration = $((minutes * 60)).0
+[[node]]
+id = "track"
+type = "face_tracker"
+performer = "$p"
+in = { frames = "video.frames" }
+[[node]]
+id = "factor"
+type = "bilinear_factor"
+performer = "$p"
+in = { face = "track.face" }
+[[node]]
+id = "retarget"
+type = "nnls_retarget"
+performer = "$p"
+in = { expression = "factor.expression" }
+[[node]]
+id = "blend"
+type = "expression_blend"
+performer = "$p"
+in = { weights = "retarget.weights" }
+[[node]]
+id = "csv"
+type = "csv_writer"
+path = "$tmp/soak.csv"
+in = { face = "track.face", expression = "factor.expression", channels = "blend.channels" }
+TOML
+  start=$(date +%s)
+  "$mf" run "$tmp/soak.toml" --stats > "$tmp/soak.stats" 2>&1 &
+  pid=$!
+  while kill -0 $pid 2>/dev/null; do
+    awk -v t=$(( $(date +%s) - start )) '/^VmRSS:/ { print t, $2 }' /proc/$pid/status 2>/dev/null >> "$tmp/rss.txt" || true
+    sleep 1
+  done
+  wait $pid
+  wall=$(( $(date +%s) - start ))
+  frames=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$fx/crema1001_hap.mp4")
+  /usr/bin/python3 - "$tmp" "$frames" "$wall" "$minutes" >> "$tmp/report.md" <<'PY'
+import csv, sys
+tmp, per_loop, wall, minutes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+rss = [tuple(map(int, l.split())) for l in open(f"{tmp}/rss.txt") if l.strip()]
+after = [r for t, r in rss if t >= 0.1 * rss[-1][0]] or [r for _, r in rss]
+lo, hi = min(after), max(after)
+rows = list(csv.reader(open(f"{tmp}/soak.csv")))
+hdr, rows = rows[0], rows[1:]
+first = hdr.index("browDownLeft") if "browDownLeft" in hdr else hdr.index("expression") + 1
+loops = len(rows) // per_loop
+def vals(r): return [float(x) if x else 0.0 for x in r[first:]]
+base = [vals(r) for r in rows[:per_loop]]
+worst, identical, differing_loops = 0.0, 0, 0
+for k in range(1, loops):
+    d = 0.0
+    for i in range(per_loop):
+        v = vals(rows[k * per_loop + i])
+        di = max(abs(a - b) for a, b in zip(v, base[i]))
+        identical += di == 0
+        d = max(d, di)
+    worst = max(worst, d)
+    differing_loops += d > 0
+stats = open(f"{tmp}/soak.stats").read()
+drops = sum(int(l.split()[7]) for l in stats.splitlines() if len(l.split()) > 8 and l.split()[2].isdigit() and l.split()[7].isdigit())
+print(f"**Replay at maximum speed**: the happy take ({per_loop} frames) looped for {minutes} min of stream time: {len(rows)} frames "
+      f"({loops} loops) in {wall} s of wall time ({len(rows) / max(1, wall):.0f} frames/s), drops {drops}.")
+print(f"RSS after the first 10% of the run: {lo / 1024:.1f}–{hi / 1024:.1f} MB (spread {100 * (hi - lo) / lo:.1f}%; target ≤ 5%); "
+      f"at the start {rss[0][1] / 1024:.1f} MB, at the end {rss[-1][1] / 1024:.1f} MB.")
+print(f"Every loop against the first: {identical} of {(loops - 1) * per_loop} frames identical in every rig channel; "
+      f"{differing_loops} of {loops - 1} loops differ somewhere, by at most {worst:.4f} (channel values are 0–1).")
+print()
+PY
+fi
+if [ "$which" != replay ]; then
+  n=$((minutes * 60 * 30))
+  "$mf" run graphs/live_overload.toml --set camera.count=$n --set sink.csv="$tmp/ov.csv" --set sink.quiet=true --stats > "$tmp/ov.stats" 2>&1
+  /usr/bin/python3 - "$tmp" "$n" "$minutes" >> "$tmp/report.md" <<'PY'
+import csv, re, sys
+tmp, n, minutes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+pts = [(int(r["timestamp_us"]) / 1e6, float(r["latency_us"]) / 1e3) for r in csv.DictReader(open(f"{tmp}/ov.csv"))]
+stats = open(f"{tmp}/ov.stats").read()
+m = re.search(r"^slow\s+busy\s+(\d+)\s+\d+\s+\S+\s+\S+\s+\d+\s+(\d+)", stats, re.M)
+calls, drops = (int(m.group(1)), int(m.group(2))) if m else (len(pts), -1)
+print(f"**Live overload** for {minutes} min: a 30 fps source ({n} frames) into a 50 ms node with `latest`: {len(pts)} processed + "
+      f"{drops} dropped (counted) = {len(pts) + drops} of {n}.")
+print()
+print("| minute | frames processed | latency p50 ms | p99 ms | max ms |")
+print("|---|---|---|---|---|")
+for k in range(minutes):
+    lat = sorted(l for t, l in pts if k * 60 <= t < (k + 1) * 60)
+    if not lat: continue
+    q = lambda f: lat[min(len(lat) - 1, int(f * len(lat)))]
+    print(f"| {k + 1} | {len(lat)} | {q(0.5):.1f} | {q(0.99):.1f} | {lat[-1]:.1f} |")
+print()
+PY
+fi
+{ echo "Soak, $(nproc) cores, $(date -u +%F)."; echo; cat "$tmp/report.md"; } > "$out"
+cat "$out"
