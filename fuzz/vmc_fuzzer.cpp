@@ -34,14 +34,11 @@ struct Reader {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Reader r{data, size};
   const bool vrm = (r.get<std::uint8_t>() & 1) != 0;
-  static std::unique_ptr<moodflow::testing::NodeHarness> harness[2];
-  auto& h = harness[vrm ? 1 : 0];
-  if (!h) {
-    auto c = moodflow::testing::NodeHarness::create("vmc_sender", vrm ? "port = 39551\nnames = \"vrm\"" : "port = 39551");
-    if (!c || !(*c)->open().is_ok()) std::abort();
-    h = std::move(*c);
-  }
-  static moodflow::Timestamp t = 0;
+  // A node per input (open, one frame, close), so nothing outlives the input for LeakSanitizer to miscount.
+  auto c = moodflow::testing::NodeHarness::create("vmc_sender", vrm ? "port = 39551\nnames = \"vrm\"" : "port = 39551");
+  if (!c || !(*c)->open().is_ok()) std::abort();
+  auto& h = *c;
+  moodflow::Timestamp t = 0;
   auto names = std::make_shared<std::vector<std::string>>();
   moodflow::RigFrame frame;
   frame.valid = true;
@@ -58,5 +55,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   h->push("channels", moodflow::Packet::make<moodflow::RigFrame>(t, std::move(frame)));
   h->push("pose", moodflow::Packet::make<moodflow::HeadPose>(t, pose));
   (void)h->run();
+  (void)h->close();
   return 0;
 }

@@ -29,11 +29,13 @@ for t in "${targets[@]}"; do
     result="**finding** ($(grep -m1 -oE 'ERROR: [A-Za-z]+: [a-z-]+|deadly signal|timeout|out-of-memory|leak' "build/fuzz/$t.log"); build/fuzz/findings/$t/)"
     status=1
   fi
-  rows+=("| $t | ${execs:-?} | $secs | $(( ${execs:-0} / (secs > 0 ? secs : 1) )) | $units | ${rss:-?} | $result |")
+  echo "| $t | ${execs:-?} | $secs | $(( ${execs:-0} / (secs > 0 ? secs : 1) )) | $units | ${rss:-?} | $result |" > "build/fuzz/$t.result"
   echo "$t: ${execs:-?} executions in $secs s: $result"
 done
+# The table: every target's latest run (this one's and earlier ones' for targets not run now).
+for t in graph model_file bundle track_file vmc; do [ -f "build/fuzz/$t.result" ] && rows+=("$(cat "build/fuzz/$t.result")"); done
 {
-  echo "libFuzzer, ASan + UBSan + LeakSanitizer, $runs runs per target (-timeout=10 -malloc_limit_mb=1024), $(nproc) cores, $(date -u +%F)."
+  echo "libFuzzer, ASan + UBSan + LeakSanitizer, up to $runs runs per target (-timeout=10 -malloc_limit_mb=1024), $(nproc) cores, $(date -u +%F)."
   echo
   echo "| target | executions | seconds | exec/s | corpus units | peak RSS MB | result |"
   echo "|---|---|---|---|---|---|---|"

@@ -64,8 +64,10 @@ Status read_pose_bvh(const std::string& path, std::vector<double>& times, std::v
       ss >> joint;
     } else if (tok == "CHANNELS") {
       int n = 0;
-      ss >> n;
-      std::vector<std::string> order(static_cast<std::size_t>(std::max(0, n)));
+      // A joint has at most 6 channels; a count beyond that is a broken file, not an allocation.
+      if (!(ss >> n) || n < 0 || n > 6) return invalid_argument(path + ":" + std::to_string(lineno) + ": CHANNELS needs a count from 0 to 6");
+      if (channel + n > 60000) return invalid_argument(path + ":" + std::to_string(lineno) + ": more than 60000 channels");
+      std::vector<std::string> order(static_cast<std::size_t>(n));
       for (auto& o : order) ss >> o;
       std::string lower = joint;
       for (auto& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
