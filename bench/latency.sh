@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Glass-to-output latency of the live path (graphs/latency_bench.toml: a recording paced at 30 fps, 640x480, through
 # tracking, factoring, retargeting, blend, VMC, preview and CSV), side by side in one run: the tracker's verify search
-# in the background (the default) and inline. Latency = from the frame's arrival in the graph to each stage's output;
+# in the background (the default) and inline, and the background search with the landmark cascade cut to 7 of its 15
+# levels (as graphs/webcam_puppet.toml runs it). Latency = from the frame's arrival in the graph to each stage's output;
 # glass-to-VMC is vmc_sender's (to the UDP send). Writes bench/results/latency.md and the default run's Chrome trace
-# (bench/results/latency_trace.json.gz). Usage: bench/latency.sh [SECONDS]   (default 60 per configuration)
+# (bench/results/latency_trace.json.gz, of the webcam_puppet configuration). Usage: bench/latency.sh [SECONDS]   (default 60 per configuration)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-60}
@@ -15,29 +16,33 @@ fx=tests/fixtures/performer
 bash scripts/train-performer.sh "$mf" "$tmp/train" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
 p=$tmp/train/performer
 perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
-for mode in background inline; do
-  "$mf" run graphs/latency_bench.toml "${perf[@]}" --set "track.verify=$mode" --set "cam.duration=$secs" --set "csv.path=$tmp/$mode.csv" \
-    --set vmc.port=39541 --stats --trace "$tmp/$mode.json" > "$tmp/$mode.txt" 2>&1
+configs=("background:0" "inline:0" "background:7")
+for c in "${configs[@]}"; do
+  mode=${c%%:*}; levels=${c##*:}
+  "$mf" run graphs/latency_bench.toml "${perf[@]}" --set "track.verify=$mode" --set "track.cascade_levels=$levels" --set "cam.duration=$secs" \
+    --set "csv.path=$tmp/$c.csv" --set vmc.port=39541 --stats --trace "$tmp/$c.json" > "$tmp/$c.txt" 2>&1
 done
 ms() { awk -v v="$1" 'BEGIN { printf "%.2f", v / 1000 }'; }
 {
   echo "Glass-to-output latency at 30 fps, 640x480, ${secs} s per configuration (ms from the frame's arrival; 30 warm-up frames left out"
   echo "of the per-stage sinks). Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')."
   echo
-  echo "| verify search | stage | p50 | p99 | max |"
+  echo "| verify search, cascade levels | stage | p50 | p99 | max |"
   echo "|---|---|---|---|---|"
-  for mode in background inline; do
+  for c in "${configs[@]}"; do
+    mode=${c%%:*}; levels=${c##*:}; [ "$levels" = 0 ] && levels=15
+    label="$mode, $levels"
     for s in at_track at_factor at_blend; do
-      read -r p50 p99 mx < <(awk -v s="'$s':" '$2 == s { gsub(/us,?/, ""); print $7, $9, $11 }' "$tmp/$mode.txt")
-      echo "| $mode | ${s#at_} output | $(ms "$p50") | $(ms "$p99") | $(ms "$mx") |"
+      read -r p50 p99 mx < <(awk -v s="'$s':" '$2 == s { gsub(/us,?/, ""); print $7, $9, $11 }' "$tmp/$c.txt")
+      echo "| $label | ${s#at_} output | $(ms "$p50") | $(ms "$p99") | $(ms "$mx") |"
     done
-    IFS=/ read -r p50 p99 mx < <(awk '$1 == "vmc" { print $NF }' "$tmp/$mode.txt")
-    echo "| $mode | **VMC sent (glass to VMC)** | **$(ms "$p50")** | **$(ms "$p99")** | $(ms "$mx") |"
-    IFS=/ read -r p50 p99 mx < <(awk '$1 == "track" { print $5 }' "$tmp/$mode.txt")
-    echo "| $mode | tracker compute | $(ms "$p50") | $(ms "$p99") | $(ms "$mx") |"
+    IFS=/ read -r p50 p99 mx < <(awk '$1 == "vmc" { print $NF }' "$tmp/$c.txt")
+    echo "| $label | **VMC sent (glass to VMC)** | **$(ms "$p50")** | **$(ms "$p99")** | $(ms "$mx") |"
+    IFS=/ read -r p50 p99 mx < <(awk '$1 == "track" { print $5 }' "$tmp/$c.txt")
+    echo "| $label | tracker compute | $(ms "$p50") | $(ms "$p99") | $(ms "$mx") |"
   done
   echo
   echo "VMC p99 includes the first (cold) frames; the per-stage sinks leave 30 out."
 } > bench/results/latency.md
-gzip -c "$tmp/background.json" > bench/results/latency_trace.json.gz
+gzip -c "$tmp/background:7.json" > bench/results/latency_trace.json.gz
 cat bench/results/latency.md

@@ -4,7 +4,8 @@
 # 10% of the run?), drops (must be 0 in replay), and every loop's rig channels compared with the first loop's (the
 # trackers and solvers are warm-started, so a loop can differ from the first only by the state it starts from);
 # (2) live overload — a 30 fps paced source into a 50 ms node with `latest` for MINUTES of wall time: latency per
-# minute stays bounded and processed + dropped = sent exactly. Writes bench/results/soak.md.
+# minute stays bounded and processed + dropped = sent exactly. Writes bench/results/soak_replay.md and
+# bench/results/soak_overload.md.
 # Usage: bench/soak.sh [MINUTES] [replay|overload|both]   (default 10, both)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,8 +14,7 @@ mf=build/release/apps/moodflow
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fx=tests/fixtures/performer
-out=bench/results/soak.md
-: > "$tmp/report.md"
+
 if [ "$which" != overload ]; then
   bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
   p=$tmp/t/performer
@@ -62,7 +62,7 @@ TOML
   wait $pid
   wall=$(( $(date +%s) - start ))
   frames=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$fx/crema1001_hap.mp4")
-  /usr/bin/python3 - "$tmp" "$frames" "$wall" "$minutes" >> "$tmp/report.md" <<'PY'
+  /usr/bin/python3 - "$tmp" "$frames" "$wall" "$minutes" > "$tmp/replay.md" <<'PY'
 import csv, sys
 tmp, per_loop, wall, minutes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 rss = [tuple(map(int, l.split())) for l in open(f"{tmp}/rss.txt") if l.strip()]
@@ -98,7 +98,7 @@ fi
 if [ "$which" != replay ]; then
   n=$((minutes * 60 * 30))
   "$mf" run graphs/live_overload.toml --set camera.count=$n --set sink.csv="$tmp/ov.csv" --set sink.quiet=true --stats > "$tmp/ov.stats" 2>&1
-  /usr/bin/python3 - "$tmp" "$n" "$minutes" >> "$tmp/report.md" <<'PY'
+  /usr/bin/python3 - "$tmp" "$n" "$minutes" > "$tmp/overload.md" <<'PY'
 import csv, re, sys
 tmp, n, minutes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 pts = [(int(r["timestamp_us"]) / 1e6, float(r["latency_us"]) / 1e3) for r in csv.DictReader(open(f"{tmp}/ov.csv"))]
@@ -118,5 +118,8 @@ for k in range(minutes):
 print()
 PY
 fi
-{ echo "Soak, $(nproc) cores, $(date -u +%F)."; echo; cat "$tmp/report.md"; } > "$out"
-cat "$out"
+for part in replay overload; do
+  [ -f "$tmp/$part.md" ] || continue
+  { echo "Soak ($part), $(nproc) cores, $(date -u +%F)."; echo; cat "$tmp/$part.md"; } > "bench/results/soak_$part.md"
+  cat "bench/results/soak_$part.md"
+done

@@ -17,7 +17,11 @@ rows=()
 for t in "${targets[@]}"; do
   mkdir -p "build/fuzz/corpus/$t" "build/fuzz/findings/$t"
   start=$(date +%s)
-  "build/fuzz/fuzz/${t}_fuzzer" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
+  # The model-file readers' logic does not depend on matrix sizes, and big matrices only cost instrumented compares:
+  # small inputs (the seeds are small valid files) keep it at thousands of runs per second.
+  extra=()
+  [ "$t" = model_file ] && extra=(-max_len=2048)
+  "build/fuzz/fuzz/${t}_fuzzer" "${extra[@]}" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
     -artifact_prefix="build/fuzz/findings/$t/" "build/fuzz/corpus/$t" "fuzz/corpus/$t" > "build/fuzz/$t.log" 2>&1
   rc=$?
   secs=$(( $(date +%s) - start ))

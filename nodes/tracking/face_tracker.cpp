@@ -40,6 +40,8 @@ class FaceTracker final : public Node {
                                                "look for the face again around the track every N frames (re-anchors, notices loss)"};
   static constexpr Param<Choice> kVerifyMode{"verify", "background", "background|inline",
                                              "background: the verify search overlaps tracking and re-anchors the next frame (low latency); inline: the same frame"};
+  static constexpr Param<std::int64_t> kCascade{"cascade_levels", 0, Range{0, 100},
+                                                "use only the first N levels of the landmark cascade (0: all); fewer = faster live, coarser"};
   static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128}, "gray std-dev below which a tracked region is not a face"};
   static constexpr Param<bool> kFilter{"filter", true, "smooth the landmarks with a One Euro filter"};
   static constexpr Param<double> kMinCutoff{"min_cutoff", 3.0, Range{0.01, 100},
@@ -49,7 +51,7 @@ class FaceTracker final : public Node {
   static constexpr Out<VideoFrame> kPatch{"patch", "the shape-free texture patch (gray, 128 + 42 x normalised gray; black without a face); silent without a performer"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
-  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kVerifyMode, kTexture,
+  MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kVerifyMode, kCascade, kTexture,
                      kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer);
 
   Status open(OpenContext& ctx) override {
@@ -61,6 +63,7 @@ class FaceTracker final : public Node {
     o.lost_below = ctx.param(kLost);
     o.verify_every = static_cast<int>(ctx.param(kVerify));
     o.verify_in_background = ctx.param(kVerifyMode) == "background";
+    o.cascade_levels = static_cast<int>(ctx.param(kCascade));
     o.min_texture = ctx.param(kTexture);
     auto d = face::LandmarkDetector::create(o);
     if (!d) return d.status();

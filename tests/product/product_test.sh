@@ -84,7 +84,13 @@ if command -v oscdump > /dev/null; then
     applies=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt")
     heads=$(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt")
     vals=$(grep -c '/VMC/Ext/Blend/Val sf "jawOpen"' "$tmp/osc.txt")
-    echo "webcam_puppet (swapped sources): $rows frames, $tracked tracked; VMC received: $applies Apply, $vals jawOpen, $heads Head"
+    # The live graph tracks with 7 of the cascade's 15 levels against a bundle trained with all 15: α still peaks on
+    # the take's expression.
+    live_peak=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^alpha_/) { col[i] = substr($i, 7) } next }
+                         { for (i in col) if ($i != "") { s[col[i]] += $i; n[col[i]]++ } }
+                         END { best = ""; for (k in s) if (best == "" || s[k] / n[k] > s[best] / n[best]) best = k; printf "%s %.2f", best, s[best] / n[best] }' "$tmp/live.csv")
+    echo "webcam_puppet (swapped sources): $rows frames, $tracked tracked, mean alpha peaks on ${live_peak}; VMC received: $applies Apply, $vals jawOpen, $heads Head"
+    [ "${live_peak%% *}" = happy ] || fail "live: alpha peaks on ${live_peak%% *}, not happy"
     [ "$applies" = "$rows" ] || fail "VMC: $applies Blend/Apply for $rows frames"
     [ "$vals" = "$rows" ] || fail "VMC: $vals jawOpen values for $rows frames"
     [ "$heads" = "$tracked" ] || fail "VMC: $heads Head bones for $tracked tracked frames"

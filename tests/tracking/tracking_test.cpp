@@ -115,6 +115,29 @@ TEST(FaceTracker, CremaD1001AgainstFaceApiReference) {
   check_clips("crema-d/actor1001/video", "crema-d/actor1001/landmarks_faceapi68", ".flv", 0.05);
 }
 
+// The live graphs cut the landmark cascade to 7 of its 15 levels (about half the predictor's time in live mode,
+// bench/latency.sh): against the same independent reference, that keeps every clip within 5% and the mean error
+// within 0.3 points of the full cascade's.
+TEST(FaceTracker, SevenCascadeLevelsKeepTheAccuracy) {
+  MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
+  const fs::path vd = test::shared_data_dir() / "crema-d/actor1001/video", rd = test::shared_data_dir() / "crema-d/actor1001/landmarks_faceapi68";
+  double full = 0, cut = 0;
+  int clips = 0;
+  for (const auto& e : fs::directory_iterator(vd)) {
+    if (e.path().extension() != ".flv" || !fs::exists(rd / (e.path().stem().string() + ".csv"))) continue;
+    auto r = face::read_landmark_csv((rd / (e.path().stem().string() + ".csv")).string());
+    ASSERT_TRUE(r) << r.status().message();
+    const auto frames = decode(e.path());
+    const double a = score(track(frames, "filter = false"), *r).mean_error;
+    const double b = score(track(frames, "filter = false\ncascade_levels = 7"), *r).mean_error;
+    std::printf("%-28s 15 levels %.2f%%, 7 levels %.2f%%\n", e.path().filename().c_str(), 100 * a, 100 * b);
+    EXPECT_LE(b, 0.05) << e.path();
+    full += a, cut += b, ++clips;
+  }
+  ASSERT_GT(clips, 0);
+  EXPECT_LE(cut / clips, full / clips + 0.003);
+}
+
 TEST(FaceTracker, MeadM030AgainstFaceApiReference) {
   MOODFLOW_SHARED_DATA(dir, "mead/M030/video");
   // Three MEAD clips (disgusted, sad, angry) are at 5-13%: on their frames the reference itself is

@@ -6,7 +6,9 @@
 #include <dlib/opencv/cv_image.h>
 #include <condition_variable>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
+#include <sstream>
 #include <thread>
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
@@ -54,6 +56,7 @@ struct LandmarkDetector::Impl {
     return {static_cast<float>(c.x()) - 0.5f * w, static_cast<float>(c.y()) - 0.5f * h, w, h};
   }
   int since_detect = 0, since_verify = 0;
+  int levels_in_model = 0;
 
   // The background verify search (verify_in_background): one job at a time, on a copy of the frame.
   struct Verify {
@@ -220,7 +223,34 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
     return not_found(fmt::format("{}: no such landmark model (Debian package libdlib-data installs it)", opt.predictor_path));
   }
   try {
-    dlib::deserialize(opt.predictor_path) >> m->predictor;
+    if (opt.cascade_levels <= 0) {
+      dlib::deserialize(opt.predictor_path) >> m->predictor;
+    } else {
+      // The first `cascade_levels` levels of the cascade only: read the model's parts as dlib writes them
+      // (version, initial shape, forests, anchors, deltas), keep the leading levels, and read that back.
+      std::ifstream in(opt.predictor_path, std::ios::binary);
+      int version = 0;
+      dlib::matrix<float, 0, 1> initial;
+      std::vector<std::vector<dlib::impl::regression_tree>> forests;
+      std::vector<std::vector<unsigned long>> anchors;
+      std::vector<std::vector<dlib::vector<float, 2>>> deltas;
+      dlib::deserialize(version, in);
+      dlib::deserialize(initial, in);
+      dlib::deserialize(forests, in);
+      dlib::deserialize(anchors, in);
+      dlib::deserialize(deltas, in);
+      m->levels_in_model = static_cast<int>(forests.size());
+      const std::size_t keep = std::min<std::size_t>(forests.size(), static_cast<std::size_t>(opt.cascade_levels));
+      forests.resize(keep), anchors.resize(keep), deltas.resize(keep);
+      std::ostringstream out;
+      dlib::serialize(version, out);
+      dlib::serialize(initial, out);
+      dlib::serialize(forests, out);
+      dlib::serialize(anchors, out);
+      dlib::serialize(deltas, out);
+      std::istringstream back(out.str());
+      dlib::deserialize(m->predictor, back);
+    }
   } catch (const std::exception& e) {
     return data_loss(fmt::format("{}: not a dlib shape predictor: {}", opt.predictor_path, e.what()));
   }

@@ -28,6 +28,11 @@ struct DetectorOptions {
   // frame (which waits for it: deterministic, and in live mode the search overlaps the wait for the next frame, so
   // it leaves the per-frame latency); false: inline, re-anchoring the frame it searched.
   bool verify_in_background = true;
+  // Use only the first N levels of the shape predictor's cascade (0: all; the iBUG model has 15). Each level is 500
+  // regression trees whose leaves are spread over ~100 MB: in live mode, where a frame arrives after 33 ms of other
+  // work, the trees are out of cache and the predictor's time is memory time, so fewer levels cost proportionally
+  // less, for a somewhat coarser fit (bench/latency.sh, tests/tracking measure both).
+  int cascade_levels = 0;
   double min_texture = 6.0;        // gray-level std-dev below which the tracked region is not a face
 };
 
