@@ -102,8 +102,10 @@ Result<MatrixFile> load_matrices(const std::string& path, std::string_view kind,
     NamedMatrix m;
     m.name.assign(bytes.data() + at, len);
     at += len;
+    // (A 0 × huge matrix holds no data but would make every whole-matrix loop spin over its empty columns: an empty
+    // matrix is 0 × 0 or has one dimension of at most kMaxName.)
     if (!u64(rows) || !u64(cols) || rows > kMaxElems || cols > kMaxElems || rows * cols > kMaxElems ||
-        at + 8 * rows * cols > end) {
+        at + 8 * rows * cols > end || (rows * cols == 0 && std::max(rows, cols) > kMaxName)) {
       return data_loss(err(path, "matrix '" + m.name + "': sizes do not fit the file"));
     }
     m.value.resize(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
