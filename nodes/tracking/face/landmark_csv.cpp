@@ -1,6 +1,7 @@
 // read_landmark_csv (see landmark_csv.hpp).
 #include "landmark_csv.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
@@ -103,7 +104,7 @@ Result<LandmarkFile> read_landmark_csv(const std::string& path) {
         return data_loss(fmt::format("{}:{}: bad timestamp '{}'", path, lineno, field(ts_col)));
       }
     }
-    if (conf_col != SIZE_MAX && parse(field(conf_col), v) && std::isfinite(v)) r.confidence = static_cast<float>(v);
+    if (conf_col != SIZE_MAX && parse(field(conf_col), v) && std::isfinite(v)) r.confidence = static_cast<float>(std::clamp(v, 0.0, 1.0));
     r.success = true;
     if (succ_col != SIZE_MAX && parse(field(succ_col), v)) r.success = v != 0;
     // A frame without a face: every coordinate empty or NaN (face-api writes NaN with score 0). A frame
@@ -118,6 +119,10 @@ Result<LandmarkFile> read_landmark_csv(const std::string& path) {
         missing++;
         if (first_bad < 0) first_bad = k;
         continue;
+      }
+      // Coordinates are pixels, kept as float: a finite double beyond float's range (1e300) would become inf.
+      if (std::abs(v) > 1e7) {
+        return data_loss(fmt::format("{}:{}: '{}' is out of range for a pixel coordinate ({})", path, lineno, fv, header[idx[static_cast<std::size_t>(k)]]));
       }
       r.points[static_cast<std::size_t>(k)] = static_cast<float>(v);
     }
