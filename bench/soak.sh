@@ -75,15 +75,20 @@ loops = len(rows) // per_loop
 def vals(r): return [float(x) if x else 0.0 for x in r[first:]]
 base = [vals(r) for r in rows[:per_loop]]
 worst, identical, differing_loops = 0.0, 0, 0
+per_frame, by_pos = [], [0.0] * per_loop
 for k in range(1, loops):
     d = 0.0
     for i in range(per_loop):
         v = vals(rows[k * per_loop + i])
         di = max(abs(a - b) for a, b in zip(v, base[i]))
         identical += di == 0
+        per_frame.append(di)
+        by_pos[i] = max(by_pos[i], di)
         d = max(d, di)
     worst = max(worst, d)
     differing_loops += d > 0
+per_frame.sort()
+q = lambda f: per_frame[min(len(per_frame) - 1, int(f * len(per_frame)))] if per_frame else 0.0
 stats = open(f"{tmp}/soak.stats").read()
 drops = sum(int(l.split()[7]) for l in stats.splitlines() if len(l.split()) > 8 and l.split()[2].isdigit() and l.split()[7].isdigit())
 print(f"**Replay at maximum speed**: the happy take ({per_loop} frames) looped for {minutes} min of stream time: {len(rows)} frames "
@@ -91,7 +96,9 @@ print(f"**Replay at maximum speed**: the happy take ({per_loop} frames) looped f
 print(f"RSS after the first 10% of the run: {lo / 1024:.1f}–{hi / 1024:.1f} MB (spread {100 * (hi - lo) / lo:.1f}%; target ≤ 5%); "
       f"at the start {rss[0][1] / 1024:.1f} MB, at the end {rss[-1][1] / 1024:.1f} MB.")
 print(f"Every loop against the first: {identical} of {(loops - 1) * per_loop} frames identical in every rig channel; "
-      f"{differing_loops} of {loops - 1} loops differ somewhere, by at most {worst:.4f} (channel values are 0–1).")
+      f"{differing_loops} of {loops - 1} loops differ somewhere, by at most {worst:.4f} (channel values are 0–1); per frame the largest "
+      f"channel difference is {q(0.5):.4f} p50, {q(0.95):.4f} p95; by position in the loop the worst frames are "
+      + ", ".join(f"#{i} ({by_pos[i]:.3f})" for i in sorted(range(per_loop), key=lambda i: -by_pos[i])[:3]) + ".")
 print()
 PY
 fi
