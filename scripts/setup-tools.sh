@@ -10,5 +10,8 @@ if ! command -v npm > /dev/null; then
   exit 0
 fi
 if [ ! -d tools/gltf-validator/node_modules/gltf-validator ] || [ ! -d tools/gltf-validator/node_modules/three ]; then
-  npm ci --prefix tools/gltf-validator --no-audit --no-fund --loglevel=error
+  # A machine whose npm cannot reach the registry still builds, runs the demo and the tests: the glTF checks skip.
+  if ! npm ci --prefix tools/gltf-validator --no-audit --no-fund --loglevel=error; then
+    echo "setup-tools.sh: npm could not install tools/gltf-validator: the glTF validator and three.js checks will skip" >&2
+  fi
 fi
