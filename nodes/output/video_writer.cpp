@@ -87,12 +87,15 @@ class VideoWriter final : public Node {
   }
 
  private:
-  // A frame interval as a rate, snapped to the common ones (29.97 = 30000/1001) when within 0.1%.
+  // A frame interval as a rate, snapped to the nearest common one (29.97 = 30000/1001) within 3%: containers with
+  // millisecond timestamps (FLV) give 33 or 34 ms for 30 fps, and a rate off by 1-2% would repeat a frame every
+  // 50-100 on the timestamp timeline.
   static double rate_from(Timestamp dt) {
     const double r = dt > 0 ? 1.0 / ts::to_seconds(dt) : 30.0;
-    for (double c : {23.976, 24.0, 25.0, 29.97, 30.0, 50.0, 59.94, 60.0})
-      if (std::abs(r - c) < 0.001 * c) return c == 29.97 ? 30000.0 / 1001 : c == 59.94 ? 60000.0 / 1001 : c == 23.976 ? 24000.0 / 1001 : c;
-    return r;
+    double best = r, err = 0.03;
+    for (double c : {24000.0 / 1001, 24.0, 25.0, 30000.0 / 1001, 30.0, 50.0, 60000.0 / 1001, 60.0})
+      if (std::abs(r - c) / c < err) best = c, err = std::abs(r - c) / c;
+    return best;
   }
 
   Status size_error(const VideoFrame& f, const cv::Mat& m, Timestamp t) const {

@@ -38,8 +38,8 @@ class FaceTracker final : public Node {
   static constexpr Param<double> kLost{"lost_below", 0.25, Range{0, 1}, "confidence below which a track counts as lost"};
   static constexpr Param<std::int64_t> kVerify{"verify_every", 5, Range{0, 100000},
                                                "look for the face again around the track every N frames (re-anchors, notices loss)"};
-  static constexpr Param<Choice> kVerifyMode{"verify", "background", "background|inline",
-                                             "background: the verify search overlaps tracking and re-anchors the next frame (low latency); inline: the same frame"};
+  static constexpr Param<Choice> kVerifyMode{"verify", "auto", "auto|background|inline",
+                                             "background: the verify search overlaps tracking and re-anchors the next frame (low latency); inline: the same frame; auto: background in live mode, inline otherwise"};
   static constexpr Param<std::int64_t> kCascade{"cascade_levels", 0, Range{0, 100},
                                                 "use only the first N levels of the landmark cascade (0: all); fewer = faster live, coarser"};
   static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128}, "gray std-dev below which a tracked region is not a face"};
@@ -62,7 +62,8 @@ class FaceTracker final : public Node {
     o.redetect_every = static_cast<int>(ctx.param(kRedetect));
     o.lost_below = ctx.param(kLost);
     o.verify_every = static_cast<int>(ctx.param(kVerify));
-    o.verify_in_background = ctx.param(kVerifyMode) == "background";
+    const std::string& vm = ctx.param(kVerifyMode);
+    o.verify_in_background = vm == "background" || (vm == "auto" && ctx.mode() == RunMode::kLive);
     o.cascade_levels = static_cast<int>(ctx.param(kCascade));
     o.min_texture = ctx.param(kTexture);
     auto d = face::LandmarkDetector::create(o);
