@@ -47,8 +47,10 @@ Factorizer::Factorizer(const BilinearModel& model, const FactorOptions& options)
   rhs_c_.resize(nj_);
   ne_.resize(ni_, ni_);
   nc_.resize(nj_, nj_);
-  llt_e_ = Eigen::LLT<Eigen::MatrixXd>(ni_);
-  llt_c_ = Eigen::LLT<Eigen::MatrixXd>(nj_);
+  // Allocate the factorisations once (compute() later reuses the storage). Not LLT(size) + move: Eigen 3.4's sized
+  // constructor leaves its info flag uninitialised and the move copies it (UBSan: invalid enum load).
+  llt_e_.compute(Eigen::MatrixXd::Identity(ni_, ni_));
+  llt_c_.compute(Eigen::MatrixXd::Identity(nj_, nj_));
   grad_.resize(ns_);
   z_.resize(ns_);
   a_prev_.resize(ns_);
