@@ -74,6 +74,10 @@ class VmcSender final : public Node {
     addr_ = nullptr;
     return Status::ok();
   }
+  // Also when a node is destroyed without close() (a harness that stops early).
+  ~VmcSender() override {
+    if (addr_ != nullptr) lo_address_free(addr_);
+  }
 
   // Unity's rotation for Euler angles applied Z, then X, then Y (degrees), as x, y, z, w. Pitch: nod (x), yaw:
   // turn (y), roll: tilt (z); VMC/Unity is left-handed, so yaw and roll change sign from the camera frame.

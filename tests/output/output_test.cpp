@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <atomic>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -34,9 +35,15 @@ std::vector<Received> received;
 int handler(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void*) {
   Received r;
   r.path = path;
+  // liblo's arguments sit at 4-byte offsets in the message, and lo_arg is a union with 8-byte members: read them
+  // as bytes, not through the union (UBSan: misaligned member access).
   for (int i = 0; i < argc; ++i) {
-    if (types[i] == 's') r.name = &argv[i]->s;
-    if (types[i] == 'f') r.floats.push_back(argv[i]->f);
+    if (types[i] == 's') r.name = reinterpret_cast<const char*>(argv[i]);
+    if (types[i] == 'f') {
+      float f = 0;
+      std::memcpy(&f, argv[i], sizeof f);
+      r.floats.push_back(f);
+    }
   }
   std::lock_guard<std::mutex> lock(mu);
   received.push_back(std::move(r));
