@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer target (fuzz/, built by the `fuzz` preset: clang, ASan + UBSan, LeakSanitizer) for RUNS
-# executions each, starting from its seed corpus (fuzz/corpus/NAME, real files) plus what earlier runs found
+# executions each, starting from its seed corpus (fuzz/corpus/NAME, real files; for graph: graphs/ and
+# tests/engine/bad_graphs/) plus what earlier runs found
 # (build/fuzz/corpus/NAME). A crash, hang (> 10 s), leak, sanitizer report or allocation over 1 GB stops the target
 # and leaves the input in build/fuzz/findings/NAME/: fix it, and keep the input in fuzz/regressions/NAME/ (CTest
 # replays those on every build). Writes bench/results/fuzz.md. Needs clang and libclang-rt (Debian: clang,
@@ -21,8 +22,10 @@ for t in "${targets[@]}"; do
   # small inputs (the seeds are small valid files) keep it at thousands of runs per second.
   extra=()
   [ "$t" = model_file ] && extra=(-max_len=2048)
+  seeds=("fuzz/corpus/$t")
+  [ "$t" = graph ] && seeds=(graphs tests/engine/bad_graphs)  # read in place, as CTest's replay does
   "build/fuzz/fuzz/${t}_fuzzer" "${extra[@]}" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
-    -artifact_prefix="build/fuzz/findings/$t/" "build/fuzz/corpus/$t" "fuzz/corpus/$t" > "build/fuzz/$t.log" 2>&1
+    -artifact_prefix="build/fuzz/findings/$t/" "build/fuzz/corpus/$t" "${seeds[@]}" > "build/fuzz/$t.log" 2>&1
   rc=$?
   secs=$(( $(date +%s) - start ))
   execs=$(awk '/stat::number_of_executed_units/ { print $NF }' "build/fuzz/$t.log")

@@ -354,17 +354,9 @@ Status section_keyshapes(const ReportInput& in, Page& p) {
 
 // f0 at 100 Hz of mono speech, as load_motion_clip() computes it.
 std::vector<double> pitch_of(const std::vector<float>& mono, int rate) {
-  auto t = headmotion::PitchTracker::create(rate);
-  if (!t) return {};
-  t->set_total_samples(static_cast<std::int64_t>(mono.size()));
-  double peak = 0;
-  for (float s : mono) peak = std::max(peak, static_cast<double>(std::abs(s)));
-  t->set_global_peak(peak);
-  std::vector<headmotion::PitchFrame> frames;
-  t->push(mono.data(), mono.size(), frames);
-  t->finish(frames);
   std::vector<double> f0;
-  for (const auto& f : frames) f0.push_back(f.f0);
+  if (auto frames = headmotion::pitch_of_utterance(mono.data(), mono.size(), rate))
+    for (const auto& f : *frames) f0.push_back(f.f0);
   return f0;
 }
 

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <numbers>
 #include <opencv2/highgui.hpp>
@@ -22,7 +23,8 @@
 namespace moodflow {
 namespace {
 
-// Channel values by ARKit name (any spelling the rig uses: resolved once per name list).
+// Channel values by ARKit name: the rig's names are resolved to ARKit's once per name list (any spelling the rig
+// uses), so a lookup is a comparison of canonical names, with no allocation per frame.
 class Channels {
  public:
   void bind(const RigFrame& r) {
@@ -36,13 +38,18 @@ class Channels {
     }
     values_ = &r.values;
   }
-  float operator()(const char* name) const {
+  // `name` is ARKit's canonical spelling ("jawOpen").
+  float operator()(std::string_view name) const {
     if (values_ == nullptr) return 0;
-    const int k = retarget::Rig::arkit().index_of(name);
-    const int i = k >= 0 ? index_[static_cast<std::size_t>(k)] : -1;
-    if (i < 0 || static_cast<std::size_t>(i) >= values_->size()) return 0;
-    const float v = (*values_)[static_cast<std::size_t>(i)];
-    return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
+    const auto& ch = retarget::Rig::arkit().channels();
+    for (std::size_t k = 0; k < ch.size(); ++k) {
+      if (ch[k].name != name) continue;
+      const int i = index_[k];
+      if (i < 0 || static_cast<std::size_t>(i) >= values_->size()) return 0;
+      const float v = (*values_)[static_cast<std::size_t>(i)];
+      return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
+    }
+    return 0;
   }
 
  private:
@@ -88,7 +95,11 @@ void draw_face(cv::Mat& img, const Channels& c, const HeadPose* pose) {
   for (int side = 0; side < 2; ++side) {
     const bool left = side == 0;  // the character's left: image right
     const double sx = left ? 1.0 : -1.0;
-    auto ch = [&](const char* base) { return c(fmt::format("{}{}", base, left ? "Left" : "Right").c_str()); };
+    char name[32];
+    auto ch = [&](const char* base) {
+      std::snprintf(name, sizeof name, "%s%s", base, left ? "Left" : "Right");
+      return c(name);
+    };
     const double ex = 0.30 * sx, ey = -0.18;
     const double openness = std::clamp(1.0 - ch("eyeBlink") + 0.5 * ch("eyeWide") - 0.4 * ch("eyeSquint"), 0.0, 1.5);
     const double w = 0.15, h = 0.075 * openness;
@@ -236,10 +247,11 @@ class Preview final : public Node {
       cv::imshow(id_, canvas_);
       cv::waitKey(1);
     }
-    VideoFrame out;
-    assign(out, canvas_, PixelFormat::kBgr8);
-    out.index = frames_++;
-    out.capture_ns = f != nullptr ? f->capture_ns : 0;
+    auto out = pool_.acquire();  // a recycled frame: its pixel buffer is reused once the pool is warm
+    assign(*out, canvas_, PixelFormat::kBgr8);
+    out->index = frames_++;
+    out->capture_ns = f != nullptr ? f->capture_ns : 0;
+    out->dropped_before = 0;
     ctx.emit(kOut, std::move(out));
     return Status::ok();
   }
@@ -298,6 +310,7 @@ class Preview final : public Node {
   Channels channels_;
   cv::Mat canvas_, gray_;
   std::vector<std::size_t> order_;
+  PacketPool<VideoFrame> pool_;
   std::int64_t frames_ = 0;
 };
 

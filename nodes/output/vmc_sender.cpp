@@ -9,11 +9,11 @@
 
 #include <array>
 #include <cmath>
-#include <numbers>
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
+#include "output/model/gltf_animation.hpp"
 
 namespace moodflow {
 
@@ -80,15 +80,9 @@ class VmcSender final : public Node {
   }
 
   // Unity's rotation for Euler angles applied Z, then X, then Y (degrees), as x, y, z, w. Pitch: nod (x), yaw:
-  // turn (y), roll: tilt (z); VMC/Unity is left-handed, so yaw and roll change sign from the camera frame.
-  static std::array<float, 4> quaternion(double pitch, double yaw, double roll) {
-    const double d = std::numbers::pi / 180.0;
-    const double x = 0.5 * pitch * d, y = -0.5 * yaw * d, z = -0.5 * roll * d;
-    const double cx = std::cos(x), sx = std::sin(x), cy = std::cos(y), sy = std::sin(y), cz = std::cos(z), sz = std::sin(z);
-    // q = qy * qx * qz
-    return {static_cast<float>(cy * sx * cz + sy * cx * sz), static_cast<float>(sy * cx * cz - cy * sx * sz),
-            static_cast<float>(cy * cx * sz - sy * sx * cz), static_cast<float>(cy * cx * cz + sy * sx * sz)};
-  }
+  // turn (y), roll: tilt (z); VMC/Unity is left-handed, so yaw and roll change sign from the camera frame — the same
+  // rotation gltf_export writes (output::head_rotation).
+  static std::array<float, 4> quaternion(double pitch, double yaw, double roll) { return output::head_rotation(pitch, yaw, roll); }
 
  private:
   static void add_blend(lo_bundle b, const std::string& name, float v) {

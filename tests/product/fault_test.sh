@@ -16,6 +16,7 @@ trap cleanup EXIT
 fails=0
 fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
 fx=tests/fixtures/performer
+source tests/product/checks.sh
 bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > "$tmp/train.log" 2>&1 ||
   { cat "$tmp/train.log"; echo "FAIL: training"; exit 1; }
 p=$tmp/t/performer
@@ -33,11 +34,11 @@ check_outputs() {
   n=$(awk -F, 'NR == 1 { nf = NF; next } NF != nf || $1 != NR - 2 { bad = 1 } END { print (bad ? -1 : NR - 1) }' "$o.csv")
   [ "$n" -gt 0 ] 2>/dev/null || { fail "$what: CSV malformed or empty ($n)"; return; }
   local v
-  v=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4" 2>&1)
+  v=$(frames_of "$o.mp4")
   [ "$v" = "$n" ] || fail "$what: the preview MP4 has '$v' frames, the CSV $n rows"
   local b
-  b=$(awk '/^Frames:/ { n = $2 } /^Frame Time:/ { body = 1; next } body && NF == 6 { r++ } END { print (n == r && n > 0 ? "ok" : "header " n " rows " r) }' "$o.bvh")
-  [ "$b" = ok ] || fail "$what: BVH $b"
+  b=$(bvh_frames "$o.bvh")
+  [[ "$b" =~ ^[0-9]+$ ]] || fail "$what: BVH $b"
   if [ -n "$validator" ]; then node "$validator" --strict "$o.glb" > "$o.val" 2>&1 || { cat "$o.val"; fail "$what: glTF invalid"; }; fi
   frames=$n
 }
@@ -71,7 +72,7 @@ o=$tmp/full
 (run_replay "$o" --set mode=replay --set csv.path=/dev/full) > "$o.log" 2>&1; rc=$?
 if [ "$rc" = 1 ] && grep -q "/dev/full: write failed" "$o.log"; then
   echo "/dev/full: exit 1, '$(grep -m1 -o '/dev/full: write failed[^;]*' "$o.log")'"
-  [ "$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4")" -gt 0 ] || fail "/dev/full: the preview MP4 is not valid"
+  [ "$(frames_of "$o.mp4")" -gt 0 ] 2>/dev/null || fail "/dev/full: the preview MP4 is not valid"
 else
   cat "$o.log"; fail "/dev/full: exit $rc"
 fi

@@ -13,6 +13,7 @@ tmp=$(mktemp -d)
 trap 'pkill -f "oscdump -L $port" 2>/dev/null; rm -rf "$tmp"' EXIT
 port=$((40000 + $$ % 20000))
 fails=0
+source tests/product/checks.sh
 fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
 case $set_ in
   shipped)
@@ -52,12 +53,12 @@ for e in neutral happy angry; do
        --set "gltf.path=$o.glb" --set "bvh.path=$o.bvh" --set "mp4.path=$o.mp4" > "$o.log" 2>&1; then
     cat "$o.log"; fail "$e: replay_file.toml"; continue
   fi
-  frames=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$v")
+  frames=$(frames_of "$v")
   rows=$(($(wc -l < "$o.csv") - 1))
   [ "$rows" = "$frames" ] || fail "$e: $rows CSV rows for $frames frames"
-  pframes=$(ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$o.mp4")
+  pframes=$(frames_of "$o.mp4")
   [ "$pframes" = "$frames" ] || fail "$e: the preview has $pframes frames for $frames"
-  bvh_n=$(awk '/^Frames:/ { n = $2 } /^Frame Time:/ { body = 1; next } body && NF == 6 { r++ } END { print (n == r ? n : "mismatch " n " " r) }' "$o.bvh")
+  bvh_n=$(bvh_frames "$o.bvh")
   [[ "$bvh_n" =~ ^[0-9]+$ ]] && [ "$bvh_n" -gt 0 ] || fail "$e: BVH frames: $bvh_n"
   if [ -n "$validator" ]; then node "$validator" --strict "$o.glb" > "$o.gltf.log" || { cat "$o.gltf.log"; fail "$e: glTF invalid"; }; fi
   # α averaged over the clip's tracked frames: the largest must be the clip's own expression.

@@ -315,4 +315,17 @@ void PitchTracker::finish(std::vector<PitchFrame>& out) {
   emit(next_frame_, out);
 }
 
+Result<std::vector<PitchFrame>> pitch_of_utterance(const float* mono, std::size_t n, double sample_rate, const PitchOptions& options) {
+  auto t = PitchTracker::create(sample_rate, options);
+  if (!t) return t.status();
+  t->set_total_samples(static_cast<std::int64_t>(n));
+  double peak = 0;
+  for (std::size_t i = 0; i < n; ++i) peak = std::max(peak, static_cast<double>(std::abs(mono[i])));
+  t->set_global_peak(peak);
+  std::vector<PitchFrame> frames;
+  t->push(mono, n, frames);
+  t->finish(frames);
+  return frames;
+}
+
 }  // namespace moodflow::headmotion

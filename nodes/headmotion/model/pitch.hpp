@@ -43,6 +43,12 @@ struct PitchFrame {
   double intensity = 0;   // local peak / global peak, 0..1
 };
 
+class PitchTracker;
+
+// A whole recording at once, as Praat's "To Pitch (ac)" on a file: frames centred on its length, intensity against
+// its own peak. What the head-motion database and the training report analyse.
+Result<std::vector<PitchFrame>> pitch_of_utterance(const float* mono, std::size_t n, double sample_rate, const PitchOptions& options = {});
+
 class PitchTracker {
  public:
   // Needs rate > 2 × ceiling... (the ceiling is clipped to the Nyquist frequency, as Praat does).

@@ -136,15 +136,9 @@ Result<LoadedClip> load_motion_clip(const std::string& audio_path, const std::st
     for (int c = 0; c < info.channels; ++c) s += inter[static_cast<std::size_t>(i * info.channels + c)];
     mono[static_cast<std::size_t>(i)] = s / static_cast<float>(info.channels);
   }
-  auto t = PitchTracker::create(info.samplerate);
-  if (!t) return invalid_argument(audio_path + ": " + t.status().message());
-  t->set_total_samples(info.frames);
-  double peak = 0;
-  for (float s : mono) peak = std::max(peak, static_cast<double>(std::abs(s)));
-  t->set_global_peak(peak);
-  std::vector<PitchFrame> frames;
-  t->push(mono.data(), mono.size(), frames);
-  t->finish(frames);
+  auto analysed = pitch_of_utterance(mono.data(), mono.size(), info.samplerate);
+  if (!analysed) return invalid_argument(audio_path + ": " + analysed.status().message());
+  const std::vector<PitchFrame>& frames = *analysed;
   if (frames.size() < 10) return invalid_argument(audio_path + ": too short for pitch analysis");
 
   std::vector<double> times;

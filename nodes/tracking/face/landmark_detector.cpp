@@ -21,6 +21,14 @@ namespace moodflow::face {
 // The verify search: a region kVerifyRegion × the landmarks' box around the track, scaled to kVerifyWidth px
 // wide (the face then spans about kVerifyWidth / kVerifyRegion px; HOG's window is 80 px).
 constexpr float kVerifyRegion = 2.0f;
+
+// The index of the highest-scoring detection (faces is not empty).
+std::size_t strongest(const std::vector<std::pair<cv::Rect2f, double>>& faces) {
+  std::size_t best = 0;
+  for (std::size_t i = 1; i < faces.size(); ++i)
+    if (faces[i].second > faces[best].second) best = i;
+  return best;
+}
 constexpr double kVerifyWidth = 200.0;
 
 struct LandmarkDetector::Impl {
@@ -93,10 +101,7 @@ struct LandmarkDetector::Impl {
       auto faces = detect(bg.gray, bg.roi, bg.small, bg.hog, bg.haar);
       bool found = !faces.empty();
       if (found) {
-        std::size_t best = 0;
-        for (std::size_t i = 1; i < faces.size(); ++i)
-          if (faces[i].second > faces[best].second) best = i;
-        bg.face = faces[best];
+        bg.face = faces[strongest(faces)];
         bg.fit = LandmarkResult{};
         fit(bg.gray, bg.face.first, bg.fit);
       }
@@ -305,11 +310,7 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
     if (faces.empty()) {
       need_detect = true;
     } else {
-      std::size_t best = 0;
-      for (std::size_t i = 1; i < faces.size(); ++i) {
-        if (faces[i].second > faces[best].second) best = i;
-      }
-      m.anchor(gray, faces[best], r);
+      m.anchor(gray, faces[strongest(faces)], r);
       m.tracking = true;
       m.last = r;
           return r;
@@ -359,21 +360,13 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
         }
       }
     } else {
-      for (std::size_t i = 1; i < faces.size(); ++i) {
-        if (faces[i].second > faces[best].second) best = i;
-      }
+      best = strongest(faces);
     }
     // The whole-frame search runs coarse (detect_scale); a second look in the region around the face, at the
     // verify resolution, gives the box the predictor does best with (on CREMA-D, a coarse box gives 20-25%
     // error on the first frame, the refined one 4%).
     auto refined = m.detect(gray, m.verify_region(faces[best].first, gray));
-    if (!refined.empty()) {
-      std::size_t rb = 0;
-      for (std::size_t i = 1; i < refined.size(); ++i) {
-        if (refined[i].second > refined[rb].second) rb = i;
-      }
-      faces[best].first = refined[rb].first;
-    }
+    if (!refined.empty()) faces[best].first = refined[strongest(refined)].first;
     m.anchor(gray, faces[best], r);
     m.since_verify = 0;
   }
