@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Soak (issue #8, Load): (1) replay at maximum speed — a real take looped for MINUTES of stream time through
 # tracking, factoring, retargeting and blend into a CSV: RSS sampled every second (flat within 5% after the first
-# 10% of the run?), drops (must be 0 in replay), and every loop's rig channels compared with the first loop's (the
-# trackers and solvers are warm-started, so a loop can differ from the first only by the state it starts from);
+# 10% of the run?), drops (must be 0 in replay), and every loop compared with a single run of the take, every column
+# (video_file marks each pass's first frame as a restart and every stateful node starts again there);
 # (2) live overload — a 30 fps paced source into a 50 ms node with `latest` for MINUTES of wall time: latency per
 # minute stays bounded and processed + dropped = sent exactly. Writes bench/results/soak_replay.md and
 # bench/results/soak_overload.md.
@@ -18,42 +18,13 @@ fx=tests/fixtures/performer
 if [ "$which" != overload ]; then
   bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
   p=$tmp/t/performer
-  cat > "$tmp/soak.toml" <<TOML
-mode = "replay"
-[[node]]
-id = "video"
-type = "video_file"
-path = "$fx/crema1001_hap.mp4"
-loop = true
-duration = $((minutes * 60)).0
-[[node]]
-id = "track"
-type = "face_tracker"
-performer = "$p"
-in = { frames = "video.frames" }
-[[node]]
-id = "factor"
-type = "bilinear_factor"
-performer = "$p"
-in = { face = "track.face" }
-[[node]]
-id = "retarget"
-type = "nnls_retarget"
-performer = "$p"
-in = { expression = "factor.expression" }
-[[node]]
-id = "blend"
-type = "expression_blend"
-performer = "$p"
-in = { weights = "retarget.weights" }
-[[node]]
-id = "csv"
-type = "csv_writer"
-path = "$tmp/soak.csv"
-in = { face = "track.face", expression = "factor.expression", channels = "blend.channels" }
-TOML
+  perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+  take=$fx/crema1001_hap.mp4
+  "$mf" run graphs/soak_replay.toml --set "video.path=$take" --set video.loop=false --set video.duration=0 "${perf[@]}" \
+    --set "csv.path=$tmp/short.csv" > "$tmp/short.log" 2>&1 || { cat "$tmp/short.log"; exit 1; }
   start=$(date +%s)
-  "$mf" run "$tmp/soak.toml" --stats > "$tmp/soak.stats" 2>&1 &
+  "$mf" run graphs/soak_replay.toml --set "video.path=$take" --set "video.duration=$((minutes * 60)).0" "${perf[@]}" \
+    --set "csv.path=$tmp/soak.csv" --stats > "$tmp/soak.stats" 2>&1 &
   pid=$!
   while kill -0 $pid 2>/dev/null; do
     awk -v t=$(( $(date +%s) - start )) '/^VmRSS:/ { print t, $2 }' /proc/$pid/status 2>/dev/null >> "$tmp/rss.txt" || true
@@ -70,17 +41,23 @@ after = [r for t, r in rss if t >= 0.1 * rss[-1][0]] or [r for _, r in rss]
 lo, hi = min(after), max(after)
 rows = list(csv.reader(open(f"{tmp}/soak.csv")))
 hdr, rows = rows[0], rows[1:]
-first = hdr.index("browDownLeft") if "browDownLeft" in hdr else hdr.index("expression") + 1
+first = hdr.index("confidence")  # everything after frame and timestamp: landmarks, pose, y, e, α, rig channels
 loops = len(rows) // per_loop
-def vals(r): return [float(x) if x else 0.0 for x in r[first:]]
-base = [vals(r) for r in rows[:per_loop]]
+def num(x):
+    try: return float(x) if x else 0.0
+    except ValueError: return x  # the expression's name
+def vals(r): return [num(x) for x in r[first:]]
+def diff(a, b): return abs(a - b) if isinstance(a, float) and isinstance(b, float) else float(a != b)
+short = list(csv.reader(open(f"{tmp}/short.csv")))[1:]
+assert len(short) == per_loop, f"the single run wrote {len(short)} rows for {per_loop} frames"
+base = [vals(r) for r in short]
 worst, identical, differing_loops = 0.0, 0, 0
 per_frame, by_pos = [], [0.0] * per_loop
-for k in range(1, loops):
+for k in range(0, loops):
     d = 0.0
     for i in range(per_loop):
         v = vals(rows[k * per_loop + i])
-        di = max(abs(a - b) for a, b in zip(v, base[i]))
+        di = max(diff(a, b) for a, b in zip(v, base[i]))
         identical += di == 0
         per_frame.append(di)
         by_pos[i] = max(by_pos[i], di)
@@ -95,9 +72,9 @@ print(f"**Replay at maximum speed**: the happy take ({per_loop} frames) looped f
       f"({loops} loops) in {wall} s of wall time ({len(rows) / max(1, wall):.0f} frames/s), drops {drops}.")
 print(f"RSS after the first 10% of the run: {lo / 1024:.1f}–{hi / 1024:.1f} MB (spread {100 * (hi - lo) / lo:.1f}%; target ≤ 5%); "
       f"at the start {rss[0][1] / 1024:.1f} MB, at the end {rss[-1][1] / 1024:.1f} MB.")
-print(f"Every loop against the first: {identical} of {(loops - 1) * per_loop} frames identical in every rig channel; "
-      f"{differing_loops} of {loops - 1} loops differ somewhere, by at most {worst:.4f} (channel values are 0–1); per frame the largest "
-      f"channel difference is {q(0.5):.4f} p50, {q(0.95):.4f} p95; by position in the loop the worst frames are "
+print(f"Every loop against a single run of the take: {identical} of {loops * per_loop} frames identical in every column "
+      f"(landmarks, pose, y, e, α, rig channels); {differing_loops} of {loops} loops differ somewhere, by at most {worst:.4g}; per frame the largest "
+      f"difference is {q(0.5):.4f} p50, {q(0.95):.4f} p95; by position in the loop the worst frames are "
       + ", ".join(f"#{i} ({by_pos[i]:.3f})" for i in sorted(range(per_loop), key=lambda i: -by_pos[i])[:3]) + ".")
 print()
 PY

@@ -47,7 +47,9 @@ class BilinearFactor final : public Node {
     if (f == nullptr) return Status::ok();
     auto w = pool_.acquire();
     w->frame_index = f->frame_index;
+    w->restart = f->restart;
     w->names = names_;
+    if (f->restart) factorizer_->reset();  // a new pass: a cold start, as on the first frame
     w->e.clear();
     w->c.clear();
     w->alpha.clear();

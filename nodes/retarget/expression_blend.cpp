@@ -86,6 +86,11 @@ class ExpressionBlend final : public Node {
     auto o = pool_.acquire();
     o->names = names_;
     o->frame_index = w->frame_index;
+    o->restart = w->restart;
+    if (w->restart) {  // a new pass: no smoothing from (or holding of) the last pass's final frame
+      have_last_ = false;
+      state_.setZero();
+    }
     o->valid = w->valid;
     if (w->valid) {
       if (w->weights.size() != sets_.size()) {

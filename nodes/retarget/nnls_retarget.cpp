@@ -45,6 +45,8 @@ class NnlsRetarget final : public Node {
     if (e == nullptr) return Status::ok();
     auto w = pool_.acquire();
     w->frame_index = e->frame_index;
+    w->restart = e->restart;
+    if (e->restart) retarget_->reset();  // a new pass: cold NNLS solves, as on the first frame
     w->expressions = names_;
     w->valid = e->valid;
     w->alpha = e->alpha;

@@ -94,6 +94,11 @@ class FaceTracker final : public Node {
   Status process(ProcessContext& ctx) override {
     const VideoFrame* f = ctx.get(kFrames);
     if (f == nullptr) return Status::ok();
+    if (f->restart) {  // a new pass over the media: track it as the first one was (no state from the last frame)
+      detector_->reset();
+      filter_.reset();
+      pose_.reset();
+    }
     const cv::Mat m = as_mat(*f);
     if (f->format == PixelFormat::kGray8) {
       gray_ = m;
@@ -108,6 +113,7 @@ class FaceTracker final : public Node {
     w->landmarks = r.points;
     w->box = {r.box.x, r.box.y, r.box.width, r.box.height};
     w->frame_index = f->index;
+    w->restart = f->restart;
     w->pose = HeadPose{};
     if (!r.found) {
       filter_.reset();  // a face that comes back starts fresh, without lag from where it was

@@ -69,6 +69,40 @@ for e in neutral happy angry; do
   echo "$e: $rows rows, preview $pframes frames, BVH $bvh_n frames; mean alpha: ${peak#* }"
   [ "${peak%% *}" = "$e" ] || fail "$e: alpha peaks on ${peak%% *}"
 done
+# Looping (issue #8): the happy take looped for 2.5 passes through graphs/soak_replay.toml. video_file marks each
+# pass's first frame as a restart and the tracker, the factoring, the NNLS and the blend start again there, so every
+# row must equal the single run's row for the same frame of the take, in every column after frame and timestamp.
+v=${video[happy]}
+n=$(frames_of "$v")
+fps=$(ffprobe -v error -select_streams v -show_entries stream=avg_frame_rate -of csv=p=0 "$v")
+dur=$(awk -v n="$n" -v r="$fps" 'BEGIN { split(r, f, "/"); printf "%.3f", 2.5 * n * f[2] / f[1] }')
+loop_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+if "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set video.loop=false --set video.duration=0 "${loop_perf[@]}" \
+     --set "csv.path=$tmp/single.csv" > "$tmp/single.log" 2>&1 &&
+   "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set "video.duration=$dur" "${loop_perf[@]}" \
+     --set "csv.path=$tmp/looped.csv" > "$tmp/looped.log" 2>&1; then
+  loopcheck=$(/usr/bin/python3 - "$tmp/single.csv" "$tmp/looped.csv" "$n" <<'PY'
+import csv, sys
+single = list(csv.reader(open(sys.argv[1])))
+looped = list(csv.reader(open(sys.argv[2])))
+n = int(sys.argv[3])
+assert single[0] == looped[0], "different columns"
+single, looped = single[1:], looped[1:]
+first = 2  # after frame and timestamp
+bad = [i for i, r in enumerate(looped) if r[first:] != single[i % n][first:]]
+frames_ok = all(int(r[0]) == i for i, r in enumerate(looped))
+print(len(single), len(looped), len(bad), bad[0] if bad else -1, int(frames_ok))
+PY
+)
+  read -r srows lrows nbad firstbad framesok <<< "$loopcheck"
+  echo "loop: single run $srows rows, looped $lrows rows ($(awk -v a="$lrows" -v b="$n" 'BEGIN { printf "%.1f", a / b }') passes), $nbad rows differ from the single run's"
+  [ "$srows" = "$n" ] || fail "loop: the single run wrote $srows rows for $n frames"
+  [ "$lrows" -gt $((2 * n)) ] || fail "loop: $lrows rows for 2.5 passes of $n frames"
+  [ "$framesok" = 1 ] || fail "loop: frame numbers are not 0..$((lrows - 1))"
+  [ "$nbad" = 0 ] || fail "loop: $nbad rows differ from the single run (the first: row $firstbad, frame $((firstbad % n)) of the pass)"
+else
+  cat "$tmp/single.log" "$tmp/looped.log"; fail "graphs/soak_replay.toml"
+fi
 # The live graph, sources swapped for a recording, VMC into oscdump.
 if command -v oscdump > /dev/null; then
   oscdump -L "$port" > "$tmp/osc.txt" 2>&1 &

@@ -26,6 +26,7 @@ struct FaceObservation {
   HeadPose pose;
   std::int64_t frame_index = 0;  // the source frame it came from
   bool detected = false;         // true: found by the detector this frame; false: tracked from the last one
+  bool restart = false;          // the frame's VideoFrame::restart: a new pass, per-stream state starts again
   // The facial configuration of the paper (§3.1): shape parameters b_s, texture parameters b_g and
   // y = [B_s b_s ; b_g]; empty until a performer model is loaded.
   std::vector<float> b_s, b_g, y;

@@ -56,6 +56,10 @@ Status Retargeter::solve(const Eigen::Ref<const Eigen::VectorXd>& c) {
   return Status::ok();
 }
 
+void Retargeter::reset() {
+  for (Set& s : sets_) s.w.setZero();
+}
+
 Status Retargeter::solve_shapes(const std::vector<Eigen::VectorXd>& shapes) {
   if (shapes.size() != sets_.size()) return invalid_argument("retarget: one shape per expression");
   for (std::size_t i = 0; i < sets_.size(); ++i) {

@@ -48,6 +48,8 @@ class Retargeter {
   // H = Σ_j α_j G_jᵀ w_j, clamped to the channel ranges. alpha: expressions() entries; out: rig().size().
   void blend(const Eigen::Ref<const Eigen::VectorXd>& alpha, Eigen::Ref<Eigen::VectorXd> out) const;
 
+  // Forgets the previous frame's weights: the next solve starts cold, as the first one did (a new stream).
+  void reset();
   // Cold solves from now on (for the bench's incremental-vs-cold comparison).
   void set_warm_start(bool on) { warm_ = on; }
 
