@@ -86,7 +86,9 @@ out=$("$mf" run "$tmp/rt.toml" 2>&1); check runtime_error 1 $? "$out" \
 printf '[[node]]\nid = "src"\ntype = "synthetic_source"\ncount = 0\nrate = 1000\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "%s"\nin = { in = "src.out" }\n' "$tmp/int.csv" > "$tmp/int.toml"
 "$mf" run "$tmp/int.toml" --set mode=paced > "$tmp/int.log" 2>&1 &
 pid=$!
-sleep 1
+# Interrupt once it is running (the CSV's first buffer is on disk; a sanitizer build starts slowly), at most 30 s on.
+for _ in $(seq 60); do [ -s "$tmp/int.csv" ] && break; sleep 0.5; done
+sleep 0.5
 kill -INT $pid
 wait $pid; rc=$?
 check sigint_exit 130 $rc "$(cat "$tmp/int.log")" "interrupted: sources stopped"
