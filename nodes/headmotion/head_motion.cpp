@@ -2,7 +2,8 @@
 // performer's head-motion database (bundle [headmotion]) and decoding the trellis with the streaming beam/Viterbi
 // decoder, segment by segment as the pitch arrives. A segment is matched once the next voiced onset has been seen
 // (and a few frames more, so the pitch cleaning around it has settled); the decoder commits a prefix as soon as all
-// its survivors agree, at the latest `lag` segments later. Committed motion is resampled to its segment's length and
+// its survivors agree, at the latest `lag` segments later. Committed motion is fitted to its segment's length
+// (headmotion::segment_motion: at its own speed when the lengths are within `natural_within`, else resampled) and
 // joined to what came before: the offset that makes the join continuous decays with time constant `settle_ms`, so
 // the pose returns to the database's own positions instead of drifting (the streaming form of the paper's per-phrase
 // linear warp). A pause of `breath_ms` or more ends a phrase (the decoder is flushed there). Poses are emitted at
@@ -37,7 +38,9 @@ class HeadMotionNode final : public Node {
   static constexpr Param<double> kB{"b", 0.05, Range{0, 1}, "weight of the geometric distance Gd (Eq. 12)"};
   static constexpr Param<double> kC{"c", 0.3, Range{0, 1}, "weight of the contour distance Pd (Eq. 12)"};
   static constexpr Param<double> kSettle{"settle_ms", 1000.0, Range{1, 60000}, "time constant of the join offset's decay"};
-  MOODFLOW_NODE_SPEC(kPitch, kPose, kPerformer, kFps, kPhrases, kCandidates, kBeam, kLag, kB, kC, kSettle);
+  static constexpr Param<double> kNatural{"natural_within", 0.2, Range{0, 10},
+                                          "a segment this close in relative length plays at its own speed (0: always resample)"};
+  MOODFLOW_NODE_SPEC(kPitch, kPose, kPerformer, kFps, kPhrases, kCandidates, kBeam, kLag, kB, kC, kSettle, kNatural);
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
@@ -53,7 +56,8 @@ class HeadMotionNode final : public Node {
     beam_ = static_cast<int>(ctx.param(kBeam));
     lag_ = static_cast<int>(ctx.param(kLag));
     fps_ = ctx.param(kFps);
-    settle_frames_ = ctx.param(kSettle) / 10.0;
+    blend_.settle_s = ctx.param(kSettle) / 1000.0;
+    blend_.natural_within = ctx.param(kNatural);
     so_ = db_->segment_options();
     new_phrase();
     return Status::ok();
@@ -135,8 +139,8 @@ class HeadMotionNode final : public Node {
       while (static_cast<std::int64_t>(track_.size()) < begin) track_.push_back(track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back());
       const Eigen::Matrix<double, 1, 6> start = track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back();
       const Eigen::Matrix<double, 1, 6> offset = start - m.row(0);
-      const Eigen::MatrixXd r = headmotion::resample_rows(m, len);
-      for (int i = 0; i < len; ++i) track_.push_back(r.row(i) + offset * std::exp(-static_cast<double>(i) / settle_frames_));
+      const Eigen::MatrixXd r = headmotion::segment_motion(*db_, dbi, len, blend_);
+      for (int i = 0; i < len; ++i) track_.push_back(r.row(i) + headmotion::join_weight(i, blend_) * offset);
     }
   }
 
@@ -163,7 +167,8 @@ class HeadMotionNode final : public Node {
   headmotion::MatchOptions o_;
   headmotion::SegmentOptions so_;
   int beam_ = 10, lag_ = 5;
-  double fps_ = 30, settle_frames_ = 100;
+  double fps_ = 30;
+  headmotion::BlendOptions blend_;
   std::optional<headmotion::StreamingDecoder> decoder_;
   std::vector<double> f0_;
   bool last_voiced_ = false;      // the previous frame's f0 within the human range

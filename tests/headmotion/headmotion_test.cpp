@@ -150,7 +150,7 @@ TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
   const MatchOptions o;
   std::mt19937 rng(1);
   std::printf("%-22s %-8s %6s %8s %8s %10s %12s\n", "clip", "motion", "CCA", "accel", "jerk", "max seam", "real p99 step");
-  int wins = 0, rows = 0;
+  int wins = 0, rows = 0, at_least_real = 0, accel_ok = 0;
   for (std::size_t x = 0; x < clips.size(); ++x) {
     std::vector<MotionClip> others;
     for (std::size_t i = 0; i < clips.size(); ++i)
@@ -170,22 +170,33 @@ TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
       random.push_back(any(rng));
       if (t > 0) seams.push_back(test.segments[t].begin);
     }
-    const Eigen::MatrixXd ours = blend_motion(*db, test, chosen), base = blend_motion(*db, test, random);
+    // The paper's blending (every segment resampled, constant join offsets) on the same path, for comparison.
+    BlendOptions paper;
+    paper.natural_within = 0;
+    paper.settle_s = 0;
+    const Eigen::MatrixXd ours = blend_motion(*db, test, chosen), base = blend_motion(*db, test, random),
+                          as_paper = blend_motion(*db, test, chosen, paper);
     const Eigen::MatrixXd& real = clips[x].clip.pose;
     const Motion mr = measure(real, clips[x].clip.f0, clips[x].intensity, {});
     const Motion mo = measure(ours, clips[x].clip.f0, clips[x].intensity, seams);
     const Motion mb = measure(base, clips[x].clip.f0, clips[x].intensity, seams);
+    const Motion mp = measure(as_paper, clips[x].clip.f0, clips[x].intensity, seams);
     const double p99 = step_quantile(real, 0.99);
-    for (auto [name, m] : {std::pair{"real", mr}, {"ours", mo}, {"random", mb}}) {
+    for (auto [name, m] : {std::pair{"real", mr}, {"ours", mo}, {"paper", mp}, {"random", mb}}) {
       std::printf("%-22s %-8s %6.3f %8.4f %8.4f %10.4f %12.4f\n", clips[x].clip.name.c_str(), name, m.cca, m.accel, m.jerk, m.worst_seam, p99);
     }
     EXPECT_GE(mo.accel / mr.accel, 0.5) << clips[x].clip.name;
     EXPECT_LE(mo.accel / mr.accel, 1.5) << clips[x].clip.name;
     EXPECT_LE(mo.worst_seam, p99) << clips[x].clip.name;
     wins += mo.cca > mb.cca;
+    at_least_real += mo.cca >= mr.cca;
+    accel_ok += mo.accel / mr.accel >= 0.8 && mo.accel / mr.accel <= 1.2;
     ++rows;
   }
-  std::printf("ours above the random baseline in CCA on %d of %d clips\n", wins, rows);
+  std::printf("ours: CCA above the random baseline on %d of %d clips, at least the real motion's on %d; acceleration within "
+              "0.8-1.2x of the real motion's on %d\n", wins, rows, at_least_real, accel_ok);
+  // Matching prosody must beat picking segments at random (same blending) on most clips.
+  EXPECT_GE(wins, rows - 1);
 }
 
 TEST(HeadMotion, CleaningAndSegmentation) {

@@ -322,15 +322,37 @@ std::vector<int> StreamingDecoder::finish() {
   return commit_upto(first_ + static_cast<int>(stages_.size()), best);
 }
 
+Eigen::MatrixXd segment_motion(const MotionDatabase& db, int db_segment, int length, const BlendOptions& o) {
+  const auto& segs = db.segments();
+  const DbSegment& d = segs[static_cast<std::size_t>(db_segment)];
+  const double ratio = static_cast<double>(d.motion.rows()) / std::max(1, length);
+  if (o.natural_within <= 0 || std::abs(ratio - 1) > o.natural_within) return resample_rows(d.motion, length);
+  if (d.motion.rows() >= length) return d.motion.topRows(length);
+  // Shorter: go on with what followed it in its clip; resample only if the clip ends first.
+  Eigen::MatrixXd out(length, d.motion.cols());
+  Eigen::Index at = 0;
+  for (int s = db_segment; s >= 0 && at < length; s = segs[static_cast<std::size_t>(s)].next) {
+    const Eigen::MatrixXd& m = segs[static_cast<std::size_t>(s)].motion;
+    const Eigen::Index take = std::min<Eigen::Index>(m.rows(), length - at);
+    out.middleRows(at, take) = m.topRows(take);
+    at += take;
+  }
+  return at == length ? out : resample_rows(out.topRows(at), length);
+}
+
+double join_weight(int i, const BlendOptions& o) {
+  return o.settle_s > 0 ? std::exp(-static_cast<double>(i) / (o.settle_s * o.frame_rate)) : 1.0;
+}
+
 Eigen::MatrixXd blend_motion(const MotionDatabase& db, const Segmentation& test, const std::vector<int>& chosen, const BlendOptions& o) {
   const int n = test.segments.empty() ? 0 : test.segments.back().end;
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(n, 6);
   std::vector<int> seams;
   for (std::size_t t = 0; t < test.segments.size() && t < chosen.size(); ++t) {
     const Segment& s = test.segments[t];
-    const Eigen::MatrixXd m = resample_rows(db.segments()[static_cast<std::size_t>(chosen[t])].motion, s.length());
+    const Eigen::MatrixXd m = segment_motion(db, chosen[t], s.length(), o);
     const Eigen::RowVectorXd offset = t == 0 ? Eigen::RowVectorXd::Zero(6) : Eigen::RowVectorXd(out.row(s.begin - 1) - m.row(0));
-    out.middleRows(s.begin, s.length()) = m.rowwise() + offset;
+    for (int i = 0; i < s.length(); ++i) out.row(s.begin + i) = m.row(i) + join_weight(i, o) * offset;
     if (t > 0) seams.push_back(s.begin);
   }
   // Drift: at the end of each phrase, pull the pose back to the last chosen segment's own end, linearly.

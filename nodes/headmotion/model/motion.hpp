@@ -16,10 +16,13 @@
 // beam width B, a prefix is committed as soon as every survivor's traceback shares it, and at the latest when it is
 // L segments old (forced: survivors that disagree are dropped).
 //
-// Blending: each chosen motion segment is resampled to its test segment's length and started at the previous
-// segment's end; at the end of each phrase a linear warp pulls the accumulated pose back to the chosen segment's
-// own end (drift correction); seams can be smoothed over ±`smooth` frames (off by default: the position offsets
-// already join the segments, and on HDTF the smoothing raised the largest seam step 2-5×).
+// Blending: each chosen motion segment is fitted to its test segment's length — played at its own speed when the
+// lengths differ by at most `natural_within` (cut, or continued into the segment that follows it in its clip), else
+// resampled linearly as in the paper — and joined to the previous segment's end by an offset that decays with time
+// constant `settle_s` (0: the paper's constant offset); at the end of each phrase a linear warp pulls the pose back
+// to the chosen segment's own end (drift correction); seams can be smoothed over ±`smooth` frames (off by default:
+// on HDTF the smoothing raised the largest seam step 2-5×). Offline (blend_motion) and streaming (head_motion) use
+// the same segment_motion and the same join.
 #pragma once
 
 #include <Eigen/Core>
@@ -140,7 +143,17 @@ Eigen::MatrixXd resample_rows(const Eigen::MatrixXd& m, int n);
 
 struct BlendOptions {
   int smooth = 0;  // frames each side of a seam to smooth (0: off; on HDTF smoothing made the seam steps larger)
+  // A database segment within this relative length of its test segment plays at its own speed (resampling changes
+  // the motion's frequency content, §5.4); further off, it is resampled. 0: always resample (the paper).
+  double natural_within = 0.2;
+  double settle_s = 1.0;        // time constant of the join offset's decay (s); 0: constant offsets (the paper)
+  double frame_rate = 100.0;    // pitch frames per second
 };
+
+// The motion of database segment `db_segment` fitted to `length` frames (see BlendOptions).
+Eigen::MatrixXd segment_motion(const MotionDatabase& db, int db_segment, int length, const BlendOptions& o = {});
+// The join offset's weight i frames into a segment: exp(−i / (settle_s · frame_rate)), or 1 when settle_s is 0.
+double join_weight(int i, const BlendOptions& o);
 
 // Pose per frame (rows = test frames, 6 columns) for the test segmentation with the chosen database segment per
 // test segment (all phrases, in order).
