@@ -51,8 +51,18 @@ class FaceTracker final : public Node {
   static constexpr Out<VideoFrame> kPatch{"patch", "the shape-free texture patch (gray, 128 + 42 x normalised gray; black without a face); silent without a performer"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
   static constexpr Param<Path> kPerformer{"performer", "", "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
+  static constexpr Param<Choice> kMismatch{
+      "mismatch", "hold", "hold|error|off",
+      "a face the performer's texture model does not explain (another person, a bundle from another performer): hold "
+      "(y withheld, so no expression and the rig holds, with a message when it starts and ends), error (the run "
+      "stops), off (no check)"};
+  static constexpr Param<double> kMismatchResidual{
+      "mismatch_residual", 0.65, Range{0.01, 10},
+      "median texture residual over the last 15 tracked frames above which the face is not the performer's "
+      "(normalised gray RMS; measured: the performer 0.04-0.52 even in expressions the bundle was not trained on, "
+      "other people 0.82-1.0)"};
   MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify, kVerifyMode, kCascade, kTexture,
-                     kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer);
+                     kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer, kMismatch, kMismatchResidual);
 
   Status open(OpenContext& ctx) override {
     face::DetectorOptions o;
@@ -86,6 +96,13 @@ class FaceTracker final : public Node {
       performer_ = std::make_unique<face::PerformerModel>(std::move(*m));
     }
     emit_patch_ = performer_ != nullptr && ctx.connected(kPatch);
+    const std::string& mm = ctx.param(kMismatch);
+    mismatch_ = mm == "off" ? Mismatch::kOff : mm == "error" ? Mismatch::kError : Mismatch::kHold;
+    mismatch_residual_ = ctx.param(kMismatchResidual);
+    id_ = ctx.node_id();
+    bundle_ = ctx.param(kPerformer);
+    residuals_.reserve(15);
+    sorted_.reserve(15);
     pts_.resize(kLandmarks, 2);
     raw_.resize(2 * kLandmarks);
     return Status::ok();
@@ -98,6 +115,7 @@ class FaceTracker final : public Node {
       detector_->reset();
       filter_.reset();
       pose_.reset();
+      residuals_.clear();
     }
     const cv::Mat m = as_mat(*f);
     if (f->format == PixelFormat::kGray8) {
@@ -118,6 +136,7 @@ class FaceTracker final : public Node {
     if (!r.found) {
       filter_.reset();  // a face that comes back starts fresh, without lag from where it was
       pose_.reset();
+      residuals_.clear();  // (and may be somebody else)
     } else {
       if (filter_on_) {
         for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = r.points[static_cast<std::size_t>(i)];
@@ -147,8 +166,16 @@ class FaceTracker final : public Node {
     w->b_s.clear();
     w->b_g.clear();
     w->y.clear();
+    w->texture_residual = 0;
+    w->not_performer = false;
     if (performer_ != nullptr && r.found) {
       if (Status st = performer_->configure(gray_, pts_, ws_, cfg_); !st.is_ok()) return st;
+      w->texture_residual = static_cast<float>(cfg_.texture_residual);
+      if (mismatch_ != Mismatch::kOff && !performer_check(*w, ctx.timestamp())) {
+        return invalid_argument(fmt::format("frame {} ({:.3f} s): {}", f->index, ts::to_seconds(ctx.timestamp()), mismatch_message()));
+      }
+    }
+    if (performer_ != nullptr && r.found && !w->not_performer) {
       w->b_s.assign(cfg_.b_s.data(), cfg_.b_s.data() + cfg_.b_s.size());
       w->b_g.assign(cfg_.b_g.data(), cfg_.b_g.data() + cfg_.b_g.size());
       w->y.assign(cfg_.y.data(), cfg_.y.data() + cfg_.y.size());
@@ -182,6 +209,35 @@ class FaceTracker final : public Node {
   }
 
  private:
+  enum class Mismatch { kHold, kError, kOff };
+  std::string mismatch_message() const {
+    return fmt::format("the face does not match the performer in '{}' (median texture residual {:.2f} over the last {} "
+                       "tracked frames, above mismatch_residual {:.2f}): somebody else, or a bundle from another performer?",
+                       bundle_, median_, residuals_.size(), mismatch_residual_);
+  }
+  // Updates the window of residuals with this frame's; false when the run must stop (mismatch = "error").
+  bool performer_check(FaceObservation& w, Timestamp t) {
+    constexpr std::size_t kWindow = 15;
+    if (residuals_.size() == kWindow) residuals_.erase(residuals_.begin());
+    residuals_.push_back(w.texture_residual);
+    sorted_.assign(residuals_.begin(), residuals_.end());
+    std::nth_element(sorted_.begin(), sorted_.begin() + static_cast<std::ptrdiff_t>(sorted_.size() / 2), sorted_.end());
+    median_ = sorted_[sorted_.size() / 2];
+    w.not_performer = median_ > mismatch_residual_;
+    if (w.not_performer && mismatch_ == Mismatch::kError) return false;
+    if (w.not_performer != mismatched_) {
+      mismatched_ = w.not_performer;
+      if (mismatched_) {
+        std::fprintf(stderr, "%s: frame %lld (%.3f s): %s y is withheld until it matches again\n", id_.c_str(),
+                     static_cast<long long>(w.frame_index), ts::to_seconds(t), mismatch_message().c_str());
+      } else {
+        std::fprintf(stderr, "%s: frame %lld (%.3f s): the face matches the performer again (median texture residual %.2f)\n",
+                     id_.c_str(), static_cast<long long>(w.frame_index), ts::to_seconds(t), median_);
+      }
+    }
+    return true;
+  }
+
   std::unique_ptr<face::LandmarkDetector> detector_;
   face::OneEuroFilter filter_;
   face::HeadPoseEstimator pose_;
@@ -195,6 +251,12 @@ class FaceTracker final : public Node {
   face::PerformerModel::Workspace ws_;
   face::FaceConfiguration cfg_;
   bool emit_patch_ = false;
+  Mismatch mismatch_ = Mismatch::kHold;
+  double mismatch_residual_ = 0.65;
+  std::vector<float> residuals_, sorted_;  // the last tracked frames' texture residuals (capacity reserved in open)
+  float median_ = 0;
+  bool mismatched_ = false;
+  std::string id_, bundle_;
   PacketPool<FaceObservation> pool_;
   PacketPool<VideoFrame> patch_pool_;
   PacketPool<HeadPose> pose_pool_;

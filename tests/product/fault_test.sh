@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Faults on the product path (issue #8): SIGINT and SIGTERM at random points of a replay, a sink that cannot write
 # (/dev/full, a read-only directory), a truncated video, a corrupt bundle, a wrong sample rate, NaN in a landmark
-# file. Each must end with the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message
+# file, a bundle from another performer (a GRID speaker from ../shared/data, skipped without it). Each must end with the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message
 # naming the file or node, and every output written so far must be valid and complete up to the last processed
 # frame: the CSV parses with one row per frame (frames 0..n-1), the preview MP4 plays (ffprobe) with as many
 # frames, the BVH's header counts its rows, the glTF validates (where the Khronos validator is installed).
@@ -143,6 +143,30 @@ TOML
 { [ "$rc" = 1 ] && grep -q "nan.csv:6" "$tmp/lm.log"; } || { cat "$tmp/lm.log"; fail "NaN landmarks: exit $rc"; }
 [ "$rc" = 1 ] && echo "NaN in a landmark file: exit 1, '$(grep -m1 -o 'nan.csv:6[^;]*' "$tmp/lm.log" | head -c 120)'"
 if [ -f "$tmp/lm_out.csv" ] && grep -qi nan "$tmp/lm_out.csv"; then fail "a NaN reached the CSV"; fi
+
+# 8. A bundle from another performer: somebody else's face (a GRID speaker, from ../shared/data when there) with
+#    this performer's bundle. By default the tracker withholds y (the message names the node, the frame and the
+#    bundle), so no expression or rig value is made from the wrong face: the CSV has the tracked landmarks and no α.
+#    With mismatch = "error" the run stops: exit 1, naming the node and the frame.
+other=../shared/data/grid/bbaf2n.mpg
+face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+if [ -f "$other" ]; then
+  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
+    --set "csv.path=$tmp/other.csv" > "$tmp/other.log" 2>&1; rc=$?
+  tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/other.csv" | wc -l)
+  with_alpha=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^alpha_/) c = i; next } c && $c != ""' "$tmp/other.csv" | wc -l)
+  { [ "$rc" = 0 ] && grep -q "track: frame 0 (0.000 s): the face does not match the performer in '$p'" "$tmp/other.log"; } ||
+    { cat "$tmp/other.log"; fail "another performer: exit $rc"; }
+  [ "$tracked" -gt 0 ] && [ "$with_alpha" = 0 ] || fail "another performer: $tracked tracked rows, $with_alpha with alpha (want none)"
+  echo "another performer (hold): exit $rc, $tracked frames tracked, $with_alpha with an expression; '$(grep -m1 -o 'the face does not match[^(]*' "$tmp/other.log")'"
+  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
+    --set track.mismatch=error --set "csv.path=$tmp/other2.csv" > "$tmp/other2.log" 2>&1; rc=$?
+  { [ "$rc" = 1 ] && grep -q "node 'track' (face_tracker).*frame 0 (0.000 s): the face does not match the performer" "$tmp/other2.log"; } ||
+    { cat "$tmp/other2.log"; fail "another performer, mismatch = error: exit $rc"; }
+  [ "$rc" = 1 ] && echo "another performer (error): exit 1, '$(grep -m1 -o "node 'track'.*0.000 s)" "$tmp/other2.log")'"
+else
+  echo "another performer: $other not here (the shared data is not in a user's clone): skipped"
+fi
 
 [ "$fails" = 0 ] && echo "faults: all checks passed"
 [ "$fails" = 0 ]

@@ -364,6 +364,58 @@ TEST(FaceTracker, WithAPerformerBundleEmitsTheFacialConfiguration) {
   fs::remove_all(dir);
 }
 
+// A bundle from another performer (issue #8): the performer's texture model leaves most of somebody else's
+// shape-normalised texture unexplained. Trained on the neutral take only: the performer's other takes (unseen
+// expressions) must pass with y, other people's faces (GRID speakers, MEAD M030; from ../shared/data when there)
+// must be flagged on every frame with y withheld, and mismatch = "error" must stop at the first frame, naming it.
+TEST(FaceTracker, FlagsAFaceThatIsNotThePerformers) {
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_bundle_mm_" + std::to_string(::getpid()));
+  train_bundle(decode(test::fixture("media/crema1001_neu.mp4")), dir, "crema1001_neu");
+  const std::string params = "performer = \"" + dir.string() + "\"";
+  auto run_clip = [&](const fs::path& video, int& flagged, int& tracked, float& worst, float& best) {
+    flagged = tracked = 0;
+    worst = 0, best = 1e9f;
+    for (const auto& p : track(decode(video), params)) {
+      const auto& o = p.get<FaceObservation>();
+      if (!o.success) continue;
+      ++tracked;
+      flagged += o.not_performer;
+      EXPECT_EQ(o.y.empty(), o.not_performer) << video << " frame " << o.frame_index;
+      worst = std::max(worst, o.texture_residual), best = std::min(best, o.texture_residual);
+    }
+  };
+  int flagged = 0, tracked = 0;
+  float worst = 0, best = 0;
+  for (const char* take : {"performer/crema1001_neu.mp4", "performer/crema1001_hap.mp4", "performer/crema1001_ang.mp4"}) {
+    run_clip(test::fixture(take), flagged, tracked, worst, best);
+    std::printf("the performer, %-28s %3d tracked, %3d flagged, texture residual %.3f-%.3f\n", take, tracked, flagged, best, worst);
+    EXPECT_GT(tracked, 40) << take;
+    EXPECT_EQ(flagged, 0) << take;
+  }
+  std::vector<fs::path> others;
+  for (const char* rel : {"grid/bbaf2n.mpg", "grid/lbax4n.mpg", "grid/pwij3p.mpg", "grid/sbia1a.mpg", "mead/M030/video/M030_front_neutral_level1_001.mp4"})
+    if (fs::exists(test::shared_data_dir() / rel)) others.push_back(test::shared_data_dir() / rel);
+  for (const auto& v : others) {
+    run_clip(v, flagged, tracked, worst, best);
+    std::printf("somebody else, %-28s %3d tracked, %3d flagged, texture residual %.3f-%.3f\n", v.filename().c_str(), tracked, flagged, best, worst);
+    EXPECT_GT(tracked, 40) << v;
+    EXPECT_EQ(flagged, tracked) << v;
+  }
+  if (others.empty()) std::printf("../shared/data not here: other people's faces not checked\n");
+  // mismatch = "error": the first frame of somebody else stops the node with a message naming the frame.
+  if (!others.empty()) {
+    auto h = NodeHarness::create("face_tracker", params + "\nmismatch = \"error\"");
+    ASSERT_TRUE(h);
+    ASSERT_TRUE((*h)->open().is_ok());
+    const auto frames = decode(others.front());
+    (*h)->push("frames", frames.front());
+    const Status st = (*h)->run();
+    EXPECT_FALSE(st.is_ok());
+    EXPECT_NE(st.message().find("frame 0 (0.000 s): the face does not match the performer"), std::string::npos) << st.message();
+  }
+  fs::remove_all(dir);
+}
+
 // The synthetic check of issue #4: a real frame moved by known similarity transforms (cv::warpAffine, independent
 // of the tracker); each copy is tracked from scratch. The aligned shape (b_s) must not move, the landmarks must
 // follow the transform, the head pose's roll must turn by the rotation, its distance scale by 1 / scale, and its
