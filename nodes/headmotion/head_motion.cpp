@@ -137,10 +137,9 @@ class HeadMotionNode final : public Node {
       pending_.pop_front();
       const Eigen::MatrixXd& m = db_->segments()[static_cast<std::size_t>(dbi)].motion;
       while (static_cast<std::int64_t>(track_.size()) < begin) track_.push_back(track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back());
-      const Eigen::Matrix<double, 1, 6> start = track_.empty() ? Eigen::Matrix<double, 1, 6>(m.row(0)) : track_.back();
-      const Eigen::Matrix<double, 1, 6> offset = start - m.row(0);
-      const Eigen::MatrixXd r = headmotion::segment_motion(*db_, dbi, len, blend_);
-      for (int i = 0; i < len; ++i) track_.push_back(r.row(i) + headmotion::join_weight(i, blend_) * offset);
+      Eigen::MatrixXd r = headmotion::segment_motion(*db_, dbi, len, blend_);
+      if (!track_.empty()) headmotion::join_to(track_.back(), r, blend_);
+      for (int i = 0; i < len; ++i) track_.push_back(r.row(i));
     }
   }
 

@@ -113,9 +113,7 @@ class FaceTracker final : public Node {
     if (f == nullptr) return Status::ok();
     if (f->restart) {  // a new pass over the media: track it as the first one was (no state from the last frame)
       detector_->reset();
-      filter_.reset();
-      pose_.reset();
-      residuals_.clear();
+      forget_face();
     }
     const cv::Mat m = as_mat(*f);
     if (f->format == PixelFormat::kGray8) {
@@ -134,9 +132,7 @@ class FaceTracker final : public Node {
     w->restart = f->restart;
     w->pose = HeadPose{};
     if (!r.found) {
-      filter_.reset();  // a face that comes back starts fresh, without lag from where it was
-      pose_.reset();
-      residuals_.clear();  // (and may be somebody else)
+      forget_face();  // a face that comes back starts fresh, without lag from where it was (and may be somebody else)
     } else {
       if (filter_on_) {
         for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = r.points[static_cast<std::size_t>(i)];
@@ -174,11 +170,11 @@ class FaceTracker final : public Node {
       if (mismatch_ != Mismatch::kOff && !performer_check(*w, ctx.timestamp())) {
         return invalid_argument(fmt::format("frame {} ({:.3f} s): {}", f->index, ts::to_seconds(ctx.timestamp()), mismatch_message()));
       }
-    }
-    if (performer_ != nullptr && r.found && !w->not_performer) {
-      w->b_s.assign(cfg_.b_s.data(), cfg_.b_s.data() + cfg_.b_s.size());
-      w->b_g.assign(cfg_.b_g.data(), cfg_.b_g.data() + cfg_.b_g.size());
-      w->y.assign(cfg_.y.data(), cfg_.y.data() + cfg_.y.size());
+      if (!w->not_performer) {
+        w->b_s.assign(cfg_.b_s.data(), cfg_.b_s.data() + cfg_.b_s.size());
+        w->b_g.assign(cfg_.b_g.data(), cfg_.b_g.data() + cfg_.b_g.size());
+        w->y.assign(cfg_.y.data(), cfg_.y.data() + cfg_.y.size());
+      }
     }
     if (emit_patch_) {
       auto pf = patch_pool_.acquire();
@@ -210,6 +206,12 @@ class FaceTracker final : public Node {
 
  private:
   enum class Mismatch { kHold, kError, kOff };
+  // The per-face state that must not carry over to the next face seen (lost and found again, or a new pass).
+  void forget_face() {
+    filter_.reset();
+    pose_.reset();
+    residuals_.clear();
+  }
   std::string mismatch_message() const {
     return fmt::format("the face does not match the performer in '{}' (median texture residual {:.2f} over the last {} "
                        "tracked frames, above mismatch_residual {:.2f}): somebody else, or a bundle from another performer?",

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Faults on the product path (issue #8): SIGINT and SIGTERM at random points of a replay, a sink that cannot write
 # (/dev/full, a read-only directory), a truncated video, a corrupt bundle, a wrong sample rate, NaN in a landmark
-# file, a bundle from another performer (a GRID speaker from ../shared/data, skipped without it). Each must end with the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message
-# naming the file or node, and every output written so far must be valid and complete up to the last processed
-# frame: the CSV parses with one row per frame (frames 0..n-1), the preview MP4 plays (ffprobe) with as many
-# frames, the BVH's header counts its rows, the glTF validates (where the Khronos validator is installed).
+# file, a bundle from another performer (a GRID speaker from ../shared/data, skipped without it). Each must end with
+# the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message naming the file or node,
+# and every output written so far must be valid and complete up to the last processed frame: the CSV parses with one
+# row per frame (frames 0..n-1), the preview MP4 plays (ffprobe) with as many frames, the BVH's header counts its
+# rows, the glTF validates (where the Khronos validator is installed).
 # Usage: fault_test.sh MOODFLOW [SEED]
 set -uo pipefail
 mf=$(realpath "$1"); seed=${2:-$RANDOM}
@@ -20,7 +21,9 @@ source tests/product/checks.sh
 bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > "$tmp/train.log" 2>&1 ||
   { cat "$tmp/train.log"; echo "FAIL: training"; exit 1; }
 p=$tmp/t/performer
-perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" --set "motion.performer=$p")
+# The bundle for the face chain (graphs/soak_replay.toml has only that), and for the graphs with head motion too.
+face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+perf=("${face_perf[@]}" --set "motion.performer=$p")
 validator=tools/gltf-validator/validate.mjs
 [ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
 
@@ -149,7 +152,6 @@ if [ -f "$tmp/lm_out.csv" ] && grep -qi nan "$tmp/lm_out.csv"; then fail "a NaN 
 #    bundle), so no expression or rig value is made from the wrong face: the CSV has the tracked landmarks and no α.
 #    With mismatch = "error" the run stops: exit 1, naming the node and the frame.
 other=../shared/data/grid/bbaf2n.mpg
-face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
 if [ -f "$other" ]; then
   "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
     --set "csv.path=$tmp/other.csv" > "$tmp/other.log" 2>&1; rc=$?

@@ -340,8 +340,10 @@ Eigen::MatrixXd segment_motion(const MotionDatabase& db, int db_segment, int len
   return at == length ? out : resample_rows(out.topRows(at), length);
 }
 
-double join_weight(int i, const BlendOptions& o) {
-  return o.settle_s > 0 ? std::exp(-static_cast<double>(i) / (o.settle_s * o.frame_rate)) : 1.0;
+void join_to(const Eigen::RowVectorXd& start, Eigen::MatrixXd& m, const BlendOptions& o) {
+  const Eigen::RowVectorXd offset = start - m.row(0);
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    m.row(i) += (o.settle_s > 0 ? std::exp(-static_cast<double>(i) / (o.settle_s * o.frame_rate)) : 1.0) * offset;
 }
 
 Eigen::MatrixXd blend_motion(const MotionDatabase& db, const Segmentation& test, const std::vector<int>& chosen, const BlendOptions& o) {
@@ -350,10 +352,12 @@ Eigen::MatrixXd blend_motion(const MotionDatabase& db, const Segmentation& test,
   std::vector<int> seams;
   for (std::size_t t = 0; t < test.segments.size() && t < chosen.size(); ++t) {
     const Segment& s = test.segments[t];
-    const Eigen::MatrixXd m = segment_motion(db, chosen[t], s.length(), o);
-    const Eigen::RowVectorXd offset = t == 0 ? Eigen::RowVectorXd::Zero(6) : Eigen::RowVectorXd(out.row(s.begin - 1) - m.row(0));
-    for (int i = 0; i < s.length(); ++i) out.row(s.begin + i) = m.row(i) + join_weight(i, o) * offset;
-    if (t > 0) seams.push_back(s.begin);
+    Eigen::MatrixXd m = segment_motion(db, chosen[t], s.length(), o);
+    if (t > 0) {
+      join_to(out.row(s.begin - 1), m, o);
+      seams.push_back(s.begin);
+    }
+    out.middleRows(s.begin, s.length()) = m;
   }
   // Drift: at the end of each phrase, pull the pose back to the last chosen segment's own end, linearly.
   for (const Phrase& p : test.phrases) {

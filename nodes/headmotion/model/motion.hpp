@@ -152,8 +152,9 @@ struct BlendOptions {
 
 // The motion of database segment `db_segment` fitted to `length` frames (see BlendOptions).
 Eigen::MatrixXd segment_motion(const MotionDatabase& db, int db_segment, int length, const BlendOptions& o = {});
-// The join offset's weight i frames into a segment: exp(−i / (settle_s · frame_rate)), or 1 when settle_s is 0.
-double join_weight(int i, const BlendOptions& o);
+// Joins motion m (rows = frames) to a pose `start`: adds the offset start − m's first row, decaying as
+// exp(−i / (settle_s · frame_rate)) i frames in (constant when settle_s is 0).
+void join_to(const Eigen::RowVectorXd& start, Eigen::MatrixXd& m, const BlendOptions& o);
 
 // Pose per frame (rows = test frames, 6 columns) for the test segmentation with the chosen database segment per
 // test segment (all phrases, in order).
