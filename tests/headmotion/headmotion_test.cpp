@@ -3,8 +3,10 @@
 // synthesis — the database built without clip X, head motion synthesised from X's audio and compared with X's real
 // motion: canonical correlation between prosody and the rotation angles, mean acceleration and jerk against the
 // real motion's, jumps at segment seams against the real motion's 99th-percentile frame-to-frame step; a baseline
-// that picks random database segments (blended the same way) in the same table. Also the database's bundle round
-// trip and damage check, and synthetic checks of cleaning and segmentation.
+// that picks random database segments (blended the same way) in the same table; the chance level of each clip's
+// CCA (its real motion shifted in time against its speech), and every figure again over all clips pooled (each clip
+// centred), where the clips' 10-30 s are too short on their own. Also the database's bundle round trip and damage
+// check, and synthetic checks of cleaning and segmentation.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -12,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <numeric>
 #include <random>
 #include <sndfile.h>
 #include <sstream>
@@ -64,22 +67,28 @@ struct Motion {
   double cca = 0, accel = 0, jerk = 0, worst_seam = 0;
 };
 
+// Per frame (from the second): prosody (held f0 in semitones, intensity, their deltas) and the rotation angles.
+Eigen::MatrixXd prosody_rows(const std::vector<double>& f0, const std::vector<double>& intensity) {
+  const int n = static_cast<int>(f0.size());
+  Eigen::MatrixXd x(n - 1, 4);
+  double hold = 0, last = 0;
+  for (int i = 0; i < n; ++i) {
+    if (f0[static_cast<std::size_t>(i)] > 0) hold = semitones(f0[static_cast<std::size_t>(i)]);
+    if (i > 0) {
+      x.row(i - 1) << hold, intensity[static_cast<std::size_t>(i)], hold - last,
+          intensity[static_cast<std::size_t>(i)] - intensity[static_cast<std::size_t>(i - 1)];
+    }
+    last = hold;
+  }
+  return x;
+}
+
+Eigen::MatrixXd rotation_rows(const Eigen::MatrixXd& pose) { return pose.bottomRows(pose.rows() - 1).leftCols(3); }
+
 Motion measure(const Eigen::MatrixXd& pose, const std::vector<double>& f0, const std::vector<double>& intensity, const std::vector<int>& seams) {
   Motion m;
   const int n = static_cast<int>(pose.rows());
-  Eigen::MatrixXd x(n - 1, 4), y(n - 1, 3);
-  double hold = 0;
-  std::vector<double> st(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    if (f0[static_cast<std::size_t>(i)] > 0) hold = semitones(f0[static_cast<std::size_t>(i)]);
-    st[static_cast<std::size_t>(i)] = hold;
-  }
-  for (int i = 1; i < n; ++i) {
-    x.row(i - 1) << st[static_cast<std::size_t>(i)], intensity[static_cast<std::size_t>(i)], st[static_cast<std::size_t>(i)] - st[static_cast<std::size_t>(i - 1)],
-        intensity[static_cast<std::size_t>(i)] - intensity[static_cast<std::size_t>(i - 1)];
-    y.row(i - 1) = pose.row(i).head(3);
-  }
-  m.cca = first_canonical_correlation(x, y);
+  m.cca = first_canonical_correlation(prosody_rows(f0, intensity), rotation_rows(pose));
   double a = 0, j = 0;
   for (int i = 3; i < n; ++i) {
     a += (pose.row(i) - 2 * pose.row(i - 1) + pose.row(i - 2)).head(3).norm();
@@ -90,6 +99,31 @@ Motion measure(const Eigen::MatrixXd& pose, const std::vector<double>& f0, const
   for (int s : seams)
     if (s > 0 && s < n) m.worst_seam = std::max(m.worst_seam, (pose.row(s) - pose.row(s - 1)).head(3).norm());
   return m;
+}
+
+// What CCA a motion unrelated to the speech reaches on this clip: the real motion circularly shifted against the
+// prosody by 2 s or more (every 0.97 s), so it keeps its own spectrum but loses its timing. Returns {mean, 90th pct}.
+std::pair<double, double> chance_cca(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
+  std::vector<double> v;
+  const Eigen::Index n = y.rows();
+  for (Eigen::Index k = 200; k + 200 < n; k += 97) {
+    Eigen::MatrixXd s(n, y.cols());
+    s.topRows(n - k) = y.bottomRows(n - k);
+    s.bottomRows(k) = y.topRows(k);
+    v.push_back(first_canonical_correlation(x, s));
+  }
+  if (v.empty()) return {0, 0};
+  std::sort(v.begin(), v.end());
+  return {std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size()), v[static_cast<std::size_t>(0.9 * static_cast<double>(v.size() - 1))]};
+}
+
+// Rows of several clips stacked, each clip's columns centred (speakers differ in pitch and rest pose).
+void append_centred(Eigen::MatrixXd& all, const Eigen::MatrixXd& m) {
+  const Eigen::MatrixXd c = m.rowwise() - m.colwise().mean();
+  Eigen::MatrixXd grown(all.rows() + c.rows(), c.cols());
+  if (all.rows() > 0) grown.topRows(all.rows()) = all;
+  grown.bottomRows(c.rows()) = c;
+  all = std::move(grown);
 }
 
 double step_quantile(const Eigen::MatrixXd& pose, double q) {
@@ -150,7 +184,9 @@ TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
   const MatchOptions o;
   std::mt19937 rng(1);
   std::printf("%-22s %-8s %6s %8s %8s %10s %12s\n", "clip", "motion", "CCA", "accel", "jerk", "max seam", "real p99 step");
-  int wins = 0, rows = 0, at_least_real = 0, accel_ok = 0;
+  int wins = 0, rows = 0, at_least_real = 0, accel_ok = 0, real_above_chance = 0;
+  Eigen::MatrixXd pooled_x, pooled[4];  // real, ours, paper, random
+  double pooled_accel[4] = {0, 0, 0, 0};
   for (std::size_t x = 0; x < clips.size(); ++x) {
     std::vector<MotionClip> others;
     for (std::size_t i = 0; i < clips.size(); ++i)
@@ -185,6 +221,18 @@ TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
     for (auto [name, m] : {std::pair{"real", mr}, {"ours", mo}, {"paper", mp}, {"random", mb}}) {
       std::printf("%-22s %-8s %6.3f %8.4f %8.4f %10.4f %12.4f\n", clips[x].clip.name.c_str(), name, m.cca, m.accel, m.jerk, m.worst_seam, p99);
     }
+    const Eigen::MatrixXd px = prosody_rows(clips[x].clip.f0, clips[x].intensity);
+    const auto [chance_mean, chance_p90] = chance_cca(px, rotation_rows(real));
+    std::printf("%-22s %-8s %6.3f (mean; 90th percentile %.3f): the real motion shifted in time against the speech\n", clips[x].clip.name.c_str(),
+                "chance", chance_mean, chance_p90);
+    real_above_chance += mr.cca > chance_p90;
+    append_centred(pooled_x, px);
+    const Eigen::MatrixXd* variants[4] = {&real, &ours, &as_paper, &base};
+    const Motion* measured[4] = {&mr, &mo, &mp, &mb};
+    for (int k = 0; k < 4; ++k) {
+      append_centred(pooled[k], rotation_rows(*variants[k]));
+      pooled_accel[k] += measured[k]->accel * static_cast<double>(variants[k]->rows() - 3);
+    }
     EXPECT_GE(mo.accel / mr.accel, 0.5) << clips[x].clip.name;
     EXPECT_LE(mo.accel / mr.accel, 1.5) << clips[x].clip.name;
     EXPECT_LE(mo.worst_seam, p99) << clips[x].clip.name;
@@ -195,8 +243,38 @@ TEST(HeadMotion, LeaveOneOutSynthesisOnHdtf) {
   }
   std::printf("ours: CCA above the random baseline on %d of %d clips, at least the real motion's on %d; acceleration within "
               "0.8-1.2x of the real motion's on %d\n", wins, rows, at_least_real, accel_ok);
-  // Matching prosody must beat picking segments at random (same blending) on most clips.
+  std::printf("the real motion's CCA is above its chance 90th percentile on %d of %d clips\n", real_above_chance, rows);
+  // Chance for the pooled figure: every clip's real motion shifted by the same fraction of its length.
+  double chance_sum = 0, chance_max = 0;
+  int chance_n = 0;
+  for (double f = 0.25; f < 0.8; f += 0.1) {
+    Eigen::MatrixXd shifted;
+    for (std::size_t x = 0; x < clips.size(); ++x) {
+      const Eigen::MatrixXd y = rotation_rows(clips[x].clip.pose);
+      const auto k = static_cast<Eigen::Index>(f * static_cast<double>(y.rows()));
+      Eigen::MatrixXd s(y.rows(), 3);
+      s.topRows(y.rows() - k) = y.bottomRows(y.rows() - k);
+      s.bottomRows(k) = y.topRows(k);
+      append_centred(shifted, s);
+    }
+    const double c = first_canonical_correlation(pooled_x, shifted);
+    chance_sum += c, chance_max = std::max(chance_max, c), ++chance_n;
+  }
+  double cca_all[4];
+  for (int k = 0; k < 4; ++k) cca_all[k] = first_canonical_correlation(pooled_x, pooled[k]);
+  std::printf("all clips pooled (%td frames, each clip centred): CCA real %.3f, ours %.3f, paper's blending %.3f, random %.3f; "
+              "acceleration ours / real %.2f, paper's %.2f, random %.2f\n", pooled_x.rows(), cca_all[0], cca_all[1], cca_all[2], cca_all[3],
+              pooled_accel[1] / pooled_accel[0], pooled_accel[2] / pooled_accel[0], pooled_accel[3] / pooled_accel[0]);
+  std::printf("all clips pooled, chance (the real motions shifted by 25-75%% of their length): CCA %.3f mean, %.3f max\n",
+              chance_sum / chance_n, chance_max);
+  // Matching prosody must beat picking segments at random (same blending) on most clips, and over all clips together
+  // its motion must follow the speech beyond chance (every shift of the real motion) and beyond random segments.
   EXPECT_GE(wins, rows - 1);
+  EXPECT_GT(cca_all[1], chance_max);
+  EXPECT_GT(cca_all[1], cca_all[3]);
+  EXPECT_GE(pooled_accel[1] / pooled_accel[0], 0.8);
+  EXPECT_LE(pooled_accel[1] / pooled_accel[0], 1.2);
+
 }
 
 TEST(HeadMotion, CleaningAndSegmentation) {
