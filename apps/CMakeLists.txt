@@ -4,10 +4,16 @@ add_library(moodflow_app_util STATIC moodflow/progress.cpp moodflow/svg_plot.cpp
 target_include_directories(moodflow_app_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/moodflow ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(moodflow_app_util PUBLIC fmt::fmt)
 
+# moodflow_training: the steps of `moodflow train` (training_pipeline.hpp), shared with the expression and
+# retargeting tests and benches so that they measure what the command trains.
+add_library(moodflow_training STATIC moodflow/training_pipeline.cpp)
+target_include_directories(moodflow_training PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/moodflow ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(moodflow_training PUBLIC moodflow_nodes moodflow_engine fmt::fmt)
+
 add_executable(moodflow moodflow/main.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
                moodflow/report.cpp)
 find_package(tomlplusplus REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_include_directories(moodflow PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
-target_link_libraries(moodflow PRIVATE moodflow_nodes moodflow_engine moodflow_app_util CLI11::CLI11 fmt::fmt spdlog::spdlog
+target_link_libraries(moodflow PRIVATE moodflow_training moodflow_nodes moodflow_engine moodflow_app_util CLI11::CLI11 fmt::fmt spdlog::spdlog
                       tomlplusplus::tomlplusplus opencv_core opencv_imgproc opencv_imgcodecs)

@@ -6,17 +6,17 @@ target_link_libraries(bench_engine PRIVATE moodflow_nodes moodflow_engine fmt::f
 
 add_executable(bench_face_model face_model_bench.cpp)
 target_include_directories(bench_face_model PRIVATE ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(bench_face_model PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
+target_link_libraries(bench_face_model PRIVATE moodflow_training moodflow_nodes moodflow_engine fmt::fmt)
 
 add_executable(bench_expression expression_bench.cpp)
 target_include_directories(bench_expression PRIVATE ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(bench_expression PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(bench_expression PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
+target_link_libraries(bench_expression PRIVATE moodflow_training moodflow_nodes moodflow_engine fmt::fmt)
 
 add_executable(bench_retarget retarget_bench.cpp)
 target_include_directories(bench_retarget PRIVATE ${PROJECT_SOURCE_DIR}/nodes ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(bench_retarget PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(bench_retarget PRIVATE moodflow_nodes moodflow_engine fmt::fmt)
+target_link_libraries(bench_retarget PRIVATE moodflow_training moodflow_nodes moodflow_engine fmt::fmt)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SNDFILE_B REQUIRED IMPORTED_TARGET sndfile)

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "../tests/bilinear/expression_data.hpp"
+#include "moodflow/testing/harness.hpp"
 
 using namespace moodflow;
 using namespace moodflow::expression_data;

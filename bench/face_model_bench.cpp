@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "../tests/bilinear/expression_data.hpp"
+#include "moodflow/testing/harness.hpp"
 
 namespace fs = std::filesystem;
 using namespace moodflow;

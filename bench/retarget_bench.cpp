@@ -14,6 +14,7 @@
 #include <fstream>
 
 #include "../tests/retarget/retarget_data.hpp"
+#include "moodflow/testing/harness.hpp"
 #include "retarget/model/retargeter.hpp"
 
 using namespace moodflow;

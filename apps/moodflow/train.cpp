@@ -38,10 +38,10 @@
 #include "commands.hpp"
 #include "common/frame_mat.hpp"
 #include "headmotion/model/sources.hpp"
-#include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
 #include "progress.hpp"
+#include "training_pipeline.hpp"
 #include "report.hpp"
 #include "retarget/model/contact_sheet.hpp"
 #include "retarget/model/keyshapes.hpp"
@@ -58,33 +58,8 @@ struct ClipSpec {
   int line = 0;
 };
 
-struct Tracked {
-  ClipSpec spec;
-  int decoded = 0;              // frames decoded
-  std::vector<Packet> frames;   // decoded frames that have a face
-  std::vector<face::Points2> points;
-  std::vector<double> times;    // s, from the clip's start
-};
-
 std::string pos(const std::string& file, const toml::node* n) {
   return n != nullptr ? fmt::format("{}:{}:{}", file, n->source().begin.line, n->source().begin.column) : file;
-}
-
-// Runs a source node to its end; `bar` (if any) ticks once per run.
-std::vector<Packet> run_source(const std::string& type, const std::string& params, const char* port, Progress* bar = nullptr) {
-  auto h = testing::NodeHarness::create(type, params);
-  if (!h || !(*h)->open().is_ok()) return {};
-  while ((*h)->run().is_ok()) {
-    if (bar != nullptr) bar->tick();
-  }
-  if (bar != nullptr) bar->finish();
-  return (*h)->output(port);
-}
-
-std::string quoted(const std::string& s) {
-  std::string q = "\"";
-  for (char c : s) q += c == '"' || c == '\\' ? std::string("\\") + c : std::string(1, c);
-  return q + "\"";
 }
 
 double elapsed(std::chrono::steady_clock::time_point t0) {
@@ -164,69 +139,43 @@ int cmd_train(const std::string& file, const std::string& bundle) {
   };
 
   // 1. Tracking.
-  std::vector<Tracked> tracked;
+  std::vector<training::TrackedClip> tracked;
   for (const ClipSpec& c : clips) {
     const auto t0 = std::chrono::steady_clock::now();
     Progress dbar(fmt::format("[1/5] decoding {}", c.expression), 0);
-    const auto frames = run_source("video_file", fmt::format("path = {}\nstart = {}\nstop = {}", quoted(c.video), c.start, c.stop), "frames", &dbar);
+    const auto frames = training::decode_video(c.video, c.start, c.stop, [&] { dbar.tick(); });
+    dbar.finish();
     if (frames.empty()) {
       fmt::print(stderr, "{}: error: {}: no video frames decoded\n", pos(file, nullptr), c.video);
       return 1;
     }
-    auto h = testing::NodeHarness::create("face_tracker", "");
-    if (!h || !(*h)->open().is_ok()) {
-      fmt::print(stderr, "moodflow: the face tracker does not open (is libdlib-data installed?)\n");
-      return 1;
-    }
-    Tracked tr{c, static_cast<int>(frames.size()), {}, {}, {}};
     Progress bar(fmt::format("[1/5] tracking {}", c.expression), frames.size());
-    for (const auto& f : frames) {
-      (*h)->push("frames", f);
-      if (Status st = (*h)->run(); !st.is_ok()) {
-        bar.finish();
-        fmt::print(stderr, "moodflow: {}: {}\n", c.video, st.message());
-        return 1;
-      }
-      bar.tick();
-    }
+    auto tr = training::track(c.expression, frames, [&] { bar.tick(); });
     bar.finish();
-    const auto faces = (*h)->output("face");
-    for (std::size_t i = 0; i < faces.size(); ++i) {
-      const auto& o = faces[i].get<FaceObservation>();
-      if (!o.success) continue;
-      face::Points2 p(kLandmarks, 2);
-      for (int j = 0; j < kLandmarks; ++j) p(j, 0) = o.landmarks[static_cast<std::size_t>(2 * j)], p(j, 1) = o.landmarks[static_cast<std::size_t>(2 * j + 1)];
-      tr.frames.push_back(frames[i]);
-      tr.points.push_back(std::move(p));
-      tr.times.push_back(ts::to_seconds(frames[i].timestamp() - frames[0].timestamp()));
-    }
-    summary("[1/5]", "tracking " + c.expression, fmt::format("tracked {:<10} {:4} of {:4} frames with a face", c.expression, tr.frames.size(), frames.size()),
-            elapsed(t0));
-    if (tr.frames.size() < 4) {
-      fmt::print(stderr, "moodflow: {}: a face on only {} frames: too few to train on\n", c.video, tr.frames.size());
+    if (!tr) {
+      fmt::print(stderr, "moodflow: {}: {}\n", c.video, tr.status().message());
       return 1;
     }
-    tracked.push_back(std::move(tr));
+    summary("[1/5]", "tracking " + c.expression, fmt::format("tracked {:<10} {:4} of {:4} frames with a face", c.expression, tr->frames.size(), frames.size()),
+            elapsed(t0));
+    if (tr->frames.size() < 4) {
+      fmt::print(stderr, "moodflow: {}: a face on only {} frames: too few to train on\n", c.video, tr->frames.size());
+      return 1;
+    }
+    if (!c.audio.empty()) {
+      tr->audio = training::decode_audio(c.audio);
+      tr->audio_offset = c.start;
+    }
+    tracked.push_back(std::move(*tr));
   }
 
   // 2. Face model.
   auto t0 = std::chrono::steady_clock::now();
-  face::PerformerTrainer trainer(fo);
   std::size_t total_frames = 0;
-  for (const Tracked& t : tracked) total_frames += t.frames.size();
-  {
-    Progress bar("[2/5] face crops", total_frames);
-    for (const Tracked& t : tracked)
-      for (std::size_t i = 0; i < t.frames.size(); ++i) {
-        if (Status st = trainer.add(t.spec.expression, as_mat(t.frames[i].get<VideoFrame>()), t.points[i]); !st.is_ok()) {
-          bar.finish();
-          fmt::print(stderr, "moodflow: {}\n", st.message());
-          return 1;
-        }
-        bar.tick();
-      }
-  }
-  auto face_model = trainer.fit();
+  for (const auto& t : tracked) total_frames += t.frames.size();
+  Progress fbar("[2/5] face crops", total_frames);
+  auto face_model = training::fit_face(tracked, {}, fo, [&] { fbar.tick(); });
+  fbar.finish();
   if (!face_model) {
     fmt::print(stderr, "moodflow: {}\n", face_model.status().message());
     return 1;
@@ -242,57 +191,20 @@ int cmd_train(const std::string& file, const std::string& bundle) {
 
   // 3. Alignment and the bilinear model.
   t0 = std::chrono::steady_clock::now();
-  face::PerformerModel::Workspace ws;
-  face::FaceConfiguration cfg;
-  std::vector<bilinear::Sequence> seqs;
-  std::vector<std::vector<Eigen::VectorXd>> shapes(tracked.size());
-  std::vector<float> speech;  // the first clip's audio, for the report when there is no head-motion speech
-  int speech_rate = 0;
-  std::string speech_name;
   Progress cbar("[3/5] configuring frames", total_frames);
-  for (std::size_t c = 0; c < tracked.size(); ++c) {
-    const Tracked& t = tracked[c];
-    bilinear::Sequence s;
-    s.expression = t.spec.expression;
-    s.y.resize(static_cast<Eigen::Index>(t.frames.size()), face_model->y_dims());
-    for (std::size_t i = 0; i < t.frames.size(); ++i) {
-      if (Status st = face_model->configure(as_mat(t.frames[i].get<VideoFrame>()), t.points[i], ws, cfg); !st.is_ok()) {
-        cbar.finish();
-        fmt::print(stderr, "moodflow: {}: frame {}: {}\n", t.spec.video, i, st.message());
-        return 1;
-      }
-      s.y.row(static_cast<Eigen::Index>(i)) = cfg.y.transpose();
-      shapes[c].push_back(ws.x);
-      cbar.tick();
-    }
-    if (!t.spec.audio.empty()) {
-      std::vector<float> mono;
-      int rate = 0;
-      for (const auto& b : run_source("audio_file", fmt::format("path = {}\nsample_rate = 16000", quoted(t.spec.audio)), "audio")) {
-        const auto& a = b.get<AudioBlock>();
-        rate = a.sample_rate;
-        mono.insert(mono.end(), a.samples.begin(), a.samples.end());
-      }
-      std::vector<double> times;
-      for (double tt : t.times) times.push_back(tt + t.spec.start);
-      if (rate > 0) s.audio = bilinear::mfcc_at(mono, rate, times);
-      if (speech.empty() && rate > 0) speech = std::move(mono), speech_rate = rate, speech_name = fs::path(t.spec.audio).filename().string();
-    }
-    seqs.push_back(std::move(s));
-  }
+  auto configured = training::configure(*face_model, tracked, [&] { cbar.tick(); });
   cbar.finish();
-  bilinear::AlignOptions ao;
-  ao.reference = reference;
-  auto table = bilinear::align_sequences(seqs, ao);
-  if (!table) {
-    fmt::print(stderr, "moodflow: {}\n", table.status().message());
+  if (!configured) {
+    fmt::print(stderr, "moodflow: {}\n", configured.status().message());
     return 1;
   }
-  auto model = bilinear::BilinearModel::fit(table->table, bo);
-  if (!model) {
-    fmt::print(stderr, "moodflow: {}\n", model.status().message());
+  auto fitted = training::fit_bilinear(tracked, *configured, {}, reference, bo);
+  if (!fitted) {
+    fmt::print(stderr, "moodflow: {}\n", fitted.status().message());
     return 1;
   }
+  const bilinear::BilinearModel* model = &fitted->model;
+  const bilinear::AlignedTable* table = &fitted->table;
   if (Status st = model->save(bundle); !st.is_ok()) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
@@ -305,34 +217,28 @@ int cmd_train(const std::string& file, const std::string& bundle) {
 
   // 4. Keyshapes and keymorphs.
   t0 = std::chrono::steady_clock::now();
-  std::vector<retarget::KeyshapeSet> sets;
-  Progress kbar("[4/5] keyshapes", tracked.size());
+  std::vector<std::string> stems;
+  for (const ClipSpec& c : clips) stems.push_back(fs::path(c.video).stem().string());
+  auto selected = training::select_keyshapes(tracked, *configured, {}, stems, ko);
+  if (!selected) {
+    fmt::print(stderr, "moodflow: {}\n", selected.status().message());
+    return 1;
+  }
+  std::vector<retarget::KeyshapeSet>& sets = *selected;
+  Progress kbar("[4/5] keyshape images", tracked.size());
   for (std::size_t c = 0; c < tracked.size(); ++c) {
-    Eigen::MatrixXd rows(static_cast<Eigen::Index>(shapes[c].size()), face_model->shape_pca().dims());
-    std::vector<retarget::FrameRef> refs;
-    for (std::size_t i = 0; i < shapes[c].size(); ++i) {
-      rows.row(static_cast<Eigen::Index>(i)) = shapes[c][i].transpose();
-      refs.push_back({fs::path(tracked[c].spec.video).stem().string(), static_cast<int>(i)});
-    }
-    auto ks = retarget::select_keyshapes(tracked[c].spec.expression, rows, refs, ko);
-    if (!ks) {
-      kbar.finish();
-      fmt::print(stderr, "moodflow: {}\n", ks.status().message());
-      return 1;
-    }
     std::vector<retarget::KeyshapeFrame> kf;
-    for (const auto& k : ks->keyshapes) {
+    for (const auto& k : sets[c].keyshapes) {
       retarget::KeyshapeFrame f{as_mat(tracked[c].frames[static_cast<std::size_t>(k.frame)].get<VideoFrame>()).clone(), {}};
       const face::Points2& p = tracked[c].points[static_cast<std::size_t>(k.frame)];
       for (int j = 0; j < kLandmarks; ++j) f.points.emplace_back(static_cast<float>(p(j, 0)), static_cast<float>(p(j, 1)));
       kf.push_back(std::move(f));
     }
-    if (Status st = retarget::write_keyshape_images(bundle, *ks, kf); !st.is_ok()) {
+    if (Status st = retarget::write_keyshape_images(bundle, sets[c], kf); !st.is_ok()) {
       kbar.finish();
       fmt::print(stderr, "moodflow: {}\n", st.message());
       return 1;
     }
-    sets.push_back(std::move(*ks));
     kbar.tick();
   }
   kbar.finish();
@@ -404,8 +310,8 @@ int cmd_train(const std::string& file, const std::string& bundle) {
   ri.performer = doc["performer"].value_or(std::string());
   ri.steps = std::move(steps);
   for (std::size_t c = 0; c < tracked.size(); ++c) {
-    const Tracked& t = tracked[c];
-    ReportClip rc{t.spec.expression, t.spec.video, t.decoded, static_cast<int>(t.frames.size()), {}, seqs[c].y, t.times};
+    const training::TrackedClip& t = tracked[c];
+    ReportClip rc{t.expression, clips[c].video, t.decoded, static_cast<int>(t.frames.size()), {}, configured->y[c], t.times};
     const std::size_t n = t.frames.size();
     for (std::size_t i : {std::size_t{0}, n / 2, n - 1}) {
       if (!rc.samples.empty() && static_cast<std::size_t>(rc.samples.back().index) == i) continue;
@@ -414,14 +320,19 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     ri.clips.push_back(std::move(rc));
   }
   ri.face = &*face_model;
-  ri.bilinear = &*model;
-  ri.aligned = &*table;
+  ri.bilinear = model;
+  ri.aligned = table;
   ri.keyshapes = &sets;
   ri.motion = hdb ? &*hdb : nullptr;
   ri.motion_clips = &hclips;
-  ri.speech = std::move(speech);
-  ri.speech_rate = speech_rate;
-  ri.speech_name = speech_name;
+  // The first clip's speech, for the report's pitch plot when there is no head-motion speech (moved: training is done).
+  for (std::size_t c = 0; c < tracked.size(); ++c) {
+    if (tracked[c].audio.rate <= 0) continue;
+    ri.speech = std::move(tracked[c].audio.samples);
+    ri.speech_rate = tracked[c].audio.rate;
+    ri.speech_name = fs::path(clips[c].audio).filename().string();
+    break;
+  }
   Result<std::string> report = internal_error("not written");
   try {
     report = write_report(ri);

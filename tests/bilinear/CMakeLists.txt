@@ -7,5 +7,5 @@ gtest_discover_tests(bilinear_math_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS 
 add_executable(expression_tests expression_test.cpp)
 target_include_directories(expression_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/nodes)
 target_compile_definitions(expression_tests PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(expression_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
+target_link_libraries(expression_tests PRIVATE moodflow_training moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
 gtest_discover_tests(expression_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS bilinear)

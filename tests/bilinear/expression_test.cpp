@@ -11,6 +11,7 @@
 
 #include "common/data.hpp"
 #include "expression_data.hpp"
+#include "moodflow/testing/harness.hpp"
 #include "moodflow/types/expression.hpp"
 #include <opencv2/core.hpp>
 

@@ -7,5 +7,5 @@ gtest_discover_tests(retarget_math_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS 
 add_executable(retarget_tests retarget_test.cpp)
 target_include_directories(retarget_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/nodes)
 target_compile_definitions(retarget_tests PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MOODFLOW_BINARY="$<TARGET_FILE:moodflow>")
-target_link_libraries(retarget_tests PRIVATE moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
+target_link_libraries(retarget_tests PRIVATE moodflow_training moodflow_nodes moodflow_engine GTest::gtest_main fmt::fmt)
 gtest_discover_tests(retarget_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS retarget)

@@ -18,32 +18,21 @@ struct Performer {
   std::vector<std::vector<Eigen::VectorXd>> shapes;  // per clip, per tracked frame: aligned shape (model frame)
 };
 
+// The performer as `moodflow train` builds it (training_pipeline's steps), from each clip's training frames:
+// keyshapes per expression (FrameRef::clip is the expression) and the suggested keymorphs.
 inline Performer build(std::vector<Clip>& clips) {
   auto t = train(clips, "neutral");
   if (!t) std::fprintf(stderr, "training failed: %s\n", t.status().message().c_str());
-  Performer p{std::move(*t), {}, {}, {}};
-  face::PerformerModel::Workspace ws;
-  face::FaceConfiguration cfg;
-  for (const Clip& c : clips) {
-    std::vector<Eigen::VectorXd> shapes;
-    Eigen::MatrixXd train_rows(0, 136);
-    std::vector<retarget::FrameRef> refs;
-    for (std::size_t i = 0; i < c.frames.size(); ++i) {
-      (void)p.t.face.configure_shape(c.frames[i].points, ws, cfg);
-      shapes.push_back(ws.x);
-      if (c.frames[i].train) {
-        train_rows.conservativeResize(train_rows.rows() + 1, Eigen::NoChange);
-        train_rows.row(train_rows.rows() - 1) = ws.x.transpose();
-        refs.push_back({c.expression, static_cast<int>(i)});
-      }
-    }
-    auto ks = retarget::select_keyshapes(c.expression, train_rows, refs);
-    p.keyshapes.push_back(std::move(*ks));
-    p.shapes.push_back(std::move(shapes));
-  }
-  auto km = retarget::suggest_keymorphs(p.keyshapes, "neutral");
-  p.keymorphs = std::move(*km);
-  return p;
+  std::vector<training::TrackedClip> tracked;
+  std::vector<std::string> names;
+  for (const Clip& c : clips) tracked.push_back(c.tracked), names.push_back(c.expression);
+  training::Configured configured;
+  configured.shapes = t->shapes;
+  auto ks = training::select_keyshapes(tracked, configured, training_frames(clips), names);
+  if (!ks) std::fprintf(stderr, "keyshapes failed: %s\n", ks.status().message().c_str());
+  auto km = retarget::suggest_keymorphs(*ks, "neutral");
+  std::vector<std::vector<Eigen::VectorXd>> shapes = t->shapes;
+  return Performer{std::move(*t), std::move(*ks), std::move(*km), std::move(shapes)};
 }
 
 inline std::vector<Clip> crema3() {

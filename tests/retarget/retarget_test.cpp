@@ -12,7 +12,7 @@
 
 #include "common/data.hpp"
 #include "retarget_data.hpp"
-#include "common/data.hpp"
+#include "moodflow/testing/harness.hpp"
 #include "moodflow/types/rig.hpp"
 #include "retarget/model/contact_sheet.hpp"
 #include "retarget/model/keyshapes.hpp"
