@@ -22,11 +22,20 @@ Status write_file_atomically(const std::string& path, std::string_view bytes, co
     if (!out) return io_error(prefix + "cannot open '" + tmp + "' for writing");
     out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();
-    if (!out) return io_error(prefix + "write failed");
+    if (!out) {
+      out.close();
+      std::error_code ignored;
+      std::filesystem::remove(tmp, ignored);  // no half-written file left behind
+      return io_error(prefix + "write failed (disk full?)");
+    }
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) return io_error(prefix + "cannot rename '" + tmp + "': " + ec.message());
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    return io_error(prefix + "cannot rename '" + tmp + "': " + ec.message());
+  }
   return Status::ok();
 }
 

@@ -40,6 +40,7 @@ class PitchTrackerNode final : public Node {
     o_.voiced_unvoiced_cost = ctx.param(kVuv);
     o_.lag_frames = static_cast<int>(ctx.param(kLag));
     if (o_.ceiling <= o_.floor) return invalid_argument("ceiling must be above floor");
+    id_ = ctx.node_id();
     return Status::ok();
   }
 
@@ -52,18 +53,38 @@ class PitchTrackerNode final : public Node {
       tracker_.emplace(std::move(*t));
       rate_ = a->sample_rate;
       origin_ = ctx.timestamp() - ts::from_seconds(static_cast<double>(a->first_sample) / rate_);
+      next_sample_ = a->first_sample;
     } else if (a->sample_rate != rate_) {
       return invalid_argument(fmt::format("audio at {:.3f} s has sample rate {} Hz, the stream started at {} Hz",
                                           ts::to_seconds(ctx.timestamp()), a->sample_rate, rate_));
     }
+    out_.clear();
+    if (a->first_sample != next_sample_) {
+      const std::int64_t gap = a->first_sample - next_sample_;
+      if (gap < 0 || gap > 60 * static_cast<std::int64_t>(rate_)) {
+        return invalid_argument(fmt::format("{}: audio at {:.3f} s starts at sample {}, the last block ended at {}: not one stream", id_,
+                                            ts::to_seconds(ctx.timestamp()), a->first_sample, next_sample_));
+      }
+      // Samples lost on the way (a device's input overflow): silence in their place keeps every pitch frame at its
+      // time on the stream's clock.
+      if (gaps_++ == 0)
+        std::fprintf(stderr, "%s: %lld samples (%.3f s) missing before %.3f s: analysed as silence (counting further gaps)\n", id_.c_str(),
+                     static_cast<long long>(gap), static_cast<double>(gap) / rate_, ts::to_seconds(ctx.timestamp()));
+      mono_.assign(static_cast<std::size_t>(gap), 0.0f);
+      tracker_->push(mono_.data(), mono_.size(), out_);
+    }
     const std::int64_t frames = a->frames();
+    next_sample_ = a->first_sample + frames;
     mono_.resize(static_cast<std::size_t>(frames));
     for (std::int64_t i = 0; i < frames; ++i) {
       float s = 0;
       for (int c = 0; c < a->channels; ++c) s += a->samples[static_cast<std::size_t>(i * a->channels + c)];
+      if (!std::isfinite(s)) {
+        return invalid_argument(fmt::format("{}: a non-finite audio sample (NaN or inf) at {:.3f} s", id_,
+                                            ts::to_seconds(ctx.timestamp()) + static_cast<double>(i) / rate_));
+      }
       mono_[static_cast<std::size_t>(i)] = s / static_cast<float>(a->channels);
     }
-    out_.clear();
     tracker_->push(mono_.data(), mono_.size(), out_);
     publish(ctx);
     return Status::ok();
@@ -94,6 +115,9 @@ class PitchTrackerNode final : public Node {
   headmotion::PitchOptions o_;
   std::optional<headmotion::PitchTracker> tracker_;
   int rate_ = 0;
+  std::string id_;
+  std::int64_t next_sample_ = 0;  // the sample index the next block should start at
+  int gaps_ = 0;                  // gaps in the sample indices (filled with silence)
   Timestamp origin_ = 0;
   std::int64_t frame_ = 0;
   std::vector<float> mono_;

@@ -43,6 +43,7 @@ class MediaFile final : public Node {
     mono_ = ctx.param(kMono);
     auto r = media::AvReader::open(ctx.param(kPath), o);
     if (!r) return r.status();
+    id_ = ctx.node_id();
     reader_ = std::move(*r);
     return Status::ok();
   }
@@ -73,6 +74,8 @@ class MediaFile final : public Node {
         break;
       }
       case media::AvReader::Kind::kEnd:
+        if (const std::string note = reader_->truncation_note(); !note.empty())
+          std::fprintf(stderr, "%s: warning: %s\n", id_.c_str(), note.c_str());
         if (audio_started_) chunker_.emit(ctx, kAudio, audio_pool_, true);
         return Status::end_of_stream();
     }
@@ -88,6 +91,7 @@ class MediaFile final : public Node {
   std::vector<float> samples_;
   io::BlockChunker chunker_;
   PacketPool<VideoFrame> frame_pool_;
+  std::string id_;
   PacketPool<AudioBlock> audio_pool_;
 };
 

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "common/frame_mat.hpp"
@@ -61,7 +62,16 @@ class Recorder final : public Node {
 
   Status close() override {
     Status st = flush();
-    if (writer_.isOpened()) writer_.release();
+    if (writer_.isOpened()) {
+      writer_.release();
+      // OpenCV's writer reports no write errors (disk full): the finished video must open and hold the frames the
+      // timeline lists.
+      const std::string path = dir_ + (mjpeg_ ? "/video.avi" : "/video.mkv");
+      cv::VideoCapture check(path, cv::CAP_FFMPEG);
+      const double n = check.isOpened() ? check.get(cv::CAP_PROP_FRAME_COUNT) : 0;
+      if (st.is_ok() && (!check.isOpened() || (n > 0 && n < 0.9 * static_cast<double>(video_frames_))))
+        st = io_error(fmt::format("{}: write failed: the file holds {:.0f} of the {} frames recorded (disk full?)", path, n, video_frames_));
+    }
     if (wav_) {
       Status w = wav_->close();
       if (st.is_ok()) st = w;
@@ -75,7 +85,8 @@ class Recorder final : public Node {
 
  private:
   Status write_video(const VideoFrame& f) {
-    const cv::Mat m = as_mat(f);
+    cv::Mat m = as_mat(f);
+    if (f.format == PixelFormat::kRgb8) cv::cvtColor(m, bgr_, cv::COLOR_RGB2BGR), m = bgr_;  // the file holds BGR, as OpenCV writes
     if (!writer_.isOpened()) {
       const std::string path = dir_ + (mjpeg_ ? "/video.avi" : "/video.mkv");
       const int fourcc = mjpeg_ ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G') : cv::VideoWriter::fourcc('F', 'F', 'V', '1');
@@ -123,6 +134,7 @@ class Recorder final : public Node {
   double fps_ = 30;
   std::FILE* timeline_ = nullptr;
   cv::VideoWriter writer_;
+  cv::Mat bgr_;  // an RGB frame converted for the writer
   cv::Size size_;
   PixelFormat format_ = PixelFormat::kBgr8;
   std::unique_ptr<media::WavWriter> wav_;

@@ -30,6 +30,7 @@ class Recording final : public Node {
     std::string line;
     int lineno = 0;
     bool header = false;
+    long long last_video = -1, last_audio = -1, audio_total = 0;
     while (std::getline(f, line)) {
       ++lineno;
       if (line.empty() || line[0] == '#') continue;
@@ -51,6 +52,17 @@ class Recording final : public Node {
         return data_loss(fmt::format("{}:{}: malformed row '{}'", tl, lineno, line));
       }
       r.video = stream == "video";
+      // Each stream's timestamps increase; a video row is one frame, an audio row a block of at most 2^24 samples.
+      long long& last = r.video ? last_video : last_audio;
+      if (r.index < 0 || r.ts < 0 || r.ts > (1LL << 55) || r.ts <= last) {
+        return data_loss(fmt::format("{}:{}: {} row with index {} at {} µs: the stream's timestamps must increase from 0", tl, lineno, stream,
+                                     r.index, r.ts));
+      }
+      if (r.video ? r.frames != 1 : (r.frames < 1 || r.frames > (1LL << 24))) {
+        return data_loss(fmt::format("{}:{}: {} row with {} frames (video rows have 1, audio rows 1 to 2^24)", tl, lineno, stream, r.frames));
+      }
+      last = r.ts;
+      if (!r.video) audio_total += r.frames;
       rows_.push_back(r);
     }
     bool any_video = false, any_audio = false;
@@ -68,6 +80,9 @@ class Recording final : public Node {
       auto a = media::AudioReader::open(dir_ + "/audio.wav");
       if (!a) return a.status();
       audio_ = std::move(*a);
+      if (audio_total > audio_->frames()) {
+        return data_loss(fmt::format("{}: lists {} audio samples, audio.wav holds {}", tl, audio_total, audio_->frames()));
+      }
     }
     return Status::ok();
   }

@@ -36,6 +36,7 @@ class VideoFile final : public Node {
     start_ = ts::from_seconds(ctx.param(kStart));
     stop_ = ctx.param(kStop) > 0 ? ts::from_seconds(ctx.param(kStop)) : ts::kMax;
     loop_ = ctx.param(kLoop);
+    id_ = ctx.node_id();
     duration_ = ctx.param(kDuration) > 0 ? ts::from_seconds(ctx.param(kDuration)) : ts::kMax;
     size_ = cv::Size(static_cast<int>(ctx.param(kWidth)), static_cast<int>(ctx.param(kHeight)));
     const auto& c = ctx.param(kColor);
@@ -96,6 +97,10 @@ class VideoFile final : public Node {
     std::int64_t first = 0;
     auto k = reader_->next(f, pts, scratch_, first, ats);
     if (!k) return k.status();
+    if (*k == media::AvReader::Kind::kEnd && !warned_truncation_) {
+      warned_truncation_ = true;  // once, not once per loop
+      if (const std::string note = reader_->truncation_note(); !note.empty()) std::fprintf(stderr, "%s: warning: %s\n", id_.c_str(), note.c_str());
+    }
     return *k == media::AvReader::Kind::kVideo;
   }
   Status reopen() {
@@ -144,6 +149,8 @@ class VideoFile final : public Node {
   PixelFormat format_ = PixelFormat::kBgr8;
   bool opencv_ = false;
   std::unique_ptr<media::AvReader> reader_;
+  std::string id_;
+  bool warned_truncation_ = false;
   std::vector<float> scratch_;
   cv::VideoCapture cap_;
   cv::Mat mat_, resized_, converted_;

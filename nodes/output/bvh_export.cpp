@@ -42,6 +42,8 @@ class BvhExport final : public Node {
       if (pending_.size() == 1) t_second_ = ctx.timestamp();
       pending_.push_back(ok ? *p : HeadPose{});
       if (ok && !have_) last_ = *p, have_ = true;
+      // No valid pose for a long while: the leading frames get the rest pose, and the file starts now.
+      if (!have_ && pending_.size() >= kMaxPending) last_ = HeadPose{true, 0, 0, 0, 0, 0, 0}, have_ = true;
       if (!have_ || pending_.size() < 2) return Status::ok();
       return write_pending();
     }
@@ -69,8 +71,12 @@ class BvhExport final : public Node {
   }
 
   Status write_pending() {
-    const double dt = fps_ > 0 ? 1.0 / fps_ : pending_.size() >= 2 ? ts::to_seconds(t_second_ - t_first_) : 1.0 / 30.0;
-    write_header(dt > 0 ? dt : 1.0 / 30.0);
+    double dt = fps_ > 0 ? 1.0 / fps_ : pending_.size() >= 2 ? ts::to_seconds(t_second_ - t_first_) : 1.0 / 30.0;
+    if (fps_ <= 0 && (dt < 1.0 / 240 || dt > 1.0)) {  // two poses with (nearly) the same time stamp, or far apart
+      std::fprintf(stderr, "%s: the first two poses are %.6f s apart; writing 30 fps (set 'fps' to choose)\n", path_.c_str(), dt);
+      dt = 1.0 / 30.0;
+    }
+    write_header(dt);
     HeadPose fill;
     for (const HeadPose& q : pending_)
       if (q.valid) {
@@ -120,6 +126,7 @@ class BvhExport final : public Node {
   Timestamp t_first_ = 0, t_second_ = 0;
   HeadPose last_;
   std::vector<HeadPose> pending_;
+  static constexpr std::size_t kMaxPending = 300;  // poses held back at most while none is valid (10 s at 30 fps)
 };
 
 MOODFLOW_REGISTER_NODE(bvh_export, BvhExport);

@@ -2,7 +2,7 @@
 // success, head pose, the 68 landmarks), then — for each optional input connected — the expression estimate (label,
 // confidence, α per expression, e), the rig channels by name, and the synthesised head pose. Other streams are
 // joined to each face frame by nearest timestamp. The header is written once every connected stream has shown its
-// names (or after 300 rows); rows are flushed every 30 rows and at close, so the file is valid up to the last
+// names (the expression's with its first valid estimate; or after 300 rows); rows are flushed every 30 rows and at close, so the file is valid up to the last
 // processed frame after an error or Ctrl-C. Missing values are empty fields; a non-finite value is never written.
 #include <fmt/format.h>
 
@@ -44,7 +44,8 @@ class CsvWriter final : public Node {
     const ExpressionEstimate* e = ctx.get(kExpr);
     const RigFrame* r = ctx.get(kRig);
     const HeadPose* h = ctx.get(kHead);
-    if (e != nullptr && e->names && expr_names_.empty()) {
+    // The expression columns come from the first valid estimate (an invalid one, e.g. no face yet, has no e).
+    if (e != nullptr && e->valid && e->names && expr_names_.empty()) {
       expr_names_ = *e->names;
       e_dims_ = e->e.size();
     }

@@ -41,7 +41,16 @@ class GltfExport final : public Node {
     }
     if (r->values.size() != track_.channels.size())
       return invalid_argument(fmt::format("{}: frame {} has {} channels, the first had {}", id_, r->frame_index, r->values.size(), track_.channels.size()));
-    track_.times.push_back(static_cast<float>(ts::to_seconds(ctx.timestamp() - t0_)));
+    // glTF keyframe times are floats: a frame that is not later than the last one at float precision (timestamps
+    // 1 µs apart, a file's repeated time stamp, after ~16 s) cannot be a keyframe of its own and is left out.
+    const auto t = static_cast<float>(ts::to_seconds(ctx.timestamp() - t0_));
+    if (!track_.times.empty() && !(t > track_.times.back())) {
+      if (merged_++ == 0)
+        std::fprintf(stderr, "%s: frame %lld at %.6f s is not after the last keyframe in float time; left out (counting)\n", id_.c_str(),
+                     static_cast<long long>(r->frame_index), ts::to_seconds(ctx.timestamp()));
+      return Status::ok();
+    }
+    track_.times.push_back(t);
     for (float v : r->values) track_.weights.push_back(std::isfinite(v) ? v : 0.0f);
     if (with_pose_) {
       const HeadPose* p = ctx.get(kPose);
@@ -65,6 +74,7 @@ class GltfExport final : public Node {
       std::fprintf(stderr, "%s: no morph target of %s takes %zu channels: %s\n", id_.c_str(), rig_.empty() ? "the reference head" : rig_.c_str(),
                    s->unmatched_channels.size(), list.c_str());
     }
+    if (merged_ > 1) std::fprintf(stderr, "%s: %d frames left out (not after the last keyframe in float time)\n", id_.c_str(), merged_);
     if (with_pose_ && s->head_node.empty()) std::fprintf(stderr, "%s: %s has no head node: head rotation not written\n", id_.c_str(), rig_.c_str());
     return Status::ok();
   }
@@ -73,6 +83,7 @@ class GltfExport final : public Node {
   std::string path_, rig_, id_;
   bool with_pose_ = false;
   Timestamp t0_ = 0;
+  int merged_ = 0;  // frames left out: not later than the last keyframe at float precision
   output::AnimationTrack track_;
   std::array<float, 4> last_{0, 0, 0, 1};
 };

@@ -227,6 +227,7 @@ class Preview final : public Node {
     if (in_w > 0) {
       cv::Mat src = as_mat(*f);
       if (f->format == PixelFormat::kGray8) cv::cvtColor(src, gray_, cv::COLOR_GRAY2BGR), src = gray_;
+      if (f->format == PixelFormat::kRgb8) cv::cvtColor(src, gray_, cv::COLOR_RGB2BGR), src = gray_;
       cv::Mat roi = canvas_(cv::Rect(0, 0, in_w, h_));
       cv::resize(src, roi, roi.size(), 0, 0, cv::INTER_AREA);
       if (o != nullptr && o->success) {

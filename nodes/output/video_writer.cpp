@@ -2,11 +2,16 @@
 // and browser plays; MPEG-4 Part 2 when this FFmpeg has no H.264 encoder, said once on stderr), FFV1 (lossless) in
 // .mkv, MJPEG in .avi. The file's size is the first frame's; a frame of another size is an error naming the node and
 // the timestamp. Timing: `timestamps` (default) keeps each frame at its time on a constant-rate timeline (a gap
-// repeats the last frame, a frame early for its slot is dropped; both counted), `frames` writes one per frame.
-// The container is finalised at close, also after an error or Ctrl-C.
+// repeats the last frame — up to 10 s; a longer jump is reported and the timeline goes on from there — a frame early
+// for its slot is dropped; both counted), `frames` writes one per frame. The container is finalised at close, also
+// after an error or Ctrl-C; since OpenCV's writer reports no write errors, the path is tried for writing at open and
+// the finished file is checked at close (it must open and hold at least 90% of the frames written), else an error
+// naming the file.
 #include <fmt/format.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -33,6 +38,23 @@ class VideoWriter final : public Node {
     codec_ = ctx.param(kCodec);
     const std::string ext = path_.size() >= 4 ? path_.substr(path_.size() - 4) : "";
     if (codec_ == "auto") codec_ = ext == ".mkv" ? "ffv1" : ext == ".avi" ? "mjpeg" : "h264";
+    // OpenCV's writer reports no write errors: find a path that cannot be written (read-only, /dev/full) now, by
+    // writing a byte, and check the finished file at close.
+    {
+      // A device (/dev/full) is tried itself; a file beside it, so that an existing file is left as it is.
+      std::error_code ec;
+      const bool device = std::filesystem::exists(path_, ec) && !std::filesystem::is_regular_file(path_, ec);
+      const std::string probe_path = device ? path_ : path_ + ".probe";
+      bool ok = false;
+      {
+        std::ofstream probe(probe_path, std::ios::binary | std::ios::app);
+        probe.put('\0');
+        probe.flush();
+        ok = static_cast<bool>(probe);
+      }
+      if (!device) std::filesystem::remove(probe_path, ec);
+      if (!ok) return io_error(fmt::format("{}: {}: cannot write (read-only, or disk full?)", id_, path_));
+    }
     return Status::ok();
   }
 
@@ -41,6 +63,7 @@ class VideoWriter final : public Node {
     if (f == nullptr) return Status::ok();
     cv::Mat m = as_mat(*f);
     if (f->format == PixelFormat::kGray8) cv::cvtColor(m, bgr_, cv::COLOR_GRAY2BGR), m = bgr_;
+    if (f->format == PixelFormat::kRgb8) cv::cvtColor(m, bgr_, cv::COLOR_RGB2BGR), m = bgr_;  // OpenCV writes BGR
     if (!writer_.isOpened()) {
       // The first frame waits for the second when the rate comes from the stream.
       if (fps_ <= 0 && first_.empty()) {
@@ -48,7 +71,7 @@ class VideoWriter final : public Node {
         t0_ = ctx.timestamp();
         return Status::ok();
       }
-      if (fps_ <= 0) fps_ = rate_from(ctx.timestamp() - t0_);
+      if (fps_ <= 0) fps_ = rate_from(ctx.timestamp() - t0_, id_);
       if (first_.empty()) t0_ = ctx.timestamp();
       if (Status s = start(first_.empty() ? m.size() : first_.size()); !s.is_ok()) return s;
       if (!first_.empty()) {
@@ -68,7 +91,16 @@ class VideoWriter final : public Node {
       ++dropped_;
       return Status::ok();
     }
-    while (written_ < slot) writer_.write(last_), ++written_, ++repeated_;
+    if (slot - written_ > static_cast<long long>(kMaxGapS * fps_)) {
+      // A jump in the timestamps (a file's broken time stamps, a long pause): not kMaxGapS of frozen frames;
+      // the timeline goes on from here.
+      std::fprintf(stderr, "%s: %s: a gap of %.1f s before %.3f s is not filled (more than %.0f s); the video goes on from there\n", id_.c_str(),
+                   path_.c_str(), static_cast<double>(slot - written_) / fps_, ts::to_seconds(ctx.timestamp()), kMaxGapS);
+      t0_ += ts::from_seconds(static_cast<double>(slot - written_) / fps_);
+      ++skipped_gaps_;
+    } else {
+      while (written_ < slot) writer_.write(last_), ++written_, ++repeated_;
+    }
     writer_.write(m), ++written_;
     m.copyTo(last_);
     return Status::ok();
@@ -79,23 +111,39 @@ class VideoWriter final : public Node {
       if (fps_ <= 0) fps_ = 30;
       if (start(first_.size()).is_ok()) writer_.write(first_), ++written_;
     }
-    if (writer_.isOpened()) writer_.release();
+    if (!writer_.isOpened()) return Status::ok();
+    writer_.release();
     if (repeated_ + dropped_ > 0)
       std::fprintf(stderr, "%s: %s: %lld frames written (%lld repeated for gaps, %lld dropped as early)\n", id_.c_str(), path_.c_str(), written_,
                    repeated_, dropped_);
-    return Status::ok();
+    return verify();
   }
 
  private:
   // A frame interval as a rate, snapped to the nearest common one (29.97 = 30000/1001) within 3%: containers with
   // millisecond timestamps (FLV) give 33 or 34 ms for 30 fps, and a rate off by 1-2% would repeat a frame every
   // 50-100 on the timestamp timeline.
-  static double rate_from(Timestamp dt) {
-    const double r = dt > 0 ? 1.0 / ts::to_seconds(dt) : 30.0;
+  static double rate_from(Timestamp dt, const std::string& id) {
+    double r = dt > 0 ? 1.0 / ts::to_seconds(dt) : 30.0;
+    if (r < 1 || r > 240) {  // two frames with (nearly) the same time stamp, or far apart: not a frame rate
+      std::fprintf(stderr, "%s: the first two frames are %.6f s apart; writing 30 fps (set 'fps' to choose)\n", id.c_str(), ts::to_seconds(dt));
+      r = 30.0;
+    }
     double best = r, err = 0.03;
     for (double c : {24000.0 / 1001, 24.0, 25.0, 30000.0 / 1001, 30.0, 50.0, 60000.0 / 1001, 60.0})
       if (std::abs(r - c) / c < err) best = c, err = std::abs(r - c) / c;
     return best;
+  }
+
+  // The finished file must open as a video and hold (nearly) every frame written: OpenCV's writer does not report
+  // a failed write (disk full, a file size limit), FFmpeg only leaves a file that does not open or ends early.
+  Status verify() const {
+    cv::VideoCapture check(path_, cv::CAP_FFMPEG);
+    if (!check.isOpened()) return io_error(fmt::format("{}: {}: write failed: the finished file does not open as a video (disk full?)", id_, path_));
+    const double n = check.get(cv::CAP_PROP_FRAME_COUNT);
+    if (n > 0 && n < 0.9 * static_cast<double>(written_))
+      return io_error(fmt::format("{}: {}: write failed: the file holds {:.0f} of {} frames (disk full?)", id_, path_, n, written_));
+    return Status::ok();
   }
 
   Status size_error(const VideoFrame& f, const cv::Mat& m, Timestamp t) const {
@@ -127,7 +175,8 @@ class VideoWriter final : public Node {
   cv::Size size_;
   cv::Mat bgr_, last_, first_;
   Timestamp t0_ = 0;
-  long long written_ = 0, repeated_ = 0, dropped_ = 0;
+  long long written_ = 0, repeated_ = 0, dropped_ = 0, skipped_gaps_ = 0;
+  static constexpr double kMaxGapS = 10.0;  // longer gaps in the timestamps are not filled with repeats
 };
 
 MOODFLOW_REGISTER_NODE(video_writer, VideoWriter);

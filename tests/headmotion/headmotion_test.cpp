@@ -174,7 +174,9 @@ TEST(HeadMotion, StreamingDecoderAgainstOfflineViterbi) {
     std::printf("  lag %d: path cost +%.3f%% over Viterbi, agreement %.1f%% of %d segments, %d forced commits, mean commit lag %.2f segments\n",
                 lag, 100 * rel, 100.0 * same / total, total, forced, nlat ? lat / nlat : 0.0);
     EXPECT_GE(rel, -1e-9);  // Viterbi is optimal
-    if (lag == kDefaultDecoderLag) EXPECT_LE(rel, 0.005);
+    if (lag == kDefaultDecoderLag) {
+      EXPECT_LE(rel, 0.005);
+    }
   }
 }
 

@@ -144,7 +144,9 @@ TEST(VideoFile, StartStopAndLoop) {
     const auto& fr = lo[i].get<VideoFrame>();
     EXPECT_EQ(fr.restart, i % 36 == 0) << "frame " << i;
     EXPECT_EQ(fr.index, static_cast<std::int64_t>(i));
-    if (i >= 36) EXPECT_TRUE(fr.pixels == lo[i % 36].get<VideoFrame>().pixels) << "frame " << i;
+    if (i >= 36) {
+      EXPECT_TRUE(fr.pixels == lo[i % 36].get<VideoFrame>().pixels) << "frame " << i;
+    }
   }
   EXPECT_FALSE(lo[0].get<VideoFrame>().restart);
 }

@@ -1,5 +1,7 @@
 // AudioReader and mix_to_mono (see audio_reader.hpp), on libsndfile.
 #include <fmt/format.h>
+
+#include <cmath>
 #include <sndfile.h>
 
 #include <filesystem>
@@ -38,6 +40,13 @@ Result<std::int64_t> AudioReader::read(float* out, std::int64_t n) {
   if (got < 0 || (got < n && sf_error(f) != SF_ERR_NO_ERROR)) {
     return data_loss(fmt::format("{}: read error at t={:.3f} s: {}", path_, static_cast<double>(pos_) / rate_,
                                  sf_strerror(f)));
+  }
+  // A float file can hold NaN or inf; nothing downstream can use it (the pitch tracker's autocorrelation would
+  // spread it over a whole window): an error naming the file and the time.
+  for (sf_count_t i = 0; i < got * channels_; ++i) {
+    if (!std::isfinite(out[i])) {
+      return data_loss(fmt::format("{}: a non-finite sample (NaN or inf) at t={:.3f} s", path_, static_cast<double>(pos_ + i / channels_) / rate_));
+    }
   }
   pos_ += got;
   return static_cast<std::int64_t>(got);

@@ -41,7 +41,9 @@ struct AvReader::Impl {
   AVCodecContext* pending = nullptr;  // decoder that may have frames ready
   bool vdone = false, adone = false;
   std::int64_t audio_samples = 0;           // output sample frames so far
-  std::int64_t in_samples = 0;              // decoded (input-rate) sample frames so far
+  double in_time_us = 0;                    // duration of the audio decoded so far (µs, at each frame's own rate)
+  AVChannelLayout swr_layout{};             // what `swr` converts from (a stream may change it mid-file)
+  int swr_rate = 0, swr_format = -1;
   double clock_offset = 0, clock_checked = 0, clock_max = 0;
   double clock_lo = 1e300, clock_hi = -1e300;
   double ls_n = 0, ls_t = 0, ls_tt = 0, ls_o = 0, ls_to = 0;  // least-squares sums of offset over time
@@ -56,6 +58,7 @@ struct AvReader::Impl {
     av_freep(&scratch);
     sws_freeContext(sws);
     swr_free(&swr);
+    av_channel_layout_uninit(&swr_layout);
     av_frame_free(&frame);
     av_packet_free(&pkt);
     avcodec_free_context(&vdec);
@@ -120,19 +123,39 @@ struct AvReader::Impl {
   }
 
   Status convert_audio(std::vector<float>& out, std::int64_t& first, Timestamp& t) {
+    if (frame->sample_rate <= 0 || frame->ch_layout.nb_channels <= 0) {
+      return data_loss(fmt::format("{}: an audio frame without a sample rate or channels", path));
+    }
+    // A stream may change its channel layout, rate or sample format mid-file (concatenated MP3s, a stereo/mono
+    // switch): convert each frame with a converter set up for it, draining the previous one's buffered samples.
+    const bool changed = swr != nullptr && (av_channel_layout_compare(&swr_layout, &frame->ch_layout) != 0 || swr_rate != frame->sample_rate ||
+                                            swr_format != frame->format);
+    std::vector<float> drained;
+    if (changed) {
+      const int cap = swr_get_out_samples(swr, 0);
+      drained.resize(static_cast<std::size_t>(std::max(cap, 0)) * static_cast<std::size_t>(out_channels));
+      std::uint8_t* dst[1] = {reinterpret_cast<std::uint8_t*>(drained.data())};
+      const int n = cap > 0 ? swr_convert(swr, dst, cap, nullptr, 0) : 0;
+      drained.resize(static_cast<std::size_t>(std::max(n, 0)) * static_cast<std::size_t>(out_channels));
+      swr_free(&swr);
+    }
     if (swr == nullptr) {
       AVChannelLayout out_layout;
       av_channel_layout_default(&out_layout, out_channels);
-      const int err = swr_alloc_set_opts2(&swr, &out_layout, AV_SAMPLE_FMT_FLT, out_rate, &adec->ch_layout,
-                                          adec->sample_fmt, adec->sample_rate, 0, nullptr);
+      const int err = swr_alloc_set_opts2(&swr, &out_layout, AV_SAMPLE_FMT_FLT, out_rate, &frame->ch_layout,
+                                          static_cast<AVSampleFormat>(frame->format), frame->sample_rate, 0, nullptr);
       av_channel_layout_uninit(&out_layout);
       if (err < 0 || swr_init(swr) < 0) return internal_error(fmt::format("{}: cannot set up audio conversion", path));
+      av_channel_layout_uninit(&swr_layout);
+      if (av_channel_layout_copy(&swr_layout, &frame->ch_layout) < 0) return internal_error("out of memory");
+      swr_rate = frame->sample_rate;
+      swr_format = frame->format;
     }
     const Timestamp pts = now_us(frame->best_effort_timestamp, fmt->streams[astream]->time_base);
     if (audio_start == ts::kUnset) audio_start = pts == ts::kUnset ? 0 : pts;
     if (pts != ts::kUnset) {
       // Where this frame's first output sample sits by sample count (input-rate samples before it).
-      const double by_count = static_cast<double>(audio_start) + static_cast<double>(in_samples) * 1e6 / adec->sample_rate;
+      const double by_count = static_cast<double>(audio_start) + in_time_us;
       clock_offset = static_cast<double>(pts) - by_count;
       clock_checked = static_cast<double>(pts) * 1e-6;
       ls_n += 1;
@@ -146,17 +169,24 @@ struct AvReader::Impl {
         clock_hi = std::max(clock_hi, clock_offset);
       }
     }
-    in_samples += frame->nb_samples;
-    const int cap = swr_get_out_samples(swr, frame ? frame->nb_samples : 0);
-    out.resize(static_cast<std::size_t>(std::max(cap, 0)) * static_cast<std::size_t>(out_channels));
-    std::uint8_t* dst[1] = {reinterpret_cast<std::uint8_t*>(out.data())};
-    const int n = swr_convert(swr, dst, cap, frame ? const_cast<const std::uint8_t**>(frame->extended_data) : nullptr,
-                              frame ? frame->nb_samples : 0);
+    in_time_us += static_cast<double>(frame->nb_samples) * 1e6 / frame->sample_rate;
+    const int cap = swr_get_out_samples(swr, frame->nb_samples);
+    out.resize(drained.size() + static_cast<std::size_t>(std::max(cap, 0)) * static_cast<std::size_t>(out_channels));
+    std::copy(drained.begin(), drained.end(), out.begin());
+    std::uint8_t* dst[1] = {reinterpret_cast<std::uint8_t*>(out.data() + drained.size())};
+    const int n = swr_convert(swr, dst, cap, const_cast<const std::uint8_t**>(frame->extended_data), frame->nb_samples);
     if (n < 0) return data_loss(fmt::format("{}: audio conversion failed: {}", path, av_error(n)));
-    out.resize(static_cast<std::size_t>(n) * static_cast<std::size_t>(out_channels));
+    out.resize(drained.size() + static_cast<std::size_t>(n) * static_cast<std::size_t>(out_channels));
+    const int produced = static_cast<int>(out.size() / static_cast<std::size_t>(out_channels));
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      if (!std::isfinite(out[i])) {
+        return data_loss(fmt::format("{}: a non-finite audio sample (NaN or inf) at t={:.3f} s", path,
+                                     ts::to_seconds(audio_start) + static_cast<double>(audio_samples + static_cast<std::int64_t>(i) / out_channels) / out_rate));
+      }
+    }
     first = audio_samples;
     t = audio_start + static_cast<Timestamp>(std::llround(static_cast<double>(audio_samples) * 1e6 / out_rate));
-    audio_samples += n;
+    audio_samples += produced;
     return Status::ok();
   }
 };
@@ -168,6 +198,15 @@ double AvReader::audio_drift_ms_per_hour() const noexcept {
   const Impl& m = *impl_;
   const double den = m.ls_n * m.ls_tt - m.ls_t * m.ls_t;
   return den > 0 ? (m.ls_n * m.ls_to - m.ls_t * m.ls_o) / den / 1000.0 * 3600.0 : 0.0;  // µs/s -> ms/hour
+}
+std::string AvReader::truncation_note() const {
+  const Impl& m = *impl_;
+  const double total = m.info.duration_s;
+  double end = m.last_video == ts::kUnset ? 0.0 : ts::to_seconds(m.last_video);
+  if (m.audio_start != ts::kUnset && m.out_rate > 0)
+    end = std::max(end, ts::to_seconds(m.audio_start) + static_cast<double>(m.audio_samples) / m.out_rate);
+  if (total <= 0 || end >= total - std::max(0.5, 0.05 * total)) return {};
+  return fmt::format("{}: the streams end at t={:.3f} s, the container says {:.3f} s: the file may be truncated", m.path, end, total);
 }
 double AvReader::audio_clock_max_offset_us() const noexcept { return impl_->clock_max; }
 double AvReader::audio_clock_range_us() const noexcept {

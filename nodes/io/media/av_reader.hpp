@@ -54,6 +54,9 @@ class AvReader {
   // How far the offset wanders after the first audio frame (an encoder's priming frame may shift it
   // once): the measure of accumulated drift, in µs.
   double audio_clock_range_us() const noexcept;
+  // After kEnd: a warning when the streams ended well before the container's duration (a file cut short whose
+  // packets end cleanly, e.g. an MKV or MPEG-TS copied in part), naming the file and both times; else empty.
+  std::string truncation_note() const;
 
   // Decodes until the next video frame or audio chunk. kVideo: `frame` and `video_ts` are set.
   // kAudio: `audio` holds the chunk's samples (interleaved), `audio_first_sample` its first sample

@@ -259,17 +259,20 @@ std::vector<std::string> target_names(const tinygltf::Mesh& mesh) {
 
 // The head node of a loaded character: the VRM humanoid's head bone (0.x or 1.0), else a node named like a head.
 int find_head(const tinygltf::Model& m) {
+  const auto valid = [&](int n) { return n >= 0 && static_cast<std::size_t>(n) < m.nodes.size(); };  // a bone may name no node
   if (auto it = m.extensions.find("VRM"); it != m.extensions.end() && it->second.Has("humanoid")) {
     const auto& bones = it->second.Get("humanoid").Get("humanBones");
     for (std::size_t i = 0; i < bones.ArrayLen(); ++i) {
       const auto& b = bones.Get(static_cast<int>(i));
-      if (b.Has("bone") && b.Get("bone").IsString() && b.Get("bone").Get<std::string>() == "head" && b.Has("node") && b.Get("node").IsInt())
+      if (b.Has("bone") && b.Get("bone").IsString() && b.Get("bone").Get<std::string>() == "head" && b.Has("node") && b.Get("node").IsInt() &&
+          valid(b.Get("node").Get<int>()))
         return b.Get("node").Get<int>();
     }
   }
   if (auto it = m.extensions.find("VRMC_vrm"); it != m.extensions.end() && it->second.Has("humanoid")) {
     const auto& h = it->second.Get("humanoid").Get("humanBones");
-    if (h.Has("head") && h.Get("head").Has("node") && h.Get("head").Get("node").IsInt()) return h.Get("head").Get("node").Get<int>();
+    if (h.Has("head") && h.Get("head").Has("node") && h.Get("head").Get("node").IsInt() && valid(h.Get("head").Get("node").Get<int>()))
+      return h.Get("head").Get("node").Get<int>();
   }
   for (std::size_t i = 0; i < m.nodes.size(); ++i) {
     const std::string k = retarget::channel_key(m.nodes[i].name);
@@ -386,7 +389,7 @@ Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const st
   const bool bin = ends(out_path, ".glb") || ends(out_path, ".vrm");
   std::ostringstream os;
   if (!gltf.WriteGltfSceneToStream(&m, os, !bin, bin)) return io_error(out_path + ": cannot encode the glTF file");
-  if (Status st = write_file_atomically(out_path, os.str(), out_path); !st.is_ok()) return st;
+  if (Status st = write_file_atomically(out_path, os.str(), out_path + ": "); !st.is_ok()) return st;
   return sum;
 }
 

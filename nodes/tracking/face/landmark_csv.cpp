@@ -86,6 +86,7 @@ Result<LandmarkFile> read_landmark_csv(const std::string& path) {
   }
   int lineno = 1;
   std::int64_t prev_frame = -1;
+  double prev_ts = -1;
   while (std::getline(f, line)) {
     ++lineno;
     if (line.empty() || line == "\r") continue;
@@ -96,6 +97,7 @@ Result<LandmarkFile> read_landmark_csv(const std::string& path) {
     if (!parse(field(frame_col), v) || !std::isfinite(v)) {
       return data_loss(fmt::format("{}:{}: bad frame number '{}'", path, lineno, field(frame_col)));
     }
+    if (v < 0 || v > 1e12) return data_loss(fmt::format("{}:{}: frame number '{}' is out of range", path, lineno, field(frame_col)));
     r.frame = static_cast<std::int64_t>(v);
     if (r.frame <= prev_frame) return data_loss(fmt::format("{}:{}: frame {} does not follow frame {}", path, lineno, r.frame, prev_frame));
     prev_frame = r.frame;
@@ -103,6 +105,14 @@ Result<LandmarkFile> read_landmark_csv(const std::string& path) {
       if (!parse(field(ts_col), r.timestamp_s) || !std::isfinite(r.timestamp_s)) {
         return data_loss(fmt::format("{}:{}: bad timestamp '{}'", path, lineno, field(ts_col)));
       }
+      // Seconds from the start, increasing (each row is one frame), and within the media clock's range.
+      if (r.timestamp_s < 0 || r.timestamp_s > 1e9) {
+        return data_loss(fmt::format("{}:{}: timestamp '{}' is out of range (0 to 1e9 s)", path, lineno, field(ts_col)));
+      }
+      if (prev_ts >= 0 && std::llround(r.timestamp_s * 1e6) <= std::llround(prev_ts * 1e6)) {  // µs, as the stream carries them
+        return data_loss(fmt::format("{}:{}: timestamp {} s is not after the previous row's {} s", path, lineno, r.timestamp_s, prev_ts));
+      }
+      prev_ts = r.timestamp_s;
     }
     if (conf_col != SIZE_MAX && parse(field(conf_col), v) && std::isfinite(v)) r.confidence = static_cast<float>(std::clamp(v, 0.0, 1.0));
     r.success = true;
