@@ -30,6 +30,10 @@ void install_signal_handlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  // A file-size limit (ulimit -f) must be a write error that the sink reports, naming its file, with every other
+  // output finalised — not SIGXFSZ killing the process. Likewise a closed pipe.
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_IGN);
 }
 
 std::optional<std::vector<Override>> parse_overrides(const std::vector<std::string>& sets) {

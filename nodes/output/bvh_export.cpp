@@ -2,7 +2,9 @@
 // the rotation (degrees; channel order Yrotation Xrotation Zrotation, i.e. R = Ry(yaw)·Rx(pitch)·Rz(roll), with
 // Xrotation = pitch, Yrotation = yaw, Zrotation = roll exactly as the pose has them: the convention
 // `moodflow headmotion build` reads back), one frame per pose packet. Frame Time is the interval between the first two
-// poses (`fps` overrides it). A frame with no valid pose repeats the last one (BVH has no gaps). The header's frame
+// poses (`fps` overrides it; an interval outside 1/240-1 s, e.g. a repeated time stamp, gives 30 fps). A frame with
+// no valid pose repeats the last one (BVH has no gaps); leading ones the first valid pose, or after 300 frames
+// without one the rest pose. The header's frame
 // count is patched and the file flushed every 30 frames and at close, so it is a valid BVH up to the last frame
 // written after an error or Ctrl-C.
 #include <fmt/format.h>

@@ -2,8 +2,8 @@
 // success, head pose, the 68 landmarks), then — for each optional input connected — the expression estimate (label,
 // confidence, α per expression, e), the rig channels by name, and the synthesised head pose. Other streams are
 // joined to each face frame by nearest timestamp. The header is written once every connected stream has shown its
-// names (the expression's with its first valid estimate; or after 300 rows); rows are flushed every 30 rows and at close, so the file is valid up to the last
-// processed frame after an error or Ctrl-C. Missing values are empty fields; a non-finite value is never written.
+// names (the expression's with its first valid estimate, which also gives e's size; or after 300 rows); rows are
+// flushed every 30 rows and at close, so the file is valid up to the last processed frame after an error or Ctrl-C. Missing values are empty fields; a non-finite value is never written.
 #include <fmt/format.h>
 
 #include <cmath>

@@ -223,5 +223,50 @@ TEST(PitchTrackerNode, EmitsTheLibrarysFramesAtTheirTimes) {
   EXPECT_NE(st.message().find("6.000 s"), std::string::npos) << st.message();
 }
 
+// Samples lost on the way (a device's overflow: the next block's first_sample jumps) are analysed as silence, so
+// every pitch frame stays at its time on the stream's clock: the same frames as the library on the samples with
+// zeros in the gap. NaN in a block is an error naming the node and the time.
+TEST(PitchTrackerNode, LostSamplesAreSilenceOnTheStreamClock) {
+  const int rate = 16000;
+  std::vector<float> tone(2 * rate);
+  for (int i = 0; i < 2 * rate; ++i) tone[static_cast<std::size_t>(i)] = static_cast<float>(0.3 * std::sin(2 * std::numbers::pi * 150.0 * i / rate));
+  const int lost_from = 8000, lost_to = 12800;  // 300 ms never delivered
+  std::vector<float> with_gap = tone;
+  std::fill(with_gap.begin() + lost_from, with_gap.begin() + lost_to, 0.0f);
+  auto h = testing::NodeHarness::create("pitch_tracker", "");
+  ASSERT_TRUE(h);
+  ASSERT_TRUE((*h)->open().is_ok());
+  for (int b = 0; b < 2 * rate / 320; ++b) {
+    if (b * 320 >= lost_from && b * 320 < lost_to) continue;
+    AudioBlock a;
+    a.sample_rate = rate;
+    a.first_sample = b * 320;
+    a.samples.assign(tone.begin() + b * 320, tone.begin() + (b + 1) * 320);
+    (*h)->push("audio", Packet::make<AudioBlock>(ts::from_seconds(b * 320.0 / rate), std::move(a)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const auto out = (*h)->output("pitch");
+  auto t = PitchTracker::create(rate);
+  std::vector<PitchFrame> ref;
+  t->push(with_gap.data(), with_gap.size(), ref);
+  t->finish(ref);
+  ASSERT_EQ(out.size(), ref.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].timestamp(), ts::from_seconds(ref[i].time)) << i;
+    EXPECT_NEAR(out[i].get<PitchSample>().f0, ref[i].f0, 1e-3) << i;
+  }
+  auto h2 = testing::NodeHarness::create("pitch_tracker", "");
+  ASSERT_TRUE((*h2)->open().is_ok());
+  AudioBlock a;
+  a.sample_rate = rate;
+  a.samples.assign(tone.begin(), tone.begin() + 320);
+  a.samples[160] = std::nanf("");
+  (*h2)->push("audio", Packet::make<AudioBlock>(2'000'000, std::move(a)));
+  const Status st = (*h2)->run();
+  EXPECT_FALSE(st.is_ok());
+  EXPECT_NE(st.message().find("2.010 s"), std::string::npos) << st.message();
+}
+
 }  // namespace
 }  // namespace moodflow::headmotion

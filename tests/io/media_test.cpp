@@ -9,11 +9,13 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <unistd.h>
 
 #include "common/data.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/runtime.hpp"
 #include "moodflow/testing/harness.hpp"
+#include "media/audio_reader.hpp"
 #include "media/av_reader.hpp"
 #include "moodflow/types/media.hpp"
 
@@ -461,6 +463,135 @@ TEST(Recorder, FilesAreCompleteAfterCtrlC) {
   EXPECT_EQ(static_cast<long>(ffprobe_video_pts(dir / "video.mkv").size()), video_rows);
   const long wav_frames = std::atol(sh("soxi -s '" + (dir / "audio.wav").string() + "'").c_str());
   EXPECT_EQ(wav_frames, audio_frames);
+}
+
+// An audio stream whose channel layout changes mid-file (MP3s concatenated: stereo, mono, stereo — FFmpeg decodes
+// it): every sample comes out, converted per frame (was a crash), as many as ffprobe decodes.
+TEST(MediaFile, AudioWhoseChannelLayoutChangesMidFile) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_layout_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string d = dir.string();
+  ASSERT_EQ(std::system(("ffmpeg -v error -y -f lavfi -i sine=f=440:d=1:r=44100 -ac 2 -write_xing 0 -id3v2_version 0 '" + d + "/st.mp3' && "
+                         "ffmpeg -v error -y -f lavfi -i sine=f=220:d=1:r=44100 -ac 1 -write_xing 0 -id3v2_version 0 '" + d + "/mo.mp3' && "
+                         "cat '" + d + "/st.mp3' '" + d + "/mo.mp3' '" + d + "/st.mp3' > '" + d + "/mixed.mp3'").c_str()), 0);
+  auto h = source("media_file", "path = \"" + d + "/mixed.mp3\"\ndecode_video = false");
+  ASSERT_TRUE(h);
+  const Status st = drain(*h);
+  ASSERT_TRUE(st.is_end_of_stream()) << st.to_string();
+  double got_s = 0;  // seconds of audio out (at the node's output rate)
+  for (const auto& b : h->output("audio")) {
+    const auto& a = b.get<AudioBlock>();
+    got_s += static_cast<double>(a.frames()) / a.sample_rate;
+    for (float v : a.samples) ASSERT_TRUE(std::isfinite(v));
+  }
+  const double want_s = static_cast<double>(ffprobe_audio_samples(dir / "mixed.mp3")) / 44100.0;
+  EXPECT_GT(want_s, 2.9);
+  EXPECT_NEAR(got_s, want_s, 0.01 * want_s);
+  fs::remove_all(dir);
+}
+
+// NaN or inf in a float WAV: an error naming the file and the time (nothing downstream can use it).
+TEST(AudioFile, ANonFiniteSampleIsAnErrorNamingFileAndTime) {
+  const fs::path wav = fs::temp_directory_path() / ("moodflow_nan_" + std::to_string(::getpid()) + ".wav");
+  {
+    auto w = media::WavWriter::open(wav.string(), 16000, 1, true);
+    ASSERT_TRUE(w) << w.status().message();
+    std::vector<float> s(16000);
+    for (std::size_t i = 0; i < s.size(); ++i) s[i] = 0.1f * std::sin(0.05f * static_cast<float>(i));
+    s[8000] = std::nanf("");
+    ASSERT_TRUE((*w)->write(s.data(), static_cast<std::int64_t>(s.size())).is_ok());
+    ASSERT_TRUE((*w)->close().is_ok());
+  }
+  for (const std::string type : {"audio_file", "media_file"}) {
+    SCOPED_TRACE(type);
+    auto h = source(type, "path = \"" + wav.string() + "\"" + (type == "media_file" ? "\ndecode_video = false" : ""));
+    ASSERT_TRUE(h);
+    const Status st = drain(*h);
+    ASSERT_FALSE(st.is_ok() || st.is_end_of_stream()) << "no error";
+    EXPECT_NE(st.message().find(wav.string()), std::string::npos) << st.message();
+    EXPECT_NE(st.message().find("t=0.500"), std::string::npos) << st.message();
+  }
+  fs::remove(wav);
+}
+
+// A file cut short whose packets still end cleanly (an MKV copied in part): the frames before the cut, and a note
+// naming the file and both times; a whole file has no note.
+TEST(BadMedia, AFileCutShortIsNamed) {
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_cut_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path whole = dir / "whole.mkv", cut = dir / "cut.mkv";
+  ASSERT_EQ(std::system(("ffmpeg -v error -y -i '" + test::fixture("media/crema1001_neu.mp4").string() + "' -c:v ffv1 -an '" + whole.string() + "'").c_str()), 0);
+  {
+    std::ifstream in(whole, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  for (const auto& [file, truncated] : {std::pair{whole, false}, {cut, true}}) {
+    SCOPED_TRACE(file.string());
+    media::AvOptions o;
+    o.audio = false;
+    auto r = media::AvReader::open(file.string(), o);
+    ASSERT_TRUE(r) << r.status().message();
+    VideoFrame f;
+    Timestamp vts = 0, ats = 0;
+    std::vector<float> audio;
+    std::int64_t first = 0;
+    int frames = 0;
+    for (;;) {
+      auto k = (*r)->next(f, vts, audio, first, ats);
+      if (!k || *k == media::AvReader::Kind::kEnd) break;
+      frames += *k == media::AvReader::Kind::kVideo;
+    }
+    const std::string note = (*r)->truncation_note();
+    EXPECT_GT(frames, 0);
+    if (truncated) {
+      EXPECT_NE(note.find(file.string()), std::string::npos) << note;
+      EXPECT_NE(note.find("truncated"), std::string::npos) << note;
+    } else {
+      EXPECT_EQ(note, "");
+    }
+  }
+  fs::remove_all(dir);
+}
+
+// A recording's timeline is checked row by row: sizes, increasing times per stream, and that audio.wav holds what
+// it lists; each error names timeline.csv and the line.
+TEST(Recording, TimelineRowsAreChecked) {
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_timeline_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  {
+    auto w = media::WavWriter::open((dir / "audio.wav").string(), 16000, 1, true);
+    ASSERT_TRUE(w);
+    std::vector<float> s(3200, 0.0f);
+    ASSERT_TRUE((*w)->write(s.data(), 3200).is_ok());
+    ASSERT_TRUE((*w)->close().is_ok());
+  }
+  const std::string header = "stream,index,timestamp_us,capture_ns,frames\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"audio,0,0,0,-5\n", "timeline.csv:2"},
+      {"audio,0,0,0,1600\naudio,1,0,0,1600\n", "timeline.csv:3"},
+      {"audio,0,0,0,1600\naudio,1,100000,0,1600\naudio,2,200000,0,1600\n", "holds 3200"},
+      {"audio,0,0,0,300000000\n", "timeline.csv:2"},
+  };
+  for (const auto& [rows, want] : cases) {
+    SCOPED_TRACE(rows);
+    std::ofstream(dir / "timeline.csv") << header << rows;
+    auto h = NodeHarness::create("recording", "dir = \"" + dir.string() + "\"");
+    ASSERT_TRUE(h) << h.status().message();
+    Status st = (*h)->open();
+    if (st.is_ok()) st = drain(**h);
+    ASSERT_FALSE(st.is_ok() || st.is_end_of_stream()) << "no error";
+    EXPECT_NE(st.message().find(want), std::string::npos) << st.message();
+  }
+  // And a good one replays.
+  std::ofstream(dir / "timeline.csv") << header << "audio,0,0,0,1600\naudio,1,100000,0,1600\n";
+  auto h = source("recording", "dir = \"" + dir.string() + "\"");
+  ASSERT_TRUE(h);
+  EXPECT_TRUE(drain(*h).is_end_of_stream());
+  EXPECT_EQ(h->output("audio").size(), 2u);
+  fs::remove_all(dir);
 }
 
 }  // namespace

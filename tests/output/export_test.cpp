@@ -7,12 +7,14 @@
 #include <tiny_gltf.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <sstream>
 
 #include <fmt/format.h>
 
@@ -293,6 +295,25 @@ TEST(BvhExport, ReadsBackThroughTheDatabaseReaderWithGapsFilled) {
   fs::remove(path);
 }
 
+// Two first poses 1 µs apart (a repeated time stamp) are no frame rate: 30 fps, said on stderr, not 10^6.
+TEST(BvhExport, ARepeatedFirstTimestampIsNoFrameRate) {
+  const auto path = temp("rep.bvh");
+  auto h = testing::NodeHarness::create("bvh_export", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp ts[] = {0, 1, 33'334, 66'667};
+  for (int i = 0; i < 4; ++i) {
+    (*h)->push("pose", Packet::make<HeadPose>(ts[i], HeadPose{true, 1.0 * i, 0, 0, 0, 0, 0}));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->close().is_ok());
+  std::ifstream in(path);
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("Frame Time: 0.033333"), std::string::npos) << text;
+  EXPECT_NE(text.find("Frames: 4"), std::string::npos) << text;
+  remove_unless_kept(path);
+}
+
 TEST(JsonlWriter, OneObjectPerFrameNullsForMissing) {
   const auto path = temp("rows.jsonl");
   auto h = testing::NodeHarness::create("jsonl_writer", fmt::format("path = \"{}\"", path.string()), RunMode::kReplay, {"head"});
@@ -419,6 +440,151 @@ TEST(Preview, TheFaceFollowsTheChannels) {
   EXPECT_GT(white_l_rest, 50);
   EXPECT_LT(white_l, white_l_rest / 5);
   EXPECT_NEAR(white_r, white_r_rest, white_r_rest / 10 + 2);
+}
+
+// Bad input that reached an output: a VRM whose head bone names no node (was a crash), and frames closer together
+// than a float keyframe time can tell apart (a file's repeated time stamp after ~16 s; was: no glTF at all).
+TEST(GltfExport, AVrmHeadBoneNamingNoNodeAndFramesCloserThanFloatTime) {
+  const auto ref = temp("vrm_src.gltf");
+  ASSERT_TRUE(output::write_gltf_animation(make_track({"jawOpen"}, 5), "", ref.string()));
+  tinygltf::Model m = load(ref);
+  tinygltf::Value::Object bone{{"bone", tinygltf::Value(std::string("head"))}, {"node", tinygltf::Value(100000000)}};
+  tinygltf::Value::Object humanoid{{"humanBones", tinygltf::Value(tinygltf::Value::Array{tinygltf::Value(bone)})}};
+  m.extensions["VRM"] = tinygltf::Value(tinygltf::Value::Object{{"humanoid", tinygltf::Value(humanoid)}});
+  m.extensionsUsed.push_back("VRM");
+  m.animations.clear();
+  const auto rig = temp("bad_head.gltf");
+  tinygltf::TinyGLTF g;
+  ASSERT_TRUE(g.WriteGltfSceneToFile(&m, rig.string(), true, true, true, false));
+  // Not kept for the validator (a VRM 0.x extension name is outside glTF's naming rule: a warning there).
+  const auto path = fs::temp_directory_path() / fmt::format("moodflow_vrm_out_{}.glb", ::getpid());
+  auto h = testing::NodeHarness::create("gltf_export", fmt::format("path = \"{}\"\nrig = \"{}\"", path.string(), rig.string()), RunMode::kReplay);
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen"});
+  // A first frame at 0, then, 1000 s in (a float's step is 61 µs there), pairs 1 µs apart: a pair is one float
+  // time, so a frame is left out (the file is written, its times increase).
+  int sent = 0;
+  {
+    RigFrame r;
+    r.valid = true;
+    r.names = names;
+    r.values = {0.0f};
+    (*h)->push("channels", Packet::make<RigFrame>(0, std::move(r)));
+    ASSERT_TRUE((*h)->run().is_ok());
+    ++sent;
+  }
+  for (int f = 0; f < 10; ++f) {
+    for (int k = 0; k < 2; ++k) {
+      RigFrame r;
+      r.valid = true;
+      r.names = names;
+      r.frame_index = sent++;
+      r.values = {0.1f * static_cast<float>(f)};
+      (*h)->push("channels", Packet::make<RigFrame>(1'000'000'000 + f * 33'333 + k, std::move(r)));
+      ASSERT_TRUE((*h)->run().is_ok());
+    }
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const Status st = (*h)->close();
+  ASSERT_TRUE(st.is_ok()) << st.message();
+  const tinygltf::Model out = load(path);
+  ASSERT_EQ(out.animations.size(), 1u);
+  const auto times = read_floats(out, out.animations[0].samplers[0].input);
+  EXPECT_GE(times.size(), 11u);
+  EXPECT_LT(times.size(), 21u);
+  for (std::size_t i = 1; i < times.size(); ++i) EXPECT_GT(times[i], times[i - 1]);
+  fs::remove(path);
+  remove_unless_kept(rig);
+  remove_unless_kept(ref);
+}
+
+// The CSV's e columns come from the first valid estimate: a clip that starts without a face has them too.
+TEST(CsvWriter, ExpressionColumnsFromTheFirstValidEstimate) {
+  const auto path = temp("e.csv");
+  auto h = testing::NodeHarness::create("csv_writer", fmt::format("path = \"{}\"", path.string()), RunMode::kReplay, {"channels", "head"});
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"neutral", "happy", "angry"});
+  for (int i = 0; i < 10; ++i) {
+    FaceObservation o;
+    o.success = i >= 4;
+    o.frame_index = i;
+    (*h)->push("face", Packet::make<FaceObservation>(i * 40000, std::move(o)));
+    ExpressionEstimate e;
+    e.names = names;  // names from the start; e only once there is a face
+    e.valid = i >= 4;
+    if (e.valid) e.e = {0.1f, 0.2f, 0.3f}, e.alpha = {0.2f, 0.5f, 0.3f}, e.label = 1;
+    (*h)->push("expression", Packet::make<ExpressionEstimate>(i * 40000, std::move(e)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  std::ifstream in(path);
+  std::string header, row;
+  std::getline(in, header);
+  EXPECT_NE(header.find(",e_0,e_1,e_2"), std::string::npos) << header;
+  int rows = 0;
+  while (std::getline(in, row)) {
+    EXPECT_EQ(std::count(row.begin(), row.end(), ','), std::count(header.begin(), header.end(), ',')) << "row " << rows;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 10);
+  fs::remove(path);
+}
+
+// Write failures the encoder does not report: a path that cannot take a byte fails at open, naming it. And a first
+// interval that is no frame rate (two frames 1 µs apart: a repeated time stamp) gives the file 30 fps, not 10^6.
+TEST(VideoWriter, UnwritablePathAndARepeatedFirstTimestamp) {
+  if (run("command -v ffprobe").empty()) GTEST_SKIP() << "ffprobe not installed";
+  if (fs::exists("/dev/full")) {
+    auto h = testing::NodeHarness::create("video_writer", "path = \"/dev/full\"\ncodec = \"mjpeg\"");
+    ASSERT_TRUE(h) << h.status().message();
+    const Status st = (*h)->open();
+    EXPECT_FALSE(st.is_ok());
+    EXPECT_NE(st.message().find("/dev/full"), std::string::npos) << st.message();
+  }
+  const auto path = temp("rep.avi");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp ts[] = {0, 1, 33'334, 66'667, 100'000};
+  for (int i = 0; i < 5; ++i) {
+    (*h)->push("frames", Packet::make<VideoFrame>(ts[i], solid(64, 48, static_cast<std::uint8_t>(40 * i), i)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  const Status st = (*h)->close();
+  ASSERT_TRUE(st.is_ok()) << st.message();
+  const auto probe = run(fmt::format("ffprobe -v error -count_frames -select_streams v -show_entries stream=r_frame_rate,nb_read_frames -of csv=p=0 '{}'", path.string()));
+  EXPECT_EQ(probe.substr(0, probe.find(',')), "30/1") << probe;
+  const int frames = std::atoi(probe.substr(probe.find(',') + 1).c_str());
+  EXPECT_GE(frames, 3);
+  EXPECT_LE(frames, 5);
+  fs::remove(path);
+}
+
+// RGB frames are written as what they show (OpenCV's writer takes BGR: red and blue were swapped).
+TEST(VideoWriter, RgbFramesKeepTheirColours) {
+  if (run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffmpeg not installed";
+  const auto path = temp("red.avi");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"\ntiming = \"frames\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  for (int i = 0; i < 3; ++i) {
+    VideoFrame f = solid(64, 48, 0, i);
+    f.format = PixelFormat::kRgb8;
+    for (std::size_t p = 0; p < f.pixels.size(); p += 3) f.pixels[p] = 220;  // R
+    (*h)->push("frames", Packet::make<VideoFrame>(i * 40000, std::move(f)));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->close().is_ok());
+  const auto rgb = run(fmt::format("ffmpeg -v error -i '{}' -vframes 1 -f rawvideo -pix_fmt rgb24 - | head -c 3 | od -An -tu1", path.string()));
+  std::istringstream is(rgb);
+  int r = 0, g = 0, b = 0;
+  is >> r >> g >> b;
+  EXPECT_GT(r, 180) << rgb;
+  EXPECT_LT(b, 40) << rgb;
+  fs::remove(path);
 }
 
 }  // namespace

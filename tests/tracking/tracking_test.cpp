@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <tuple>
 #include <fstream>
 
 #include "common/data.hpp"
@@ -238,6 +239,17 @@ TEST(LandmarkCsv, ReadsOpenFaceAndFaceApiAndRejectsNonFiniteValues) {
   auto bad = face::read_landmark_csv((dir / "nan.csv").string());
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.status().message(), (dir / "nan.csv").string() + ":3: non-finite landmark 5 (x_5 = nan)");
+  // Timestamps: from 0, increasing, in range; frame numbers in range. Each an error naming file:line.
+  for (const auto& [name, rows, want] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"repeat.csv", row(1, 0.0, "") + "\n" + row(2, 0.0, "") + "\n", ":3: timestamp"},
+           {"negative.csv", row(1, -0.5, "") + "\n", ":2: timestamp"},
+           {"huge.csv", row(1, 1e300, "") + "\n", ":2: timestamp"},
+           {"frame.csv", "1e300, 0, 0.0, 0.98, 1" + row(1, 0.0, "").substr(row(1, 0.0, "").find(", 0.98, 1") + 9) + "\n", ":2: frame number"}}) {
+    std::ofstream(dir / name) << h << "\n" << rows;
+    auto r = face::read_landmark_csv((dir / name).string());
+    ASSERT_FALSE(r) << name;
+    EXPECT_NE(r.status().message().find((dir / name).string() + want), std::string::npos) << r.status().message();
+  }
   MOODFLOW_SHARED_DATA(ref, "crema-d/actor1001/landmarks_faceapi68/1001_DFA_NEU_XX.csv");
   auto fa = face::read_landmark_csv(ref.string());
   ASSERT_TRUE(fa) << fa.status().message();
