@@ -2,6 +2,7 @@
 // found is reported (not just the first), each naming file:line:col. Command-line overrides
 // (`--set node.param=value`) are applied before validation and validated the same way.
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fmt/format.h>
 #include <fstream>
@@ -201,6 +202,12 @@ class Loader {
         (key == "id" ? d.id : d.type) = v.as_string()->get();
         if (key == "type") d.type_pos = pos_of(v);
         if (key == "id" && d.id.empty()) diags_.error(pos_of(v), "node id must not be empty");
+        // An id is referenced as "id.output" and "--set id.param=": letters, digits, '_' and '-' only.
+        if (key == "id" && !d.id.empty() &&
+            !std::all_of(d.id.begin(), d.id.end(), [](unsigned char ch) { return std::isalnum(ch) || ch == '_' || ch == '-'; })) {
+          diags_.error(pos_of(v), fmt::format("node id '{}' may hold only letters, digits, '_' and '-' (it is referenced as \"{}.output\")",
+                                              d.id, d.id));
+        }
       } else if (key == "in") {
         const toml::table* in = v.as_table();
         if (in == nullptr) {

@@ -7,6 +7,8 @@
 // below it. Replay back-pressure throttles sources (never intermediate nodes, so nothing blocks a worker);
 // when throttling would deadlock (every node idle, every source waiting) the full queues grow, counted.
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <condition_variable>
 #include <concurrentqueue/blockingconcurrentqueue.h>
 #include <concurrentqueue/concurrentqueue.h>
@@ -56,6 +58,7 @@ std::string NodeError::format() const {
     where = pos.file + ": ";
   }
   std::string when = timestamp == ts::kUnset ? std::string() : fmt::format(" at t={:.6f} s", ts::to_seconds(timestamp));
+  if (node_id.empty()) return fmt::format("{}error: {}", where, status.to_string());  // the run's own files (the trace)
   std::string what = phase == "process" ? std::string() : fmt::format(" {} failed:", phase);
   return fmt::format("{}error: node '{}' ({}){}:{} {}", where, node_id, type, when, what, status.to_string());
 }
@@ -131,9 +134,11 @@ struct NodeRt final : EmitSink {
   std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
   // sources
   std::vector<Stream*> reachable;
+  std::vector<NodeRt*> region;   // every node downstream of this source
+  std::vector<NodeRt*> related;  // the sources (this one included) that feed a node of its region
+  std::atomic<bool> waiting{false}, done{false};  // in wait_for_space; the source has finished
   bool paced = false;
-  Timestamp pace_ts0 = ts::kUnset;
-  std::int64_t pace_wall0 = 0;
+  std::int64_t slept_ticks = 0;  // paced: time this call spent waiting for its packets' due time
   std::thread thread;
   std::uint64_t warned = 0;
 };
@@ -158,6 +163,19 @@ class Runtime {
         return;
       }
     }
+  }
+  // Paced runs: the media time and wall time (ns) that every source's packets are due relative to; set by the
+  // first packet of any source.
+  std::pair<Timestamp, std::int64_t> pace_epoch(Timestamp ts, std::int64_t wall_ns) {
+    if (!pace_ready_.load(std::memory_order_acquire)) {
+      std::lock_guard lk(pace_mu_);
+      if (!pace_ready_.load(std::memory_order_relaxed)) {
+        pace_ts0_ = ts;
+        pace_wall0_ = wall_ns;
+        pace_ready_.store(true, std::memory_order_release);
+      }
+    }
+    return {pace_ts0_, pace_wall0_};
   }
   void space_available() {
     if (waiting_sources_.load(std::memory_order_acquire) > 0) {
@@ -266,6 +284,10 @@ class Runtime {
   std::atomic<bool> stop_{false};
   std::atomic<int> active_{0};
   std::atomic<int> finished_count_{0};
+  std::mutex pace_mu_;
+  std::atomic<bool> pace_ready_{false};
+  Timestamp pace_ts0_ = 0;
+  std::int64_t pace_wall0_ = 0;
   std::atomic<int> waiting_sources_{0};
   std::atomic<int> running_sources_{0};
   std::atomic<std::uint64_t> grows_{0};
@@ -286,15 +308,16 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
   const bool source = gn.spec->is_source();
   if (source && paced) {
     const std::int64_t now = monotonic_now_ns();
-    if (pace_ts0 == ts::kUnset) {
-      pace_ts0 = p.timestamp();
-      pace_wall0 = now;
-    }
-    const std::int64_t due = pace_wall0 + (p.timestamp() - pace_ts0) * 1000;
-    // Sleep in slices so that a stop request is seen within 20 ms.
+    // One clock for the run: media time ts0 is due at wall time wall0 for every source (a video and an audio file
+    // of one take stay together even when one of them was slower to open or decode its first packet).
+    const auto [ts0, wall0] = rt.pace_epoch(p.timestamp(), now);
+    const std::int64_t due = wall0 + (p.timestamp() - ts0) * 1000;
+    // Sleep in slices so that a stop request is seen within 20 ms. Not the source's compute time.
+    const std::int64_t s0 = detail::ticks();
     for (std::int64_t t = now; t < due && !rt.stop_requested(); t = monotonic_now_ns()) {
       sleep_until_ns(std::min(due, t + 20'000'000));
     }
+    slept_ticks += detail::ticks() - s0;
   }
   if (p.entry_ns() == 0) p.stamp(monotonic_now_ns(), p.seq());
   if (source && rt.live() && rt.in_flight() > 0) {
@@ -317,7 +340,8 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
       if (c->finished) {
         s->depth.fetch_sub(1, std::memory_order_relaxed);
       } else {
-        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), 0});
+        // Straight into the held consumer's inputs: it runs after this call; its wait is measured from here too.
+        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), rt.collect() ? detail::ticks() : 0});
       }
       continue;
     }
@@ -455,7 +479,8 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
-  if (c->outs.empty() && entry != 0 && opt_.stats && timed) c->stats.latency_ns.record(monotonic_now_ns() - entry);
+  // A sink's latency on every call (one clock read), also when its compute time is sampled one call in 16.
+  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(monotonic_now_ns() - entry);
   // Replay favours throughput: consumers hear of a node's output once per few input sets (fewer
   // hand-offs); live and paced favour latency: at once.
   if (live_ || ++c->unpublished >= c->publish_batch) publish(c);
@@ -517,22 +542,35 @@ bool Runtime::wait_for_space(NodeRt* c) {
   if (!above(false)) return true;
   if (c->unpublished) publish(c);  // let the consumers know before waiting on them
   auto full = [&] { return above(true); };
+  // Stuck: every node downstream of this source is idle and every source that feeds them waits too (or has
+  // finished), so nothing but more room can make progress (e.g. a join whose other input is behind, fed by this
+  // same source). Decided for this source's part of the graph only: an unrelated source or node that keeps
+  // running elsewhere must not keep it stuck. Seen on two timeouts in a row before queues grow.
+  auto stuck = [&] {
+    for (const NodeRt* x : c->region)
+      if (x->state.load(std::memory_order_acquire) != 0) return false;
+    for (const NodeRt* r : c->related)
+      if (!r->waiting.load(std::memory_order_acquire) && !r->done.load(std::memory_order_acquire)) return false;
+    return true;
+  };
   std::unique_lock lk(space_mu_);
   waiting_sources_.fetch_add(1, std::memory_order_acq_rel);
+  c->waiting.store(true, std::memory_order_release);
+  int stuck_seen = 0;
   while (full() && !stop_requested()) {
     space_cv_.wait_for(lk, std::chrono::milliseconds(5));
-    if (full() && active_.load(std::memory_order_acquire) == 0 &&
-        waiting_sources_.load(std::memory_order_acquire) == running_sources_.load(std::memory_order_acquire)) {
-      // Every node is idle and every source waits: only more room can make progress (e.g. a join whose
-      // other input is still behind, fed by this same source). Grow the full queues, and count it.
+    stuck_seen = full() && stuck() ? stuck_seen + 1 : 0;
+    if (stuck_seen >= 2) {
       for (Stream* s : c->reachable) {
-        if (s->depth.load() > s->capacity.load() / 2) {  // the ones this source waits on
+        if (s->depth.load() > s->capacity.load() / 2) {  // the ones this source waits on: grow them, and count it
           s->capacity.store(s->capacity.load() * 2);
           grows_.fetch_add(1);
         }
       }
+      stuck_seen = 0;
     }
   }
+  c->waiting.store(false, std::memory_order_release);
   waiting_sources_.fetch_sub(1, std::memory_order_acq_rel);
   return !stop_requested();
 }
@@ -543,9 +581,10 @@ void Runtime::source_loop(NodeRt* c) {
     if (!live_ && !wait_for_space(c)) break;
     c->ctx.begin(ts::kUnset, nullptr, 0);
     const bool timed = timed_call(c);
+    c->slept_ticks = 0;
     const std::int64_t t0 = timed ? now() : 0;
     Status st = call(c, false);
-    const std::int64_t t1 = timed ? now() : 0;
+    const std::int64_t t1 = timed ? std::max(t0, now() - c->slept_ticks) : 0;  // pacing sleeps are not compute
     record(c, t0, t1, ts::kUnset);
     Status e = c->ctx.take_error();
     if (st.is_ok() && !e.is_ok()) st = std::move(e);
@@ -565,6 +604,7 @@ void Runtime::source_loop(NodeRt* c) {
   active_.fetch_add(1);  // the finish below may run consumers inline
   finish_node(c, true);
   active_.fetch_sub(1);
+  c->done.store(true, std::memory_order_release);
   running_sources_.fetch_sub(1, std::memory_order_acq_rel);
   {
     std::lock_guard lk(space_mu_);
@@ -650,9 +690,22 @@ bool Runtime::build() {
           if (!seen[static_cast<std::size_t>(s->consumer->index)]) {
             seen[static_cast<std::size_t>(s->consumer->index)] = true;
             frontier.push_back(s->consumer);
+            c->region.push_back(s->consumer);
           }
         }
       }
+    }
+  }
+  // Sources whose regions meet: a join in one can wait on the other (the back-pressure deadlock check).
+  for (auto& a : nodes_) {
+    if (!a->gn.spec->is_source()) continue;
+    std::vector<bool> in_a(n, false);
+    for (const NodeRt* x : a->region) in_a[static_cast<std::size_t>(x->index)] = true;
+    for (auto& b : nodes_) {
+      if (!b->gn.spec->is_source()) continue;
+      bool meets = a.get() == b.get();
+      for (const NodeRt* x : b->region) meets = meets || in_a[static_cast<std::size_t>(x->index)];
+      if (meets) a->related.push_back(b.get());
     }
   }
   return true;
@@ -701,7 +754,7 @@ void Runtime::close_all() {
 void Runtime::write_trace() {
   std::FILE* f = std::fopen(opt_.trace_path.c_str(), "w");
   if (f == nullptr) {
-    errors_.push_back({"", "", {opt_.trace_path, 0, 0}, ts::kUnset, io_error("cannot write the trace file"), "trace"});
+    errors_.push_back({"", "", {opt_.trace_path, 0, 0}, ts::kUnset, io_error(fmt::format("cannot write the trace file: {}", std::strerror(errno))), "trace"});
     return;
   }
   std::fputs("{\"displayTimeUnit\":\"ns\",\"traceEvents\":[\n", f);

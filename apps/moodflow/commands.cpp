@@ -5,6 +5,8 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
+#include <cerrno>
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -69,14 +71,27 @@ int cmd_run(const RunArgs& a) {
   auto g = load(a.graph, a.sets);
   if (!g) return 2;
   install_signal_handlers();
+  // The trace is written after the run: find out now that it cannot be (before anything runs).
+  if (!a.trace.empty()) {
+    std::FILE* f = std::fopen(a.trace.c_str(), "w");
+    if (f == nullptr) {
+      std::fprintf(stderr, "%s: error: cannot write the trace file: %s\n", a.trace.c_str(), std::strerror(errno));
+      return 2;
+    }
+    std::fclose(f);
+  }
   RunOptions opt;
   opt.threads = a.threads;
   opt.interrupt = &g_interrupt;
   opt.trace_path = a.trace;
   RunReport rep = run_graph(*g, opt);
   if (a.stats) std::fputs(rep.stats.table().c_str(), stderr);
-  for (const auto& e : rep.errors) std::fprintf(stderr, "%s\n", e.format().c_str());
-  if (!a.trace.empty()) std::fprintf(stderr, "trace written to %s\n", a.trace.c_str());
+  bool trace_failed = false;
+  for (const auto& e : rep.errors) {
+    std::fprintf(stderr, "%s\n", e.format().c_str());
+    trace_failed = trace_failed || e.phase == "trace";
+  }
+  if (!a.trace.empty() && !trace_failed) std::fprintf(stderr, "trace written to %s\n", a.trace.c_str());
   if (!rep.errors.empty()) return 1;
   if (rep.interrupted) {
     std::fprintf(stderr, "interrupted: sources stopped, in-flight packets drained, every node closed\n");

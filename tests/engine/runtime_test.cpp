@@ -1,6 +1,8 @@
 // The runtime, run for real (threads, queues): determinism across thread counts, timestamp bounds,
 // end of stream, errors and their policies, interrupts, live drop accounting, back-pressure, tracing.
 #include <gtest/gtest.h>
+#include <chrono>
+#include <atomic>
 
 #include <filesystem>
 #include <fstream>
@@ -360,6 +362,54 @@ in = { in = "join.out" }
   RunReport rep = run_graph(g, {});
   ASSERT_TRUE(rep.errors.empty());
   EXPECT_EQ(TestStore::get().records("sink").size(), 100u);
+  EXPECT_GT(rep.stats.capacity_grows, 0u);
+}
+
+TEST(Runtime, BackPressureDeadlockIsResolvedWhileAnUnrelatedSourceRuns) {
+  // The same join, and beside it a source that never ends into its own sink: the deadlock is decided for the
+  // stuck source's part of the graph, so the join gets every packet while the other source keeps running (it
+  // used to wait for every source in the graph to be waiting). The run is stopped from outside once it has.
+  TestStore::get().clear();
+  Graph g = load(R"(
+capacity = 4
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 100
+[[node]]
+id = "tail"
+type = "test_tail"
+hold = 20
+in = { in = "src.out" }
+[[node]]
+id = "join"
+type = "test_mix"
+in = { a = "src.out", b = "tail.out" }
+[[node]]
+id = "sink"
+type = "test_record"
+key = "sink"
+in = { in = "join.out" }
+[[node]]
+id = "other"
+type = "synthetic_source"
+count = 0
+[[node]]
+id = "drain"
+type = "null_sink"
+in = { in = "other.out" }
+)");
+  std::atomic<bool> stop{false};
+  RunOptions o;
+  o.interrupt = &stop;
+  RunReport rep;
+  std::thread t([&] { rep = run_graph(g, o); });
+  // Until the join's sink has all 100 (or a generous minute: the old behaviour never got there).
+  for (int i = 0; i < 6000 && TestStore::get().records("sink").size() < 100; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const std::size_t got = TestStore::get().records("sink").size();
+  stop = true;
+  t.join();
+  EXPECT_EQ(got, 100u);
   EXPECT_GT(rep.stats.capacity_grows, 0u);
 }
 
