@@ -334,11 +334,9 @@ in = { in = "slow.out" }
   EXPECT_EQ(rep.stats.capacity_grows, 0u);
 }
 
-TEST(Runtime, BackPressureDeadlockIsResolvedByGrowingQueues) {
-  // The join waits for the held-back branch while the direct branch fills its queue and throttles the
-  // one source both branches come from.
-  TestStore::get().clear();
-  Graph g = load(R"(
+// The join waits for the held-back branch while the direct branch fills its queue and throttles the one source both
+// branches come from.
+constexpr const char* kHeldBackJoin = R"(
 capacity = 4
 [[node]]
 id = "src"
@@ -358,7 +356,11 @@ id = "sink"
 type = "test_record"
 key = "sink"
 in = { in = "join.out" }
-)");
+)";
+
+TEST(Runtime, BackPressureDeadlockIsResolvedByGrowingQueues) {
+  TestStore::get().clear();
+  Graph g = load(kHeldBackJoin);
   RunReport rep = run_graph(g, {});
   ASSERT_TRUE(rep.errors.empty());
   EXPECT_EQ(TestStore::get().records("sink").size(), 100u);
@@ -370,26 +372,7 @@ TEST(Runtime, BackPressureDeadlockIsResolvedWhileAnUnrelatedSourceRuns) {
   // stuck source's part of the graph, so the join gets every packet while the other source keeps running (it
   // used to wait for every source in the graph to be waiting). The run is stopped from outside once it has.
   TestStore::get().clear();
-  Graph g = load(R"(
-capacity = 4
-[[node]]
-id = "src"
-type = "synthetic_source"
-count = 100
-[[node]]
-id = "tail"
-type = "test_tail"
-hold = 20
-in = { in = "src.out" }
-[[node]]
-id = "join"
-type = "test_mix"
-in = { a = "src.out", b = "tail.out" }
-[[node]]
-id = "sink"
-type = "test_record"
-key = "sink"
-in = { in = "join.out" }
+  Graph g = load(std::string(kHeldBackJoin) + R"(
 [[node]]
 id = "other"
 type = "synthetic_source"
