@@ -382,13 +382,18 @@ class Loader {
         if (a == nullptr) return type_error("an array of numbers");
         std::vector<double> out;
         for (const auto& e : *a) {
+          // An element's own position in the graph file; a --set value's elements are named by the override.
+          const SourcePos ep = r.pos.line > 0 && pos_of(e).line > 0 ? pos_of(e) : r.pos;
           if (!e.is_number()) {
-            diags_.error(pos_of(e).line ? pos_of(e) : r.pos,
-                         fmt::format("{} expects an array of numbers, found {}", what, toml_type_name(e)));
+            diags_.error(ep, fmt::format("{} expects an array of numbers, found {}", what, toml_type_name(e)));
             return std::nullopt;
           }
           const double v = e.is_integer() ? static_cast<double>(e.as_integer()->get()) : e.as_floating_point()->get();
-          if (!std::isfinite(v) || !check_range(v)) return std::nullopt;
+          if (!std::isfinite(v)) {
+            diags_.error(ep, fmt::format("{} must hold finite numbers, not {}", what, number_text(v)));
+            return std::nullopt;
+          }
+          if (!check_range(v)) return std::nullopt;
           out.push_back(v);
         }
         return ParamValue{std::move(out)};

@@ -117,7 +117,8 @@ class TestRecord final : public Node {
   static constexpr In<AnyPacket> kIn{"in", "any"};
   static constexpr Param<std::string> kKey{"key", Required{}, "TestStore key"};
   static constexpr Param<double> kCost{"cost_us", 0.0, Range{0, 1e6}, "sleep per call"};
-  MOODFLOW_NODE_SPEC(kIn, kKey, kCost);
+  static constexpr Param<std::vector<double>> kWeights{"weights", std::monostate{}, Range{0, 10}, "a number list (validation tests)"};
+  MOODFLOW_NODE_SPEC(kIn, kKey, kCost, kWeights);
   Status open(OpenContext& ctx) override {
     key_ = ctx.param(kKey);
     cost_ = static_cast<std::int64_t>(ctx.param(kCost) * 1000);
