@@ -3,6 +3,8 @@
 // Buffers are reused: nothing is allocated per block in steady state.
 #include <fmt/format.h>
 
+#include <cstdio>
+
 #include "audio_blocks.hpp"
 #include "media/audio_reader.hpp"
 #include "moodflow/registry.hpp"
@@ -28,6 +30,7 @@ class AudioFile final : public Node {
     auto r = media::AudioReader::open(path_);
     if (!r) return r.status();
     reader_ = std::move(*r);
+    if (!reader_->truncation_note().empty()) std::fprintf(stderr, "%s: warning: %s\n", ctx.node_id().c_str(), reader_->truncation_note().c_str());
     in_rate_ = reader_->sample_rate();
     out_rate_ = ctx.param(kRate) > 0 ? static_cast<int>(ctx.param(kRate)) : in_rate_;
     mono_ = ctx.param(kMono);

@@ -556,6 +556,25 @@ TEST(BadMedia, AFileCutShortIsNamed) {
   fs::remove_all(dir);
 }
 
+// A WAV cut short: the samples that are there, and a note naming the file (a whole file has none).
+TEST(BadMedia, AWavCutShortIsNamed) {
+  const fs::path whole = test::fixture("media/crema1001_hap_stereo44k.wav");
+  const fs::path cut = fs::temp_directory_path() / ("moodflow_cut_" + std::to_string(::getpid()) + ".wav");
+  {
+    std::ifstream in(whole, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  auto w = media::AudioReader::open(whole.string());
+  ASSERT_TRUE(w) << w.status().message();
+  EXPECT_EQ((*w)->truncation_note(), "");
+  auto c = media::AudioReader::open(cut.string());
+  ASSERT_TRUE(c) << c.status().message();
+  EXPECT_NE((*c)->truncation_note().find(cut.string()), std::string::npos) << (*c)->truncation_note();
+  EXPECT_NEAR(static_cast<double>((*c)->frames()), static_cast<double>((*w)->frames()) / 2, 0.01 * static_cast<double>((*w)->frames()));
+  fs::remove(cut);
+}
+
 // A recording's timeline is checked row by row: sizes, increasing times per stream, and that audio.wav holds what
 // it lists; each error names timeline.csv and the line.
 TEST(Recording, TimelineRowsAreChecked) {

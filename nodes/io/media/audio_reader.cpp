@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdio>
 #include <sndfile.h>
 
 #include <filesystem>
@@ -31,6 +32,18 @@ Result<std::unique_ptr<AudioReader>> AudioReader::open(const std::string& path) 
   fi.format = info.format & SF_FORMAT_TYPEMASK;
   if (sf_command(nullptr, SFC_GET_FORMAT_INFO, &fi, sizeof(fi)) == 0 && fi.name) r->format_ = fi.name;
   if (r->rate_ <= 0 || r->channels_ <= 0) return data_loss(fmt::format("{}: invalid sample rate or channel count", path));
+  // libsndfile clamps the sample count to what the file holds and notes the header's own in its log, as
+  // "data : DECLARED (should be PRESENT)" (what sndfile-info prints). A streamed WAV's unknown size (0 or
+  // 0xFFFFFFFF) and a header that declares less than is there (a writer stopped before its last update) are not cuts.
+  std::string log(8192, '\0');
+  sf_command(f, SFC_GET_LOG_INFO, log.data(), static_cast<int>(log.size()));
+  for (std::size_t at = log.find("data : "); at != std::string::npos; at = log.find("data : ", at + 1)) {
+    long long declared = 0, present = 0;
+    if (std::sscanf(log.c_str() + at, "data : %lld (should be %lld)", &declared, &present) == 2 && declared > present && present >= 0 &&
+        declared != 0xFFFFFFFFLL && declared != 0) {
+      r->truncation_ = fmt::format("{}: the header declares {} bytes of audio, the file holds {}: it may be truncated", path, declared, present);
+    }
+  }
   return r;
 }
 

@@ -23,6 +23,9 @@ class AudioReader {
   int channels() const noexcept { return channels_; }
   std::int64_t frames() const noexcept { return frames_; }  // sample frames in the file
   const std::string& format() const noexcept { return format_; }
+  // A header that declares more audio than the file holds (a copy cut short, a download that stopped): a warning
+  // naming the file and both sizes, else empty. The samples that are there are read as usual.
+  const std::string& truncation_note() const noexcept { return truncation_; }
   // Reads up to `n` frames (interleaved) into `out`; returns the frames read (0 at the end).
   Result<std::int64_t> read(float* out, std::int64_t n);
   Status seek(std::int64_t frame);
@@ -30,7 +33,7 @@ class AudioReader {
  private:
   AudioReader() = default;
   void* file_ = nullptr;  // SNDFILE*
-  std::string path_, format_;
+  std::string path_, format_, truncation_;
   int rate_ = 0, channels_ = 0;
   std::int64_t frames_ = 0, pos_ = 0;
 };
