@@ -41,18 +41,20 @@ class VideoWriter final : public Node {
     // OpenCV's writer reports no write errors: find a path that cannot be written (read-only, /dev/full) now, by
     // writing a byte, and check the finished file at close.
     {
-      // A device (/dev/full) is tried itself; a file beside it, so that an existing file is left as it is.
+      // A character device (/dev/full) is tried itself; a regular file by one beside it, so that an existing file is
+      // left as it is; a pipe is not tried (a byte would go into the stream).
       std::error_code ec;
-      const bool device = std::filesystem::exists(path_, ec) && !std::filesystem::is_regular_file(path_, ec);
+      const bool device = std::filesystem::is_character_file(path_, ec);
+      const bool pipe = std::filesystem::is_fifo(path_, ec);
       const std::string probe_path = device ? path_ : path_ + ".probe";
-      bool ok = false;
-      {
+      bool ok = pipe;
+      if (!pipe) {
         std::ofstream probe(probe_path, std::ios::binary | std::ios::app);
         probe.put('\0');
         probe.flush();
         ok = static_cast<bool>(probe);
       }
-      if (!device) std::filesystem::remove(probe_path, ec);
+      if (!device && !pipe) std::filesystem::remove(probe_path, ec);
       if (!ok) return io_error(fmt::format("{}: {}: cannot write (read-only, or disk full?)", id_, path_));
     }
     return Status::ok();
@@ -138,6 +140,8 @@ class VideoWriter final : public Node {
   // The finished file must open as a video and hold (nearly) every frame written: OpenCV's writer does not report
   // a failed write (disk full, a file size limit), FFmpeg only leaves a file that does not open or ends early.
   Status verify() const {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path_, ec)) return Status::ok();  // /dev/null, a pipe: nothing to reopen
     cv::VideoCapture check(path_, cv::CAP_FFMPEG);
     if (!check.isOpened()) return io_error(fmt::format("{}: {}: write failed: the finished file does not open as a video (disk full?)", id_, path_));
     const double n = check.get(cv::CAP_PROP_FRAME_COUNT);
