@@ -139,7 +139,7 @@ TEST(Pitch, StreamingDecisionsMatchTheWholeUtterance) {
     int diff = 0;
     for (std::size_t i = 0; i < live.size(); ++i) diff += (live[i].f0 > 0) != (offline[i].f0 > 0) || std::abs(live[i].f0 - offline[i].f0) > 1e-9;
     std::printf("fixed-lag path finder, lag %2d frames: %d of %zu frames differ from the whole-utterance path\n", lag, diff, live.size());
-    if (lag == 20) EXPECT_LE(diff, static_cast<int>(live.size() / 200));  // ≤ 0.5% at the default lag
+    if (lag == 20) { EXPECT_LE(diff, static_cast<int>(live.size() / 200)); }  // ≤ 0.5% at the default lag
   }
 }
 
@@ -201,7 +201,7 @@ TEST(PitchTrackerNode, EmitsTheLibrarysFramesAtTheirTimes) {
   for (std::size_t i = 0; i < out.size(); ++i) {
     EXPECT_EQ(out[i].timestamp(), start + ts::from_seconds(ref[i].time)) << i;
     EXPECT_NEAR(out[i].get<PitchSample>().f0, ref[i].f0, 1e-3);
-    if (i > 0) EXPECT_GE(out[i].timestamp(), out[i - 1].timestamp());
+    if (i > 0) { EXPECT_GE(out[i].timestamp(), out[i - 1].timestamp()); }
   }
   int voiced = 0;
   for (const auto& p : out) voiced += std::abs(p.get<PitchSample>().f0 - 150.0f) < 1.0f;

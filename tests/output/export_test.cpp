@@ -354,9 +354,9 @@ TEST(JsonlWriter, OneObjectPerFrameNullsForMissing) {
     EXPECT_EQ(j["frame"], rows);
     EXPECT_NEAR(j["timestamp"].get<double>(), rows * 0.04, 1e-9);
     EXPECT_EQ(j["landmarks"].size(), 68u);
-    if (rows == 5) EXPECT_TRUE(j["landmarks"][0][0].is_null());
-    if (rows == 9) EXPECT_TRUE(j["landmarks"][1][1].is_null());
-    if (rows != 5 && rows != 9) EXPECT_EQ(j["landmarks"][1][1], 3.0);
+    if (rows == 5) { EXPECT_TRUE(j["landmarks"][0][0].is_null()); }
+    if (rows == 9) { EXPECT_TRUE(j["landmarks"][1][1].is_null()); }
+    if (rows != 5 && rows != 9) { EXPECT_EQ(j["landmarks"][1][1], 3.0); }
     EXPECT_EQ(j["expression"]["label"], "happy");
     EXPECT_NEAR(j["expression"]["alpha"]["happy"].get<double>(), 0.75, 1e-6);
     EXPECT_NEAR(j["channels"]["jawOpen"].get<double>(), 0.01 * rows, 1e-6);

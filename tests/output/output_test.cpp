@@ -133,7 +133,7 @@ TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {
   int rows = 0;
   while (std::getline(in, line)) {
     EXPECT_EQ(std::count(line.begin(), line.end(), ',') + 1, cols);
-    if (rows % 10 == 3) EXPECT_NE(line.find(",0,,"), std::string::npos) << line;  // success 0, then empty fields
+    if (rows % 10 == 3) { EXPECT_NE(line.find(",0,,"), std::string::npos) << line; }  // success 0, then empty fields
     ++rows;
   }
   EXPECT_EQ(rows, 50);
