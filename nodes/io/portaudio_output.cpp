@@ -1,10 +1,16 @@
 // portaudio_output: plays AudioBlocks on an output device through PortAudio (media/pa_stream.hpp), for
 // monitoring. The stream opens on the first block, at its rate and channel count; late data shows up as
 // counted underflows. open() checks the device; process() allocates only when the first block opens it.
+// `delay`: everything plays that many seconds late — the stream starts with that much silence and each block goes
+// out that much later through a FIFO of samples — e.g. to keep the voice with vmc_sender's `delay` when head_motion
+// drives the head. At close the FIFO plays out (the last `delay` seconds of audio are not lost).
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <vector>
 
 #include "media/pa_stream.hpp"
 #include "moodflow/registry.hpp"
@@ -24,13 +30,15 @@ class PortaudioOutput final : public Node {
   static constexpr Param<Choice> kWhenFull{
       "when_full", "block", "block|drop",
       "a block that does not fit in the device buffer: wait (paces a replay to real time) or drop it (counted)"};
-  MOODFLOW_NODE_SPEC(kAudio, kDevice, kLatency, kWhenFull);
+  static constexpr Param<double> kDelay{"delay", 0.0, Range{0, 30}, "play everything this many seconds late (silence first); 0 = as it comes"};
+  MOODFLOW_NODE_SPEC(kAudio, kDevice, kLatency, kWhenFull, kDelay);
 
   Status open(OpenContext& ctx) override {
     id_ = ctx.node_id();
     device_ = ctx.param(kDevice);
     low_latency_ = ctx.param(kLatency) == "low";
     drop_ = ctx.param(kWhenFull) == "drop";
+    delay_s_ = ctx.param(kDelay);
     // Check the device now, so that a missing one fails before the graph runs (the stream itself opens
     // on the first block, whose rate and channels it takes).
     session_ = std::make_unique<io::PaSession>();
@@ -56,6 +64,11 @@ class PortaudioOutput final : public Node {
       if (!stream_) return missing ? not_found(error) : unavailable(error);
       rate_ = b->sample_rate;
       channels_ = b->channels;
+      // The FIFO starts with the delay's silence; it holds that many frames between blocks.
+      delay_frames_ = static_cast<std::int64_t>(std::llround(delay_s_ * rate_));
+      fifo_.assign(static_cast<std::size_t>((delay_frames_ + 2 * b->frames()) * channels_), 0.0f);
+      fifo_head_ = 0;
+      fifo_frames_ = delay_frames_;
       std::fprintf(stderr, "%s\n",
                    fmt::format("portaudio_output '{}': [{}] {} ({}), {} Hz, {} channel(s), output latency {:.1f} ms",
                                id_, stream_->device().index, stream_->device().name, stream_->device().host_api, rate_,
@@ -67,17 +80,27 @@ class PortaudioOutput final : public Node {
                                           "channel(s)",
                                           ts::to_seconds(ctx.timestamp()), b->sample_rate, b->channels, rate_, channels_));
     }
-    if (!stream_->write(b->samples.data(), b->frames(), drop_, error)) return unavailable(error);
+    if (delay_frames_ == 0) {
+      if (!stream_->write(b->samples.data(), b->frames(), drop_, error)) return unavailable(error);
+      return Status::ok();
+    }
+    push(b->samples.data(), b->frames());
+    if (!pop_and_play(b->frames(), error)) return unavailable(error);
     return Status::ok();
   }
 
   Status close() override {
     if (stream_) {
+      std::string error;
+      if (delay_frames_ > 0 && !pop_and_play(fifo_frames_, error)) {
+        std::fprintf(stderr, "%s\n", fmt::format("portaudio_output '{}': {}", id_, error).c_str());
+      }
       stream_->drain();
       std::fprintf(stderr, "%s\n",
-                   fmt::format("portaudio_output '{}': {} underflows, {:.3f} s played, {} frames dropped", id_,
+                   fmt::format("portaudio_output '{}': {} underflows, {:.3f} s played, {} frames dropped{}", id_,
                                stream_->underflows(), static_cast<double>(stream_->frames_written()) / rate_,
-                               stream_->frames_dropped())
+                               stream_->frames_dropped(),
+                               delay_frames_ > 0 ? fmt::format(" (the first {:.3f} s the delay's silence)", static_cast<double>(delay_frames_) / rate_) : "")
                        .c_str());
     }
     stream_.reset();
@@ -86,8 +109,43 @@ class PortaudioOutput final : public Node {
   }
 
  private:
+  // FIFO of interleaved frames (a ring over fifo_), grown only when a block is larger than any before.
+  void push(const float* samples, std::int64_t frames) {
+    const auto cap = static_cast<std::int64_t>(fifo_.size()) / channels_;
+    if (fifo_frames_ + frames > cap) {
+      std::vector<float> n(static_cast<std::size_t>((fifo_frames_ + 2 * frames) * channels_));
+      for (std::int64_t i = 0; i < fifo_frames_; ++i) {
+        std::copy_n(&fifo_[static_cast<std::size_t>(((fifo_head_ + i) % cap) * channels_)], channels_, &n[static_cast<std::size_t>(i * channels_)]);
+      }
+      fifo_.swap(n);
+      fifo_head_ = 0;
+      push(samples, frames);
+      return;
+    }
+    for (std::int64_t i = 0; i < frames; ++i) {
+      std::copy_n(samples + i * channels_, channels_, &fifo_[static_cast<std::size_t>(((fifo_head_ + fifo_frames_ + i) % cap) * channels_)]);
+    }
+    fifo_frames_ += frames;
+  }
+  // Plays the FIFO's first `frames` frames (in at most two contiguous writes).
+  bool pop_and_play(std::int64_t frames, std::string& error) {
+    const auto cap = static_cast<std::int64_t>(fifo_.size()) / channels_;
+    frames = std::min(frames, fifo_frames_);
+    while (frames > 0) {
+      const std::int64_t run = std::min(frames, cap - fifo_head_);
+      if (!stream_->write(&fifo_[static_cast<std::size_t>(fifo_head_ * channels_)], run, drop_, error)) return false;
+      fifo_head_ = (fifo_head_ + run) % cap;
+      fifo_frames_ -= run;
+      frames -= run;
+    }
+    return true;
+  }
+
   std::string id_, device_;
   bool low_latency_ = true, drop_ = false;
+  double delay_s_ = 0;
+  std::vector<float> fifo_;
+  std::int64_t fifo_head_ = 0, fifo_frames_ = 0, delay_frames_ = 0;
   std::unique_ptr<io::PaSession> session_;
   std::unique_ptr<io::PlaybackStream> stream_;
   int rate_ = 0, channels_ = 0;

@@ -4,11 +4,25 @@
 // Euler order Z, X, Y; position 0). Sends only to the configured address (default 127.0.0.1:39539), never listens.
 // Names: the rig's own (ARKit by default, case-exact), or VRM 0.x presets (`names = "vrm"`: Blink_L/R, A, I, U,
 // E, O, Joy, Angry, Sorrow, Fun from ARKit channels; see vrm_values()).
+// `delay` (live and paced runs): each frame's bundle is sent `delay` seconds after the frame entered the graph (the
+// camera's capture time), by a sender thread, so the avatar runs at one fixed delay behind the performer instead of
+// the varying one of a graph that waits for head_motion (pose_select with sync = nearest); a frame that reaches the
+// sender after its send time goes out as soon as the frames before it (always in order) and is counted as late
+// (said once, and in the summary at close).
+// portaudio_output's `delay` plays the voice with the same delay. When the inputs end, the held frames still go out
+// at their times; after a stop (Ctrl-C), close() sends them at once.
 #include <fmt/format.h>
 #include <lo/lo.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include "moodflow/clock.hpp"
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
@@ -26,7 +40,10 @@ class VmcSender final : public Node {
   static constexpr Param<std::string> kHost{"host", "127.0.0.1", "receiver address"};
   static constexpr Param<std::int64_t> kPort{"port", 39539, Range{1, 65535}, "receiver UDP port (VSeeFace's default 39539)"};
   static constexpr Param<Choice> kNames{"names", "rig", "rig|vrm", "blendshape names: the rig's own (ARKit), or VRM 0.x presets"};
-  MOODFLOW_NODE_SPEC(kRig, kPose, kHost, kPort, kNames);
+  static constexpr Param<double> kDelay{"delay", 0.0, Range{0, 30},
+                                        "live/paced: send each frame this many seconds after its capture (a fixed delay, e.g. "
+                                        "head_motion's decoder lag; 0 = at once)"};
+  MOODFLOW_NODE_SPEC(kRig, kPose, kHost, kPort, kNames, kDelay);
 
   Status open(OpenContext& ctx) override {
     if (!ctx.connected(kRig) && !ctx.connected(kPose)) return invalid_argument("vmc_sender needs 'channels' or 'pose' connected");
@@ -35,6 +52,14 @@ class VmcSender final : public Node {
     addr_ = lo_address_new(host_.c_str(), port.c_str());
     if (addr_ == nullptr) return invalid_argument(fmt::format("vmc_sender: cannot use address {}:{}", host_, port));
     vrm_ = ctx.param(kNames) == "vrm";
+    id_ = ctx.node_id();
+    const double delay = ctx.param(kDelay);
+    if (delay > 0 && ctx.mode() == RunMode::kReplay) {
+      std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': delay = {} s ignored in a replay (it runs as fast as it can)", id_, delay).c_str());
+    } else if (delay > 0) {
+      delay_ns_ = static_cast<std::int64_t>(std::llround(delay * 1e9));
+      sender_ = std::thread([this] { send_loop(); });
+    }
     if (host_ != "127.0.0.1" && host_ != "localhost" && host_ != "::1") {
       std::fprintf(stderr, "vmc_sender: sending to %s:%s (not this machine)\n", host_.c_str(), port.c_str());
     }
@@ -61,21 +86,55 @@ class VmcSender final : public Node {
       for (float v : {0.0f, 0.0f, 0.0f, q[0], q[1], q[2], q[3]}) lo_message_add_float(m, v);
       lo_bundle_add_message(b, "/VMC/Ext/Bone/Pos", m);
     }
-    const int sent = lo_send_bundle(addr_, b);
-    lo_bundle_free_recursive(b);
-    if (sent < 0) {
-      if (++send_errors_ == 1) std::fprintf(stderr, "vmc_sender: send to %s failed: %s (counting further failures)\n", host_.c_str(), lo_address_errstr(addr_));
+    if (delay_ns_ == 0) {
+      send(b);
+      return Status::ok();
+    }
+    const Packet* primary = r != nullptr ? ctx.packet(kRig) : ctx.packet(kPose);
+    const std::int64_t now = monotonic_now_ns();
+    const std::int64_t due = (primary->entry_ns() > 0 ? primary->entry_ns() : now) + delay_ns_;
+    if (now > due) {
+      worst_late_ns_ = std::max(worst_late_ns_, now - due);
+      if (late_++ == 0) {
+        std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': the frame at t = {:.3f} s arrived {:.3f} s after its send time (delay {:.3f} s); sent without waiting, "
+                                                 "further late frames are counted", id_, ts::to_seconds(ctx.timestamp()), (now - due) * 1e-9, delay_ns_ * 1e-9).c_str());
+      }
+    }
+    {
+      std::lock_guard lk(mu_);
+      held_.push_back({due, b});
+    }
+    cv_.notify_one();
+    ++queued_;
+    return Status::ok();
+  }
+
+  // The inputs have ended (a file played live): the held frames still go out at their times; a stop (Ctrl-C) ends
+  // the wait and close() sends them at once.
+  Status finish(ProcessContext& ctx) override {
+    while (sender_.joinable() && !ctx.stop_requested()) {
+      {
+        std::lock_guard lk(mu_);
+        if (held_.empty()) break;
+      }
+      sleep_until_ns(monotonic_now_ns() + 20'000'000);
     }
     return Status::ok();
   }
 
   Status close() override {
+    stop_sender();
+    if (delay_ns_ > 0) {
+      std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': {} frames sent {:.3f} s after capture; {} arrived later than that (worst {:.3f} s late)", id_,
+                                               queued_, delay_ns_ * 1e-9, late_, worst_late_ns_ * 1e-9).c_str());
+    }
     if (addr_ != nullptr) lo_address_free(addr_);
     addr_ = nullptr;
     return Status::ok();
   }
   // Also when a node is destroyed without close() (a harness that stops early).
   ~VmcSender() override {
+    stop_sender();
     if (addr_ != nullptr) lo_address_free(addr_);
   }
 
@@ -112,10 +171,65 @@ class VmcSender final : public Node {
             {"Sorrow", std::min(get("browInnerUp"), frown)}, {"Fun", 0.0f}};
   }
 
-  std::string host_;
+  // Sends one bundle and frees it (the node's thread, or the sender thread when delayed: never both).
+  void send(lo_bundle b) {
+    const int sent = lo_send_bundle(addr_, b);
+    lo_bundle_free_recursive(b);
+    if (sent < 0) {
+      if (++send_errors_ == 1) std::fprintf(stderr, "vmc_sender: send to %s failed: %s (counting further failures)\n", host_.c_str(), lo_address_errstr(addr_));
+    }
+  }
+
+  // The sender thread: each held bundle at its time, in order; on stop, every one still held at once.
+  void send_loop() {
+    std::unique_lock lk(mu_);
+    for (;;) {
+      if (held_.empty()) {
+        if (stopping_) return;
+        cv_.wait(lk);
+        continue;
+      }
+      const Held h = held_.front();
+      if (!stopping_ && monotonic_now_ns() < h.due_ns) {
+        lk.unlock();
+        sleep_until_ns(std::min(h.due_ns, monotonic_now_ns() + 20'000'000));  // a stop is seen within 20 ms
+        lk.lock();
+        continue;
+      }
+      held_.pop_front();
+      lk.unlock();
+      send(h.bundle);
+      lk.lock();
+    }
+  }
+
+  void stop_sender() {
+    if (!sender_.joinable()) return;
+    {
+      std::lock_guard lk(mu_);
+      stopping_ = true;
+    }
+    cv_.notify_one();
+    sender_.join();
+  }
+
+  struct Held {
+    std::int64_t due_ns;
+    lo_bundle bundle;
+  };
+
+  std::string host_, id_;
   lo_address addr_ = nullptr;
   bool vrm_ = false;
   int send_errors_ = 0;
+  std::int64_t delay_ns_ = 0;
+  std::uint64_t queued_ = 0, late_ = 0;
+  std::int64_t worst_late_ns_ = 0;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Held> held_;
+  bool stopping_ = false;
+  std::thread sender_;
 };
 
 MOODFLOW_REGISTER_NODE(vmc_sender, VmcSender);

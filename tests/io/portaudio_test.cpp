@@ -3,6 +3,7 @@
 // stamping, device lookup). Every test that opens PortAudio starts a fresh session.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -496,6 +497,40 @@ TEST(PortAudioOutput, PlaysEveryBlockToTheDevice) {
   EXPECT_EQ(off, 0);
   ASSERT_GE(off, 0);
   EXPECT_TRUE(std::equal(speech.begin(), speech.end(), played.begin() + off));
+}
+
+// delay: the device gets the delay's silence first, then every sample exactly, the last `delay` seconds at close.
+TEST(PortAudioOutput, DelayPlaysEverySampleThatMuchLater) {
+  REQUIRE_FRESH_PORTAUDIO();
+  const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
+  FakeAlsa fake(std::vector<float>(1600, 0.0f));
+  const std::int64_t blocks = 75, n = 320, delay_frames = 4000;  // 0.25 s at 16 kHz
+  {
+    auto h = testing::NodeHarness::create("portaudio_output", "delay = 0.25", RunMode::kLive);
+    ASSERT_TRUE(h) << h.status().message();
+    auto& node = **h;
+    ::testing::internal::CaptureStderr();
+    ASSERT_TRUE(node.open());
+    for (std::int64_t k = 0; k < blocks; ++k) {
+      AudioBlock b;
+      b.sample_rate = 16000;
+      b.first_sample = k * n;
+      b.samples.assign(speech.begin() + k * n, speech.begin() + (k + 1) * n);
+      node.push<AudioBlock>("audio", io::sample_time_us(k * n, 16000), std::move(b));
+      ASSERT_TRUE(node.run());
+    }
+    ASSERT_TRUE(node.finish());
+    ASSERT_TRUE(node.close());
+    const std::string said = ::testing::internal::GetCapturedStderr();
+    EXPECT_NE(said.find("1.750 s played, 0 frames dropped (the first 0.250 s the delay's silence)"), std::string::npos) << said;
+  }
+  std::ifstream f(fake.speaker(), std::ios::binary);
+  std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::vector<float> played(bytes.size() / sizeof(float));
+  std::memcpy(played.data(), bytes.data(), played.size() * sizeof(float));
+  ASSERT_GE(played.size(), static_cast<std::size_t>(delay_frames + blocks * n));
+  EXPECT_TRUE(std::all_of(played.begin(), played.begin() + delay_frames, [](float v) { return v == 0.0f; }));
+  EXPECT_TRUE(std::equal(speech.begin(), speech.begin() + blocks * n, played.begin() + delay_frames));
 }
 
 TEST(PortAudioOutput, AMissingDeviceFailsToOpen) {

@@ -16,6 +16,7 @@
 
 #include <fmt/format.h>
 
+#include "moodflow/clock.hpp"
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
@@ -27,6 +28,7 @@ struct Received {
   std::string path;
   std::string name;
   std::vector<float> floats;
+  std::int64_t at_ns = 0;  // CLOCK_MONOTONIC when it arrived
 };
 
 std::mutex mu;
@@ -35,6 +37,7 @@ std::vector<Received> received;
 int handler(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void*) {
   Received r;
   r.path = path;
+  r.at_ns = monotonic_now_ns();
   // liblo's arguments sit at 4-byte offsets in the message, and lo_arg is a union with 8-byte members: read them
   // as bytes, not through the union (UBSan: misaligned member access).
   for (int i = 0; i < argc; ++i) {
@@ -105,6 +108,120 @@ TEST(VmcSender, EveryMessageArrivesAsTheProtocolSays) {
     EXPECT_NEAR(m[4].floats[5], q.z(), 1e-6);
     EXPECT_NEAR(m[4].floats[6], q.w(), 1e-6);
   }
+}
+
+// A liblo receiver on a free port, for the delay tests; collects into `received` (cleared here).
+struct Receiver {
+  Receiver() {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      received.clear();
+    }
+    st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
+    if (st == nullptr) return;
+    lo_server_thread_add_method(st, nullptr, nullptr, handler, nullptr);
+    lo_server_thread_start(st);
+    port = lo_server_thread_get_port(st);
+  }
+  ~Receiver() {
+    if (st != nullptr) lo_server_thread_free(st);
+  }
+  std::size_t wait_for(std::size_t n) {
+    for (int wait = 0; wait < 200; ++wait) {
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (received.size() >= n) return received.size();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    return received.size();
+  }
+  lo_server_thread st = nullptr;
+  int port = 0;
+};
+
+// Pushes head pose i (pitch i degrees) captured at `entry`.
+void push_pose(testing::NodeHarness& h, int i, std::int64_t entry) {
+  Packet p = Packet::make<HeadPose>(i * 33333, HeadPose{true, static_cast<double>(i), 0, 0, 0, 0, 0});
+  p.stamp(entry, static_cast<std::uint64_t>(i));
+  h.push("pose", std::move(p));
+}
+
+// delay: each frame goes out `delay` after its capture (the packet's entry time), in order, also the ones still held
+// when the inputs end; a frame that comes later than that goes out as soon as the frames before it and is counted.
+TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {
+  Receiver rx;
+  ASSERT_NE(rx.st, nullptr);
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}\ndelay = 0.3", rx.port), RunMode::kLive, {"channels"});
+  ASSERT_TRUE(h);
+  ::testing::internal::CaptureStderr();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const int frames = 12;
+  std::vector<std::int64_t> captured;
+  for (int i = 0; i < frames; ++i) {
+    // Frame 7 was captured 1 s ago (as when a graph waited too long for it): late.
+    captured.push_back(monotonic_now_ns() - (i == 7 ? 1'000'000'000 : 0));
+    push_pose(**h, i, captured.back());
+    ASSERT_TRUE((*h)->run().is_ok());
+    std::this_thread::sleep_for(std::chrono::milliseconds(33));
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());  // the inputs end: the last frames still wait for their time
+  ASSERT_TRUE((*h)->close().is_ok());
+  const std::string said = ::testing::internal::GetCapturedStderr();
+  ASSERT_EQ(rx.wait_for(frames), static_cast<std::size_t>(frames));
+  std::lock_guard<std::mutex> lock(mu);
+  for (int i = 0; i < frames; ++i) {
+    const Received& m = received[static_cast<std::size_t>(i)];
+    EXPECT_EQ(m.path, "/VMC/Ext/Bone/Pos");
+    ASSERT_EQ(m.floats.size(), 7u);
+    // In order: the pitch of frame i is i degrees (its quaternion's x = sin(i/2 degrees)).
+    EXPECT_NEAR(m.floats[3], std::sin(i * std::numbers::pi / 360), 1e-6) << "frame " << i;
+    const double after = (m.at_ns - captured[static_cast<std::size_t>(i)]) * 1e-9;
+    if (i == 7) {  // late: it goes out right after frame 6 (in order, never before an earlier frame)
+      EXPECT_GE(m.at_ns, received[6].at_ns);
+      EXPECT_LT((m.at_ns - received[6].at_ns) * 1e-9, 0.05);
+    } else {
+      EXPECT_GE(after, 0.3) << "frame " << i << " went out before its time";
+      EXPECT_LT(after, 0.3 + 0.15) << "frame " << i;  // the sender wakes within 20 ms; generous for a loaded machine
+    }
+  }
+  EXPECT_NE(said.find("the frame at t = 0.233 s arrived 0.7"), std::string::npos) << said;
+  EXPECT_NE(said.find("12 frames sent 0.300 s after capture; 1 arrived later than that"), std::string::npos) << said;
+}
+
+// Closed without the inputs ending (a stop, Ctrl-C): the frames still held go out at once, none is lost.
+TEST(VmcSender, DelayedFramesStillHeldAreSentAtClose) {
+  Receiver rx;
+  ASSERT_NE(rx.st, nullptr);
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}\ndelay = 5", rx.port), RunMode::kLive, {"channels"});
+  ASSERT_TRUE(h);
+  ::testing::internal::CaptureStderr();
+  ASSERT_TRUE((*h)->open().is_ok());
+  for (int i = 0; i < 4; ++i) {
+    push_pose(**h, i, monotonic_now_ns());
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  const std::int64_t closing = monotonic_now_ns();
+  ASSERT_TRUE((*h)->close().is_ok());
+  ::testing::internal::GetCapturedStderr();
+  ASSERT_EQ(rx.wait_for(4), 4u);
+  std::lock_guard<std::mutex> lock(mu);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_LT((received[static_cast<std::size_t>(i)].at_ns - closing) * 1e-9, 0.5) << "frame " << i;
+    EXPECT_NEAR(received[static_cast<std::size_t>(i)].floats.at(3), std::sin(i * std::numbers::pi / 360), 1e-6);
+  }
+}
+
+// In a replay (as fast as it can) there is no capture clock to delay against: said, and sent at once.
+TEST(VmcSender, DelayIsIgnoredInAReplay) {
+  auto h = testing::NodeHarness::create("vmc_sender", "port = 9\ndelay = 2", RunMode::kReplay, {"channels"});
+  ASSERT_TRUE(h);
+  ::testing::internal::CaptureStderr();
+  ASSERT_TRUE((*h)->open().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  const std::string said = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(said.find("delay = 2 s ignored in a replay"), std::string::npos) << said;
 }
 
 TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {

@@ -4,7 +4,8 @@
 # MP4 has one frame per input frame, the BVH parses with its header's frame count, the glTF validates (Khronos
 # validator, where installed), and α averaged over the clip peaks on the clip's expression. Then graphs/webcam_puppet.toml
 # with its camera and microphone swapped for a recording (--set cam.type=video_file ...) sends VMC to a real OSC
-# receiver (liblo's oscdump) that must get one Blend/Apply and one Head bone message per tracked frame.
+# receiver (liblo's oscdump) that must get one Blend/Apply and one Head bone message per tracked frame, and
+# graphs/webcam_puppet_voice.toml (head from the voice, face + head + voice delayed 5.5 s) one Head per frame.
 # Usage: product_test.sh MOODFLOW shipped|crema|mead   (crema and mead read ../shared/data and skip (77) without it)
 set -uo pipefail
 mf=$(realpath "$1"); set_=$2
@@ -132,6 +133,50 @@ if command -v oscdump > /dev/null; then
     [ "$heads" = "$tracked" ] || fail "VMC: $heads Head bones for $tracked tracked frames"
   else
     cat "$tmp/live.log"; fail "webcam_puppet.toml with swapped sources"
+  fi
+  # The voice-driven head with face, head and voice delayed together (webcam_puppet_voice.toml): every tracked frame
+  # goes out with its synthesised head, each 5.5 s after capture (vmc_sender's count), and the voice is played with
+  # the same delay to a fake ALSA speaker (the `file` plugin over `null`, as in portaudio_test): 5.5 s of silence,
+  # then every sample of the take's speech. Only where the take has its own speech (MEAD's is a 30 s HDTF talk).
+  if [ "$speech" = "$tmp/clips/happy.wav" ]; then
+    mkdir -p "$tmp/alsa"
+    printf 'pcm.moodflow_speaker { type file slave.pcm { type null } file "%s" format "raw" }\npcm.!default { type plug slave.pcm "moodflow_speaker" }\n' \
+      "$tmp/alsa/speaker.f32" > "$tmp/alsa/asound.conf"
+    before_apply=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt"); before_head=$(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt")
+    if ALSA_CONFIG_PATH=$tmp/alsa/asound.conf "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
+         --set "cam.path=$v" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file --set "mic.path=$speech" \
+         --set preview.window=false --set "vmc.port=$port" "${perf[@]}" --set "csv.path=$tmp/voice.csv" > "$tmp/voice.log" 2>&1; then
+      sleep 0.5
+      rows=$(($(wc -l < "$tmp/voice.csv") - 1))
+      tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/voice.csv" | wc -l)
+      applies=$(($(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt") - before_apply))
+      heads=$(($(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt") - before_head))
+      said=$(grep -o "vmc_sender 'vmc': [0-9]* frames sent [0-9.]* s after capture; [0-9]* arrived later than that (worst [0-9.]* s late)" "$tmp/voice.log")
+      read -r sent late <<< "$(sed -E 's/.*: ([0-9]+) frames sent .*; ([0-9]+) arrived later.*/\1 \2/' <<< "$said")"
+      voice=$(/usr/bin/python3 - "$speech" "$tmp/alsa/speaker.f32" 5.5 <<'PY'
+import array, sys, wave
+w = wave.open(sys.argv[1])
+assert w.getsampwidth() == 2 and w.getnchannels() == 1, "expected 16-bit mono"
+rate = w.getframerate()
+pcm = array.array("h", w.readframes(w.getnframes()))
+played = array.array("f", open(sys.argv[2], "rb").read())
+d = round(float(sys.argv[3]) * rate)
+silent = all(v == 0.0 for v in played[:d])
+body = played[d:d + len(pcm)]
+exact = len(body) == len(pcm) and all(abs(a - b / 32768.0) < 1e-6 for a, b in zip(body, pcm))
+print(rate, len(played), d, len(pcm), int(silent), int(exact))
+PY
+)
+      read -r vrate vplayed vdelay vlen vsilent vexact <<< "$voice"
+      echo "webcam_puppet_voice (swapped sources): $rows frames, $tracked tracked; VMC received: $applies Apply, $heads Head; $said; voice: $vplayed samples played at $vrate Hz, the first $vdelay silent: $vsilent, then the take's $vlen exactly: $vexact"
+      [ "$applies" = "$rows" ] || fail "voice graph: $applies Blend/Apply for $rows frames"
+      [ "$heads" = "$tracked" ] || fail "voice graph: $heads Head bones for $tracked tracked frames (each waits for its synthesised head)"
+      [ "${sent:-}" = "$rows" ] || fail "voice graph: vmc_sender delayed ${sent:-no} frames of $rows"
+      [ "${late:-}" = 0 ] || fail "voice graph: ${late:-?} frames came later than the 5.5 s delay"
+      [ "${vsilent:-0}" = 1 ] && [ "${vexact:-0}" = 1 ] || fail "voice graph: the speaker did not get 5.5 s of silence and then the speech ($voice)"
+    else
+      cat "$tmp/voice.log"; fail "webcam_puppet_voice.toml with swapped sources"
+    fi
   fi
 else
   echo "oscdump not installed: the VMC check skipped"
