@@ -3,7 +3,8 @@
 // counted underflows. open() checks the device; process() allocates only when the first block opens it.
 // `delay`: everything plays that many seconds late — the stream starts with that much silence and each block goes
 // out that much later through a FIFO of samples — e.g. to keep the voice with vmc_sender's `delay` when head_motion
-// drives the head. At close the FIFO plays out (the last `delay` seconds of audio are not lost).
+// drives the head. When the input ends the FIFO plays out (the last `delay` seconds are not lost); after a stop
+// (Ctrl-C) it is dropped, so the run ends at once.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -89,12 +90,16 @@ class PortaudioOutput final : public Node {
     return Status::ok();
   }
 
+  // The input has ended: the delayed rest plays out (a stop, Ctrl-C, skips this and ends at once).
+  Status finish(ProcessContext& ctx) override {
+    if (!stream_ || delay_frames_ == 0 || ctx.stop_requested()) return Status::ok();
+    std::string error;
+    if (!pop_and_play(fifo_frames_, error)) return unavailable(error);
+    return Status::ok();
+  }
+
   Status close() override {
     if (stream_) {
-      std::string error;
-      if (delay_frames_ > 0 && !pop_and_play(fifo_frames_, error)) {
-        std::fprintf(stderr, "%s\n", fmt::format("portaudio_output '{}': {}", id_, error).c_str());
-      }
       stream_->drain();
       std::fprintf(stderr, "%s\n",
                    fmt::format("portaudio_output '{}': {} underflows, {:.3f} s played, {} frames dropped{}", id_,

@@ -197,8 +197,12 @@ class VmcSender final : public Node {
         continue;
       }
       held_.pop_front();
+      const bool flushing = stopping_;
       lk.unlock();
       send(h.bundle);
+      // Flushing on a stop: 1 ms between bundles, so the burst does not overrun the receiver's UDP buffer (liblo's
+      // oscdump lost 8 of 56 bundles of 52 channels sent back to back).
+      if (flushing) sleep_until_ns(monotonic_now_ns() + 1'000'000);
       lk.lock();
     }
   }

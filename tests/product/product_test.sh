@@ -177,6 +177,27 @@ PY
     else
       cat "$tmp/voice.log"; fail "webcam_puppet_voice.toml with swapped sources"
     fi
+    # Ctrl-C while frames are held for their delay: the run ends at once (exit 130, well within the 5.5 s), every
+    # frame vmc_sender took is sent (the held ones at the stop), and the voice's FIFO is dropped, not played out.
+    before_apply=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt")
+    ALSA_CONFIG_PATH=$tmp/alsa/asound.conf "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
+      --set "cam.path=$v" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file --set "mic.path=$speech" \
+      --set preview.window=false --set "vmc.port=$port" "${perf[@]}" --set "csv.path=$tmp/voice_int.csv" > "$tmp/voice_int.log" 2>&1 &
+    pid=$!
+    # Interrupt once the CSV's first 30 rows are on disk (its first flush): those frames are held for 5.5 s by then.
+    for _ in $(seq 100); do [ "$(wc -l < "$tmp/voice_int.csv" 2>/dev/null || echo 0)" -gt 30 ] && break; sleep 0.1; done
+    t0=$(date +%s.%N); kill -INT $pid; wait $pid; rc=$?; t1=$(date +%s.%N)
+    sleep 0.5
+    rows=$(($(wc -l < "$tmp/voice_int.csv") - 1))
+    applies=$(($(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt") - before_apply))
+    took=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')
+    sent=$(sed -nE "s/.*vmc_sender 'vmc': ([0-9]+) frames sent .*/\1/p" "$tmp/voice_int.log")
+    echo "webcam_puppet_voice, SIGINT after the first 30 frames: exit $rc after $took s; $rows CSV rows, vmc_sender took ${sent:-?} frames, $applies Apply received"
+    [ "$rc" = 130 ] || { tail -5 "$tmp/voice_int.log"; fail "voice graph SIGINT: exit $rc, expected 130"; }
+    awk -v t="$took" 'BEGIN { exit !(t < 2.0) }' || fail "voice graph SIGINT: took $took s to stop (the 5.5 s delay waited out?)"
+    # Every frame vmc_sender had taken was sent, the held ones at the stop (frames still upstream at the stop, waiting
+    # in pose_select for their head, are not: the CSV, which is not delayed, may have a few more).
+    [ "${sent:-0}" -gt 0 ] && [ "$applies" = "$sent" ] || fail "voice graph SIGINT: $applies Blend/Apply received for ${sent:-no} frames taken"
   fi
 else
   echo "oscdump not installed: the VMC check skipped"
