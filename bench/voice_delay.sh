@@ -14,8 +14,8 @@ mf=build/release/apps/moodflow
 delays=("$@"); [ ${#delays[@]} -gt 0 ] || delays=(3.5 4.5 5.5)
 fx=tests/fixtures/performer
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-printf 'pcm.moodflow_speaker { type file slave.pcm { type null } file "%s" format "raw" }\npcm.!default { type plug slave.pcm "moodflow_speaker" }\n' \
-  "$tmp/speaker.f32" > "$tmp/asound.conf"
+source tests/product/checks.sh
+alsa=$(fake_speaker "$tmp")
 clips=(Obama_clip1 Obama_clip2 Obama_clip3 andrew_clip_1 feifeili_clip1 feifeili_clip2_short feifeili_clip3)
 for c in "${clips[@]}"; do
   args=()
@@ -31,12 +31,12 @@ for d in "${delays[@]}"; do
   row="| $d |"; tl=0; tf=0
   for c in "${clips[@]}"; do
     p=$tmp/$c/performer
-    ALSA_CONFIG_PATH=$tmp/asound.conf "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
+    ALSA_CONFIG_PATH=$alsa "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
       --set "cam.path=$H/video/$c.mp4" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file \
       --set "mic.path=$H/wav/$c.wav" --set preview.window=false --set vmc.port=45999 --set "track.performer=$p" \
       --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" --set "motion.performer=$p" \
       --set "vmc.delay=$d" --set "voice.delay=$d" --set "csv.path=$tmp/out.csv" > "$tmp/run.log" 2>&1
-    read -r f l w <<< "$(sed -nE "s/.*: ([0-9]+) frames sent .*; ([0-9]+) arrived later than that \(worst ([0-9.]+) s late\)/\1 \2 \3/p" "$tmp/run.log")"
+    read -r f l w <<< "$(vmc_delay_summary "$tmp/run.log")"
     row+=" $l of $f (worst $w s) |"; tl=$((tl + l)); tf=$((tf + f))
   done
   echo "$row $tl of $tf |" >> "$out"

@@ -1,10 +1,9 @@
 // portaudio_output: plays AudioBlocks on an output device through PortAudio (media/pa_stream.hpp), for
 // monitoring. The stream opens on the first block, at its rate and channel count; late data shows up as
 // counted underflows. open() checks the device; process() allocates only when the first block opens it.
-// `delay`: everything plays that many seconds late — the stream starts with that much silence and each block goes
-// out that much later through a FIFO of samples — e.g. to keep the voice with vmc_sender's `delay` when head_motion
-// drives the head. When the input ends the FIFO plays out (the last `delay` seconds are not lost); after a stop
-// (Ctrl-C) it is dropped, so the run ends at once.
+// `delay`: everything plays that many seconds late, through a delay line that starts silent — e.g. to keep the voice
+// with vmc_sender's `delay` when head_motion drives the head. When the input ends the line plays out (the last
+// `delay` seconds are not lost); after a stop (Ctrl-C) it is dropped, so the run ends at once.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -65,11 +64,8 @@ class PortaudioOutput final : public Node {
       if (!stream_) return missing ? not_found(error) : unavailable(error);
       rate_ = b->sample_rate;
       channels_ = b->channels;
-      // The FIFO starts with the delay's silence; it holds that many frames between blocks.
       delay_frames_ = static_cast<std::int64_t>(std::llround(delay_s_ * rate_));
-      fifo_.assign(static_cast<std::size_t>((delay_frames_ + 2 * b->frames()) * channels_), 0.0f);
-      fifo_head_ = 0;
-      fifo_frames_ = delay_frames_;
+      line_.assign(static_cast<std::size_t>(delay_frames_ * channels_), 0.0f);  // the delay's silence
       std::fprintf(stderr, "%s\n",
                    fmt::format("portaudio_output '{}': [{}] {} ({}), {} Hz, {} channel(s), output latency {:.1f} ms",
                                id_, stream_->device().index, stream_->device().name, stream_->device().host_api, rate_,
@@ -85,8 +81,7 @@ class PortaudioOutput final : public Node {
       if (!stream_->write(b->samples.data(), b->frames(), drop_, error)) return unavailable(error);
       return Status::ok();
     }
-    push(b->samples.data(), b->frames());
-    if (!pop_and_play(b->frames(), error)) return unavailable(error);
+    if (!play_delayed(b->samples.data(), b->frames(), error)) return unavailable(error);
     return Status::ok();
   }
 
@@ -94,7 +89,7 @@ class PortaudioOutput final : public Node {
   Status finish(ProcessContext& ctx) override {
     if (!stream_ || delay_frames_ == 0 || ctx.stop_requested()) return Status::ok();
     std::string error;
-    if (!pop_and_play(fifo_frames_, error)) return unavailable(error);
+    if (!play_line(error)) return unavailable(error);
     return Status::ok();
   }
 
@@ -114,43 +109,36 @@ class PortaudioOutput final : public Node {
   }
 
  private:
-  // FIFO of interleaved frames (a ring over fifo_), grown only when a block is larger than any before.
-  void push(const float* samples, std::int64_t frames) {
-    const auto cap = static_cast<std::int64_t>(fifo_.size()) / channels_;
-    if (fifo_frames_ + frames > cap) {
-      std::vector<float> n(static_cast<std::size_t>((fifo_frames_ + 2 * frames) * channels_));
-      for (std::int64_t i = 0; i < fifo_frames_; ++i) {
-        std::copy_n(&fifo_[static_cast<std::size_t>(((fifo_head_ + i) % cap) * channels_)], channels_, &n[static_cast<std::size_t>(i * channels_)]);
-      }
-      fifo_.swap(n);
-      fifo_head_ = 0;
-      push(samples, frames);
-      return;
+  // The delay line holds the last delay_frames_ frames (interleaved), the oldest at pos_. A block plays the oldest
+  // frames and takes their place; a block at least as long as the line plays all of it and the block's head, and
+  // the line keeps the block's tail.
+  bool play_delayed(const float* in, std::int64_t n, std::string& error) {
+    const std::int64_t len = delay_frames_;
+    if (n >= len) {
+      if (!play_line(error) || !play(in, n - len, error)) return false;
+      std::copy_n(in + (n - len) * channels_, len * channels_, at(0));
+      pos_ = 0;
+      return true;
     }
-    for (std::int64_t i = 0; i < frames; ++i) {
-      std::copy_n(samples + i * channels_, channels_, &fifo_[static_cast<std::size_t>(((fifo_head_ + fifo_frames_ + i) % cap) * channels_)]);
-    }
-    fifo_frames_ += frames;
-  }
-  // Plays the FIFO's first `frames` frames (in at most two contiguous writes).
-  bool pop_and_play(std::int64_t frames, std::string& error) {
-    const auto cap = static_cast<std::int64_t>(fifo_.size()) / channels_;
-    frames = std::min(frames, fifo_frames_);
-    while (frames > 0) {
-      const std::int64_t run = std::min(frames, cap - fifo_head_);
-      if (!stream_->write(&fifo_[static_cast<std::size_t>(fifo_head_ * channels_)], run, drop_, error)) return false;
-      fifo_head_ = (fifo_head_ + run) % cap;
-      fifo_frames_ -= run;
-      frames -= run;
-    }
+    const std::int64_t first = std::min(n, len - pos_);  // the oldest n frames, in at most two runs
+    if (!play(at(pos_), first, error) || !play(at(0), n - first, error)) return false;
+    std::copy_n(in, first * channels_, at(pos_));
+    std::copy_n(in + first * channels_, (n - first) * channels_, at(0));
+    pos_ = (pos_ + n) % len;
     return true;
   }
+  // The whole line, oldest first.
+  bool play_line(std::string& error) { return play(at(pos_), delay_frames_ - pos_, error) && play(at(0), pos_, error); }
+  bool play(const float* p, std::int64_t frames, std::string& error) {
+    return frames == 0 || stream_->write(p, frames, drop_, error);
+  }
+  float* at(std::int64_t frame) { return line_.data() + frame * channels_; }
 
   std::string id_, device_;
   bool low_latency_ = true, drop_ = false;
   double delay_s_ = 0;
-  std::vector<float> fifo_;
-  std::int64_t fifo_head_ = 0, fifo_frames_ = 0, delay_frames_ = 0;
+  std::vector<float> line_;
+  std::int64_t pos_ = 0, delay_frames_ = 0;
   std::unique_ptr<io::PaSession> session_;
   std::unique_ptr<io::PlaybackStream> stream_;
   int rate_ = 0, channels_ = 0;

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <deque>
@@ -23,7 +24,6 @@
 #include <thread>
 
 #include "moodflow/clock.hpp"
-
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
@@ -100,11 +100,13 @@ class VmcSender final : public Node {
                                                  "further late frames are counted", id_, ts::to_seconds(ctx.timestamp()), (now - due) * 1e-9, delay_ns_ * 1e-9).c_str());
       }
     }
+    bool was_empty = false;
     {
       std::lock_guard lk(mu_);
+      was_empty = held_.empty();
       held_.push_back({due, b});
     }
-    cv_.notify_one();
+    if (was_empty) cv_.notify_one();  // otherwise the sender is waiting for an earlier frame's time
     ++queued_;
     return Status::ok();
   }
@@ -180,22 +182,16 @@ class VmcSender final : public Node {
     }
   }
 
-  // The sender thread: each held bundle at its time, in order; on stop, every one still held at once.
+  // The sender thread: each held bundle at its time, in order; on stop, every one still held at once. (libstdc++'s
+  // steady_clock is CLOCK_MONOTONIC, the clock of the packets' entry times.)
   void send_loop() {
     std::unique_lock lk(mu_);
     for (;;) {
-      if (held_.empty()) {
-        if (stopping_) return;
-        cv_.wait(lk);
-        continue;
-      }
+      cv_.wait(lk, [this] { return stopping_ || !held_.empty(); });
+      if (held_.empty()) return;  // stopping, nothing held
       const Held h = held_.front();
-      if (!stopping_ && monotonic_now_ns() < h.due_ns) {
-        lk.unlock();
-        sleep_until_ns(std::min(h.due_ns, monotonic_now_ns() + 20'000'000));  // a stop is seen within 20 ms
-        lk.lock();
-        continue;
-      }
+      const std::chrono::steady_clock::time_point due{std::chrono::nanoseconds(h.due_ns)};
+      cv_.wait_until(lk, due, [this] { return stopping_; });  // its time, or a stop (then at once); only this thread pops
       held_.pop_front();
       const bool flushing = stopping_;
       lk.unlock();

@@ -463,35 +463,54 @@ in = { in = "mic.audio" }
   EXPECT_EQ(io::PaSession::live_sessions(), 0);
 }
 
-TEST(PortAudioOutput, PlaysEveryBlockToTheDevice) {
-  REQUIRE_FRESH_PORTAUDIO();
-  const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
+// Plays the first `blocks` blocks of 320 frames of the speech fixture through a portaudio_output with `params` on the
+// fake speaker; returns what the speaker got, and in `said` what the node printed. Empty when a step failed.
+std::vector<float> play_speech(const std::string& params, const std::vector<float>& speech, std::int64_t blocks, std::string& said) {
+  const std::int64_t n = 320;
   FakeAlsa fake(std::vector<float>(1600, 0.0f));
   {
-    auto h = testing::NodeHarness::create("portaudio_output", "", RunMode::kLive);  // the default output
-    ASSERT_TRUE(h) << h.status().message();
-    auto& n = **h;
+    auto h = testing::NodeHarness::create("portaudio_output", params, RunMode::kLive);
+    EXPECT_TRUE(h) << h.status().message();
+    if (!h) return {};
+    auto& node = **h;
     ::testing::internal::CaptureStderr();
-    ASSERT_TRUE(n.open());
-    for (std::int64_t k = 0; k < 75; ++k) {
+    bool ok = node.open().is_ok();
+    for (std::int64_t k = 0; ok && k < blocks; ++k) {
       AudioBlock b;
       b.sample_rate = 16000;
-      b.first_sample = k * 320;
-      b.samples.assign(speech.begin() + k * 320, speech.begin() + (k + 1) * 320);
-      n.push<AudioBlock>("audio", io::sample_time_us(k * 320, 16000), std::move(b));
-      ASSERT_TRUE(n.run());
+      b.first_sample = k * n;
+      b.samples.assign(speech.begin() + k * n, speech.begin() + (k + 1) * n);
+      node.push<AudioBlock>("audio", io::sample_time_us(k * n, 16000), std::move(b));
+      ok = node.run().is_ok();
     }
-    ASSERT_TRUE(n.finish());
-    ASSERT_TRUE(n.close());
-    const std::string said = ::testing::internal::GetCapturedStderr();
-    EXPECT_NE(said.find("portaudio_output 'node': [") , std::string::npos) << said;
-    EXPECT_NE(said.find("1.500 s played, 0 frames dropped"), std::string::npos) << said;
+    ok = ok && node.finish().is_ok();
+    ok = node.close().is_ok() && ok;
+    said = ::testing::internal::GetCapturedStderr();
+    EXPECT_TRUE(ok) << said;
+    if (!ok) return {};
   }
   EXPECT_EQ(io::PaSession::live_sessions(), 0);
   std::ifstream f(fake.speaker(), std::ios::binary);
   std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   std::vector<float> played(bytes.size() / sizeof(float));
   std::memcpy(played.data(), bytes.data(), played.size() * sizeof(float));
+  return played;
+}
+
+// The speaker got `delay_frames` of silence, then the first `frames` samples of the speech exactly.
+void expect_delayed(const std::vector<float>& played, const std::vector<float>& speech, std::int64_t frames, std::int64_t delay_frames) {
+  ASSERT_GE(played.size(), static_cast<std::size_t>(delay_frames + frames));
+  EXPECT_TRUE(std::all_of(played.begin(), played.begin() + delay_frames, [](float v) { return v == 0.0f; }));
+  EXPECT_TRUE(std::equal(speech.begin(), speech.begin() + frames, played.begin() + delay_frames));
+}
+
+TEST(PortAudioOutput, PlaysEveryBlockToTheDevice) {
+  REQUIRE_FRESH_PORTAUDIO();
+  const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
+  std::string said;
+  const std::vector<float> played = play_speech("", speech, 75, said);  // the default output
+  EXPECT_NE(said.find("portaudio_output 'node': [") , std::string::npos) << said;
+  EXPECT_NE(said.find("1.500 s played, 0 frames dropped"), std::string::npos) << said;
   ASSERT_GE(played.size(), speech.size());
   const long off = alignment(played, speech);
   EXPECT_EQ(off, 0);
@@ -499,38 +518,26 @@ TEST(PortAudioOutput, PlaysEveryBlockToTheDevice) {
   EXPECT_TRUE(std::equal(speech.begin(), speech.end(), played.begin() + off));
 }
 
-// delay: the device gets the delay's silence first, then every sample exactly, the last `delay` seconds at close.
+// delay: the device gets the delay's silence first, then every sample exactly, the last `delay` seconds when the
+// input ends.
 TEST(PortAudioOutput, DelayPlaysEverySampleThatMuchLater) {
   REQUIRE_FRESH_PORTAUDIO();
   const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
-  FakeAlsa fake(std::vector<float>(1600, 0.0f));
   const std::int64_t blocks = 75, n = 320, delay_frames = 4000;  // 0.25 s at 16 kHz
-  {
-    auto h = testing::NodeHarness::create("portaudio_output", "delay = 0.25", RunMode::kLive);
-    ASSERT_TRUE(h) << h.status().message();
-    auto& node = **h;
-    ::testing::internal::CaptureStderr();
-    ASSERT_TRUE(node.open());
-    for (std::int64_t k = 0; k < blocks; ++k) {
-      AudioBlock b;
-      b.sample_rate = 16000;
-      b.first_sample = k * n;
-      b.samples.assign(speech.begin() + k * n, speech.begin() + (k + 1) * n);
-      node.push<AudioBlock>("audio", io::sample_time_us(k * n, 16000), std::move(b));
-      ASSERT_TRUE(node.run());
-    }
-    ASSERT_TRUE(node.finish());
-    ASSERT_TRUE(node.close());
-    const std::string said = ::testing::internal::GetCapturedStderr();
-    EXPECT_NE(said.find("1.750 s played, 0 frames dropped (the first 0.250 s the delay's silence)"), std::string::npos) << said;
-  }
-  std::ifstream f(fake.speaker(), std::ios::binary);
-  std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  std::vector<float> played(bytes.size() / sizeof(float));
-  std::memcpy(played.data(), bytes.data(), played.size() * sizeof(float));
-  ASSERT_GE(played.size(), static_cast<std::size_t>(delay_frames + blocks * n));
-  EXPECT_TRUE(std::all_of(played.begin(), played.begin() + delay_frames, [](float v) { return v == 0.0f; }));
-  EXPECT_TRUE(std::equal(speech.begin(), speech.begin() + blocks * n, played.begin() + delay_frames));
+  std::string said;
+  const std::vector<float> played = play_speech("delay = 0.25", speech, blocks, said);
+  EXPECT_NE(said.find("1.750 s played, 0 frames dropped (the first 0.250 s the delay's silence)"), std::string::npos) << said;
+  expect_delayed(played, speech, blocks * n, delay_frames);
+}
+
+// A delay shorter than a block (160 frames against blocks of 320): the same, through the delay line's other branch.
+TEST(PortAudioOutput, DelayShorterThanABlock) {
+  REQUIRE_FRESH_PORTAUDIO();
+  const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
+  const std::int64_t blocks = 75, n = 320, delay_frames = 160;  // 0.01 s at 16 kHz
+  std::string said;
+  const std::vector<float> played = play_speech("delay = 0.01", speech, blocks, said);
+  expect_delayed(played, speech, blocks * n, delay_frames);
 }
 
 TEST(PortAudioOutput, AMissingDeviceFailsToOpen) {

@@ -53,64 +53,7 @@ int handler(const char* path, const char* types, lo_arg** argv, int argc, lo_mes
   return 0;
 }
 
-TEST(VmcSender, EveryMessageArrivesAsTheProtocolSays) {
-  lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
-  ASSERT_NE(st, nullptr);
-  lo_server_thread_add_method(st, nullptr, nullptr, handler, nullptr);
-  lo_server_thread_start(st);
-  const int port = lo_server_thread_get_port(st);
-  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}", port));
-  ASSERT_TRUE(h);
-  ASSERT_TRUE((*h)->open().is_ok());
-  auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "eyeBlinkLeft", "mouthSmileRight"});
-  const int frames = 20;
-  for (int i = 0; i < frames; ++i) {
-    RigFrame r;
-    r.valid = true;
-    r.names = names;
-    r.values = {0.01f * i, 0.5f, 1.0f - 0.01f * i};
-    HeadPose p{true, 10.0 + i, -20.0, 5.0, 0, 0, 0};
-    (*h)->push("channels", Packet::make<RigFrame>(i * 33333, std::move(r)));
-    (*h)->push("pose", Packet::make<HeadPose>(i * 33333, p));
-    ASSERT_TRUE((*h)->run().is_ok());
-  }
-  ASSERT_TRUE((*h)->finish().is_ok());
-  const std::size_t expected = static_cast<std::size_t>(frames) * (3 + 1 + 1);
-  for (int wait = 0; wait < 200; ++wait) {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      if (received.size() >= expected) break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  lo_server_thread_free(st);
-  std::lock_guard<std::mutex> lock(mu);
-  ASSERT_EQ(received.size(), expected);
-  for (int i = 0; i < frames; ++i) {
-    const Received* m = &received[static_cast<std::size_t>(5 * i)];
-    EXPECT_EQ(m[0].path, "/VMC/Ext/Blend/Val");
-    EXPECT_EQ(m[0].name, "jawOpen");
-    EXPECT_FLOAT_EQ(m[0].floats.at(0), 0.01f * i);
-    EXPECT_EQ(m[1].name, "eyeBlinkLeft");
-    EXPECT_EQ(m[2].name, "mouthSmileRight");
-    EXPECT_FLOAT_EQ(m[2].floats.at(0), 1.0f - 0.01f * i);
-    EXPECT_EQ(m[3].path, "/VMC/Ext/Blend/Apply");
-    EXPECT_EQ(m[4].path, "/VMC/Ext/Bone/Pos");
-    EXPECT_EQ(m[4].name, "Head");
-    ASSERT_EQ(m[4].floats.size(), 7u);
-    // Unity: Euler Z, X, Y applied in that order = q_y * q_x * q_z; yaw and roll flip sign (left-handed).
-    const double d = std::numbers::pi / 180;
-    const Eigen::Quaterniond q = Eigen::AngleAxisd(20.0 * d, Eigen::Vector3d::UnitY()) *
-                                 Eigen::AngleAxisd((10.0 + i) * d, Eigen::Vector3d::UnitX()) *
-                                 Eigen::AngleAxisd(-5.0 * d, Eigen::Vector3d::UnitZ());
-    EXPECT_NEAR(m[4].floats[3], q.x(), 1e-6);
-    EXPECT_NEAR(m[4].floats[4], q.y(), 1e-6);
-    EXPECT_NEAR(m[4].floats[5], q.z(), 1e-6);
-    EXPECT_NEAR(m[4].floats[6], q.w(), 1e-6);
-  }
-}
-
-// A liblo receiver on a free port, for the delay tests; collects into `received` (cleared here).
+// A liblo receiver on a free port (a server thread); collects into `received` (cleared here).
 struct Receiver {
   Receiver() {
     {
@@ -148,26 +91,83 @@ void push_pose(testing::NodeHarness& h, int i, std::int64_t entry) {
   h.push("pose", std::move(p));
 }
 
+// vmc_sender in a live run with only its pose input, sending to `rx` after `delay` seconds: opened, with its stderr
+// being captured (the caller takes it); null when it cannot be created or opened.
+std::unique_ptr<testing::NodeHarness> open_delayed_sender(const Receiver& rx, double delay) {
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}\ndelay = {}", rx.port, delay), RunMode::kLive, {"channels"});
+  if (!h) return nullptr;
+  ::testing::internal::CaptureStderr();
+  if (!(*h)->open().is_ok()) {
+    ::testing::internal::GetCapturedStderr();
+    return nullptr;
+  }
+  return std::move(*h);
+}
+
+TEST(VmcSender, EveryMessageArrivesAsTheProtocolSays) {
+  Receiver rx;
+  ASSERT_NE(rx.st, nullptr);
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}", rx.port));
+  ASSERT_TRUE(h);
+  ASSERT_TRUE((*h)->open().is_ok());
+  auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "eyeBlinkLeft", "mouthSmileRight"});
+  const int frames = 20;
+  for (int i = 0; i < frames; ++i) {
+    RigFrame r;
+    r.valid = true;
+    r.names = names;
+    r.values = {0.01f * i, 0.5f, 1.0f - 0.01f * i};
+    HeadPose p{true, 10.0 + i, -20.0, 5.0, 0, 0, 0};
+    (*h)->push("channels", Packet::make<RigFrame>(i * 33333, std::move(r)));
+    (*h)->push("pose", Packet::make<HeadPose>(i * 33333, p));
+    ASSERT_TRUE((*h)->run().is_ok());
+  }
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const std::size_t expected = static_cast<std::size_t>(frames) * (3 + 1 + 1);
+  ASSERT_EQ(rx.wait_for(expected), expected);
+  std::lock_guard<std::mutex> lock(mu);
+  for (int i = 0; i < frames; ++i) {
+    const Received* m = &received[static_cast<std::size_t>(5 * i)];
+    EXPECT_EQ(m[0].path, "/VMC/Ext/Blend/Val");
+    EXPECT_EQ(m[0].name, "jawOpen");
+    EXPECT_FLOAT_EQ(m[0].floats.at(0), 0.01f * i);
+    EXPECT_EQ(m[1].name, "eyeBlinkLeft");
+    EXPECT_EQ(m[2].name, "mouthSmileRight");
+    EXPECT_FLOAT_EQ(m[2].floats.at(0), 1.0f - 0.01f * i);
+    EXPECT_EQ(m[3].path, "/VMC/Ext/Blend/Apply");
+    EXPECT_EQ(m[4].path, "/VMC/Ext/Bone/Pos");
+    EXPECT_EQ(m[4].name, "Head");
+    ASSERT_EQ(m[4].floats.size(), 7u);
+    // Unity: Euler Z, X, Y applied in that order = q_y * q_x * q_z; yaw and roll flip sign (left-handed).
+    const double d = std::numbers::pi / 180;
+    const Eigen::Quaterniond q = Eigen::AngleAxisd(20.0 * d, Eigen::Vector3d::UnitY()) *
+                                 Eigen::AngleAxisd((10.0 + i) * d, Eigen::Vector3d::UnitX()) *
+                                 Eigen::AngleAxisd(-5.0 * d, Eigen::Vector3d::UnitZ());
+    EXPECT_NEAR(m[4].floats[3], q.x(), 1e-6);
+    EXPECT_NEAR(m[4].floats[4], q.y(), 1e-6);
+    EXPECT_NEAR(m[4].floats[5], q.z(), 1e-6);
+    EXPECT_NEAR(m[4].floats[6], q.w(), 1e-6);
+  }
+}
+
 // delay: each frame goes out `delay` after its capture (the packet's entry time), in order, also the ones still held
 // when the inputs end; a frame that comes later than that goes out as soon as the frames before it and is counted.
 TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {
   Receiver rx;
   ASSERT_NE(rx.st, nullptr);
-  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}\ndelay = 0.3", rx.port), RunMode::kLive, {"channels"});
+  auto h = open_delayed_sender(rx, 0.3);
   ASSERT_TRUE(h);
-  ::testing::internal::CaptureStderr();
-  ASSERT_TRUE((*h)->open().is_ok());
   const int frames = 12;
   std::vector<std::int64_t> captured;
   for (int i = 0; i < frames; ++i) {
     // Frame 7 was captured 1 s ago (as when a graph waited too long for it): late.
     captured.push_back(monotonic_now_ns() - (i == 7 ? 1'000'000'000 : 0));
-    push_pose(**h, i, captured.back());
-    ASSERT_TRUE((*h)->run().is_ok());
+    push_pose(*h, i, captured.back());
+    ASSERT_TRUE(h->run().is_ok());
     std::this_thread::sleep_for(std::chrono::milliseconds(33));
   }
-  ASSERT_TRUE((*h)->finish().is_ok());  // the inputs end: the last frames still wait for their time
-  ASSERT_TRUE((*h)->close().is_ok());
+  ASSERT_TRUE(h->finish().is_ok());  // the inputs end: the last frames still wait for their time
+  ASSERT_TRUE(h->close().is_ok());
   const std::string said = ::testing::internal::GetCapturedStderr();
   ASSERT_EQ(rx.wait_for(frames), static_cast<std::size_t>(frames));
   std::lock_guard<std::mutex> lock(mu);
@@ -183,7 +183,7 @@ TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {
       EXPECT_LT((m.at_ns - received[6].at_ns) * 1e-9, 0.05);
     } else {
       EXPECT_GE(after, 0.3) << "frame " << i << " went out before its time";
-      EXPECT_LT(after, 0.3 + 0.15) << "frame " << i;  // the sender wakes within 20 ms; generous for a loaded machine
+      EXPECT_LT(after, 0.3 + 0.15) << "frame " << i;  // generous for a loaded machine
     }
   }
   EXPECT_NE(said.find("the frame at t = 0.233 s arrived 0.7"), std::string::npos) << said;
@@ -194,16 +194,14 @@ TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {
 TEST(VmcSender, DelayedFramesStillHeldAreSentAtClose) {
   Receiver rx;
   ASSERT_NE(rx.st, nullptr);
-  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}\ndelay = 5", rx.port), RunMode::kLive, {"channels"});
+  auto h = open_delayed_sender(rx, 5);
   ASSERT_TRUE(h);
-  ::testing::internal::CaptureStderr();
-  ASSERT_TRUE((*h)->open().is_ok());
   for (int i = 0; i < 4; ++i) {
-    push_pose(**h, i, monotonic_now_ns());
-    ASSERT_TRUE((*h)->run().is_ok());
+    push_pose(*h, i, monotonic_now_ns());
+    ASSERT_TRUE(h->run().is_ok());
   }
   const std::int64_t closing = monotonic_now_ns();
-  ASSERT_TRUE((*h)->close().is_ok());
+  ASSERT_TRUE(h->close().is_ok());
   ::testing::internal::GetCapturedStderr();
   ASSERT_EQ(rx.wait_for(4), 4u);
   std::lock_guard<std::mutex> lock(mu);

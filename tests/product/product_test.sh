@@ -112,15 +112,17 @@ if command -v oscdump > /dev/null; then
   v=${video[happy]}
   speech=$tmp/clips/happy.wav
   [ -f "$speech" ] || speech=$data/hdtf/wav/Obama_clip1.wav
-  if "$mf" run graphs/webcam_puppet.toml --set cam.type=video_file --set "cam.path=$v" --set cam.width=0 --set cam.height=0 \
-       --set mic.type=audio_file --set "mic.path=$speech" --set preview.window=false --set "vmc.port=$port" "${perf[@]}" \
-       --set "csv.path=$tmp/live.csv" > "$tmp/live.log" 2>&1; then
+  # The live graphs' camera and microphone swapped for the take (and its speech), VMC to oscdump.
+  swapped=(--set cam.type=video_file --set "cam.path=$v" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file
+           --set "mic.path=$speech" --set preview.window=false --set "vmc.port=$port" "${perf[@]}")
+  osc_count() { grep -c "$1" "$tmp/osc.txt"; }
+  if "$mf" run graphs/webcam_puppet.toml "${swapped[@]}" --set "csv.path=$tmp/live.csv" > "$tmp/live.log" 2>&1; then
     sleep 0.5
     tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/live.csv" | wc -l)
     rows=$(($(wc -l < "$tmp/live.csv") - 1))
-    applies=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt")
-    heads=$(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt")
-    vals=$(grep -c '/VMC/Ext/Blend/Val sf "jawOpen"' "$tmp/osc.txt")
+    applies=$(osc_count '/VMC/Ext/Blend/Apply')
+    heads=$(osc_count '/VMC/Ext/Bone/Pos s.* "Head"')
+    vals=$(osc_count '/VMC/Ext/Blend/Val sf "jawOpen"')
     # The live graph tracks with 7 of the cascade's 15 levels against a bundle trained with all 15: α still peaks on
     # the take's expression.
     live_peak=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^alpha_/) { col[i] = substr($i, 7) } next }
@@ -139,20 +141,15 @@ if command -v oscdump > /dev/null; then
   # the same delay to a fake ALSA speaker (the `file` plugin over `null`, as in portaudio_test): 5.5 s of silence,
   # then every sample of the take's speech. Only where the take has its own speech (MEAD's is a 30 s HDTF talk).
   if [ "$speech" = "$tmp/clips/happy.wav" ]; then
-    mkdir -p "$tmp/alsa"
-    printf 'pcm.moodflow_speaker { type file slave.pcm { type null } file "%s" format "raw" }\npcm.!default { type plug slave.pcm "moodflow_speaker" }\n' \
-      "$tmp/alsa/speaker.f32" > "$tmp/alsa/asound.conf"
-    before_apply=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt"); before_head=$(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt")
-    if ALSA_CONFIG_PATH=$tmp/alsa/asound.conf "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
-         --set "cam.path=$v" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file --set "mic.path=$speech" \
-         --set preview.window=false --set "vmc.port=$port" "${perf[@]}" --set "csv.path=$tmp/voice.csv" > "$tmp/voice.log" 2>&1; then
+    alsa=$(fake_speaker "$tmp/alsa")
+    before_apply=$(osc_count '/VMC/Ext/Blend/Apply'); before_head=$(osc_count '/VMC/Ext/Bone/Pos s.* "Head"')
+    if ALSA_CONFIG_PATH=$alsa "$mf" run graphs/webcam_puppet_voice.toml "${swapped[@]}" --set "csv.path=$tmp/voice.csv" > "$tmp/voice.log" 2>&1; then
       sleep 0.5
       rows=$(($(wc -l < "$tmp/voice.csv") - 1))
       tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/voice.csv" | wc -l)
-      applies=$(($(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt") - before_apply))
-      heads=$(($(grep -c '/VMC/Ext/Bone/Pos s.* "Head"' "$tmp/osc.txt") - before_head))
-      said=$(grep -o "vmc_sender 'vmc': [0-9]* frames sent [0-9.]* s after capture; [0-9]* arrived later than that (worst [0-9.]* s late)" "$tmp/voice.log")
-      read -r sent late <<< "$(sed -E 's/.*: ([0-9]+) frames sent .*; ([0-9]+) arrived later.*/\1 \2/' <<< "$said")"
+      applies=$(($(osc_count '/VMC/Ext/Blend/Apply') - before_apply))
+      heads=$(($(osc_count '/VMC/Ext/Bone/Pos s.* "Head"') - before_head))
+      read -r sent late worst <<< "$(vmc_delay_summary "$tmp/voice.log")"
       voice=$(/usr/bin/python3 - "$speech" "$tmp/alsa/speaker.f32" 5.5 <<'PY'
 import array, sys, wave
 w = wave.open(sys.argv[1])
@@ -168,7 +165,7 @@ print(rate, len(played), d, len(pcm), int(silent), int(exact))
 PY
 )
       read -r vrate vplayed vdelay vlen vsilent vexact <<< "$voice"
-      echo "webcam_puppet_voice (swapped sources): $rows frames, $tracked tracked; VMC received: $applies Apply, $heads Head; $said; voice: $vplayed samples played at $vrate Hz, the first $vdelay silent: $vsilent, then the take's $vlen exactly: $vexact"
+      echo "webcam_puppet_voice (swapped sources): $rows frames, $tracked tracked; VMC received: $applies Apply, $heads Head; vmc_sender: ${sent:-?} frames sent 5.5 s after capture, ${late:-?} later (worst ${worst:-?} s); voice: $vplayed samples played at $vrate Hz, the first $vdelay silent: $vsilent, then the take's $vlen exactly: $vexact"
       [ "$applies" = "$rows" ] || fail "voice graph: $applies Blend/Apply for $rows frames"
       [ "$heads" = "$tracked" ] || fail "voice graph: $heads Head bones for $tracked tracked frames (each waits for its synthesised head)"
       [ "${sent:-}" = "$rows" ] || fail "voice graph: vmc_sender delayed ${sent:-no} frames of $rows"
@@ -178,20 +175,18 @@ PY
       cat "$tmp/voice.log"; fail "webcam_puppet_voice.toml with swapped sources"
     fi
     # Ctrl-C while frames are held for their delay: the run ends at once (exit 130, well within the 5.5 s), every
-    # frame vmc_sender took is sent (the held ones at the stop), and the voice's FIFO is dropped, not played out.
-    before_apply=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt")
-    ALSA_CONFIG_PATH=$tmp/alsa/asound.conf "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
-      --set "cam.path=$v" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file --set "mic.path=$speech" \
-      --set preview.window=false --set "vmc.port=$port" "${perf[@]}" --set "csv.path=$tmp/voice_int.csv" > "$tmp/voice_int.log" 2>&1 &
+    # frame vmc_sender took is sent (the held ones at the stop), and the voice's delay line is dropped, not played out.
+    before_apply=$(osc_count '/VMC/Ext/Blend/Apply')
+    ALSA_CONFIG_PATH=$alsa "$mf" run graphs/webcam_puppet_voice.toml "${swapped[@]}" --set "csv.path=$tmp/voice_int.csv" > "$tmp/voice_int.log" 2>&1 &
     pid=$!
     # Interrupt once the CSV's first 30 rows are on disk (its first flush): those frames are held for 5.5 s by then.
     for _ in $(seq 100); do [ "$(wc -l < "$tmp/voice_int.csv" 2>/dev/null || echo 0)" -gt 30 ] && break; sleep 0.1; done
     t0=$(date +%s.%N); kill -INT $pid; wait $pid; rc=$?; t1=$(date +%s.%N)
     sleep 0.5
     rows=$(($(wc -l < "$tmp/voice_int.csv") - 1))
-    applies=$(($(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc.txt") - before_apply))
+    applies=$(($(osc_count '/VMC/Ext/Blend/Apply') - before_apply))
     took=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')
-    sent=$(sed -nE "s/.*vmc_sender 'vmc': ([0-9]+) frames sent .*/\1/p" "$tmp/voice_int.log")
+    read -r sent _ <<< "$(vmc_delay_summary "$tmp/voice_int.log")"
     echo "webcam_puppet_voice, SIGINT after the first 30 frames: exit $rc after $took s; $rows CSV rows, vmc_sender took ${sent:-?} frames, $applies Apply received"
     [ "$rc" = 130 ] || { tail -5 "$tmp/voice_int.log"; fail "voice graph SIGINT: exit $rc, expected 130"; }
     awk -v t="$took" 'BEGIN { exit !(t < 2.0) }' || fail "voice graph SIGINT: took $took s to stop (the 5.5 s delay waited out?)"
