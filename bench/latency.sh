@@ -15,7 +15,7 @@ trap 'rm -rf "$tmp"' EXIT
 fx=tests/fixtures/performer
 bash scripts/train-performer.sh "$mf" "$tmp/train" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
 p=$tmp/train/performer
-perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+perf=(--arg "performer=$p")
 configs=("background:0" "inline:0" "background:7")
 for c in "${configs[@]}"; do
   mode=${c%%:*}; levels=${c##*:}

@@ -3,7 +3,7 @@
 #include <benchmark/benchmark.h>
 
 #include "input_sync.hpp"
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 #include "moodflow/types/blob.hpp"
 
 namespace moodflow {

@@ -18,7 +18,7 @@ fx=tests/fixtures/performer
 if [ "$which" != overload ]; then
   bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
   p=$tmp/t/performer
-  perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
+  perf=(--arg "performer=$p")
   take=$fx/crema1001_hap.mp4
   "$mf" run graphs/soak_replay.toml --set "video.path=$take" --set video.loop=false --set video.duration=0 "${perf[@]}" \
     --set "csv.path=$tmp/short.csv" > "$tmp/short.log" 2>&1 || { cat "$tmp/short.log"; exit 1; }

@@ -33,8 +33,7 @@ for d in "${delays[@]}"; do
     p=$tmp/$c/performer
     ALSA_CONFIG_PATH=$alsa "$mf" run graphs/webcam_puppet_voice.toml --set cam.type=video_file \
       --set "cam.path=$H/video/$c.mp4" --set cam.width=0 --set cam.height=0 --set mic.type=audio_file \
-      --set "mic.path=$H/wav/$c.wav" --set preview.window=false --set vmc.port=45999 --set "track.performer=$p" \
-      --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" --set "motion.performer=$p" \
+      --set "mic.path=$H/wav/$c.wav" --set preview.window=false --set vmc.port=45999 --arg "performer=$p" \
       --set "vmc.delay=$d" --set "voice.delay=$d" --set "csv.path=$tmp/out.csv" > "$tmp/run.log" 2>&1
     read -r f l w <<< "$(vmc_delay_summary "$tmp/run.log")"
     row+=" $l of $f (worst $w s) |"; tl=$((tl + l)); tf=$((tf + f))

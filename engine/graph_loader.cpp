@@ -53,7 +53,7 @@ struct NodeDecl {
   bool type_overridden = false;  // --set id.type=...: the file's parameters the new type lacks are dropped
 };
 
-constexpr std::string_view kGraphKeys[] = {"description", "mode", "threads", "capacity", "in_flight", "node"};
+constexpr std::string_view kGraphKeys[] = {"description", "mode", "threads", "capacity", "in_flight", "args", "node"};
 constexpr std::string_view kNodeKeys[] = {"id", "type", "in", "sync", "on_error", "inline"};
 
 std::string_view toml_type_name(const toml::node& n) {
@@ -161,6 +161,10 @@ class Loader {
       const std::string key(k.str());
       const SourcePos kp = pos_of(k.source());
       if (key == "node") continue;
+      if (key == "args") {
+        read_args(v);
+        continue;
+      }
       if (std::find(std::begin(kGraphKeys), std::end(kGraphKeys), key) == std::end(kGraphKeys)) {
         diags_.error(kp, fmt::format("unknown graph setting '{}'{}", key,
                                      suggestion(key, {std::begin(kGraphKeys), std::end(kGraphKeys)})));
@@ -186,6 +190,144 @@ class Loader {
       }
       read_node(*t);
     }
+  }
+
+  // [args]: name = "default" | number | boolean, or name = { default = ..., doc = "..." } (no default: required).
+  void read_args(const toml::node& v) {
+    const toml::table* t = v.as_table();
+    if (t == nullptr) {
+      diags_.error(pos_of(v), fmt::format("'args' must be a table of name = \"default\", not {}", toml_type_name(v)));
+      return;
+    }
+    for (auto&& [k, a] : *t) {
+      GraphArg ga;
+      ga.name = std::string(k.str());
+      ga.pos = pos_of(k.source());
+      if (!valid_arg_name(ga.name)) {
+        diags_.error(ga.pos, fmt::format("graph argument '{}': names hold only letters, digits and '_'", ga.name));
+        continue;
+      }
+      const toml::node* def = &a;
+      if (const toml::table* at = a.as_table()) {
+        def = at->get("default");
+        for (auto&& [ak, av] : *at) {
+          const std::string key(ak.str());
+          if (key == "doc") {
+            if (av.is_string()) {
+              ga.doc = av.as_string()->get();
+            } else {
+              diags_.error(pos_of(av), fmt::format("graph argument '{}': 'doc' must be a string", ga.name));
+            }
+          } else if (key != "default") {
+            diags_.error(pos_of(ak.source()), fmt::format("graph argument '{}' has no setting '{}'{}", ga.name, key,
+                                                          suggestion(key, {"default", "doc"})));
+          }
+        }
+      }
+      if (def != nullptr) {
+        if (def->is_string()) {
+          ga.value = def->as_string()->get();
+        } else if (def->is_number() || def->is_boolean()) {
+          ga.value = value_text(*def);
+        } else {
+          diags_.error(pos_of(*def), fmt::format("graph argument '{}': the default must be a string, number or "
+                                                 "boolean, not {}", ga.name, toml_type_name(*def)));
+          continue;
+        }
+        ga.given = true;  // has a value (the default); --arg replaces it
+      }
+      args_.push_back({std::move(ga), def != nullptr, false});
+    }
+  }
+
+  static bool valid_arg_name(std::string_view n) {
+    return !n.empty() && std::all_of(n.begin(), n.end(), [](unsigned char c) { return std::isalnum(c) || c == '_'; });
+  }
+
+  // Expands "${name}" in a string value ("$${" is a literal "${"). Returns nullopt (reported) on an unknown or
+  // unset argument.
+  std::optional<std::string> expand(std::string_view text, const SourcePos& pos) {
+    std::string out;
+    for (std::size_t i = 0; i < text.size(); ++i) {
+      if (text.compare(i, 3, "$${") == 0) {
+        out += "${";
+        i += 2;
+        continue;
+      }
+      if (text.compare(i, 2, "${") != 0) {
+        out += text[i];
+        continue;
+      }
+      const std::size_t close = text.find('}', i + 2);
+      if (close == std::string_view::npos) {
+        diags_.error(pos, fmt::format("\"{}\": '${{' without a closing '}}' (write $${{ for a literal ${{)", text));
+        return std::nullopt;
+      }
+      const std::string name(text.substr(i + 2, close - i - 2));
+      auto it = std::find_if(args_.begin(), args_.end(), [&](const ArgState& a) { return a.arg.name == name; });
+      if (it == args_.end()) {
+        std::vector<std::string_view> names;
+        for (const auto& a : args_) names.push_back(a.arg.name);
+        diags_.error(pos, fmt::format("unknown graph argument '{}'{}; declare it in [args] (name = \"default\")",
+                                      name, suggestion(name, names)));
+        return std::nullopt;
+      }
+      it->used = true;
+      if (!it->arg.given && it->reported) return std::nullopt;
+      if (!it->arg.given) {
+        diags_.error(pos, fmt::format("graph argument '{}' (declared at line {}) has no default and is not given: "
+                                      "add --arg {}=VALUE", name, it->arg.pos.line, name));
+        it->reported = true;
+        return std::nullopt;
+      }
+      out += it->arg.value;
+      i = close;
+    }
+    return out;
+  }
+
+  // A parameter value with its graph arguments expanded: the node itself where it holds none. A value that is
+  // exactly one "${name}" takes the argument's text as a TOML value for a non-text parameter (numbers, booleans).
+  std::optional<ValueRef> substitute(const ValueRef& r, ParamType type) {
+    auto has_ref = [](const toml::node& n) { return n.is_string() && n.as_string()->get().find("${") != std::string::npos; };
+    if (const toml::array* a = r.node->as_array()) {
+      if (std::none_of(a->begin(), a->end(), has_ref)) return r;
+      toml::array out;
+      for (const auto& e : *a) {
+        if (!has_ref(e)) {
+          e.visit([&](const auto& x) { out.push_back(x); });
+          continue;
+        }
+        auto v = expand(e.as_string()->get(), r.pos);
+        if (!v) return std::nullopt;
+        out.push_back(*v);
+      }
+      return keep(std::move(out), r.pos);
+    }
+    if (!has_ref(*r.node)) return r;
+    const std::string& text = r.node->as_string()->get();
+    auto v = expand(text, r.pos);
+    if (!v) return std::nullopt;
+    const bool whole = text.size() > 3 && text.rfind("${", 0) == 0 && text.find("${", 2) == std::string::npos &&
+                       text.back() == '}';
+    const bool textual = type == ParamType::kString || type == ParamType::kPath || type == ParamType::kChoice ||
+                         type == ParamType::kStringList;
+    if (whole && !textual) {
+      try {
+        override_docs_.push_back(std::make_unique<toml::table>(toml::parse("v = " + *v)));
+        return ValueRef{override_docs_.back()->get("v"), r.pos};
+      } catch (const toml::parse_error&) {
+      }
+    }
+    return keep(toml::value<std::string>(*v), r.pos);
+  }
+
+  template <class N>
+  ValueRef keep(N&& node, const SourcePos& pos) {
+    auto t = std::make_unique<toml::table>();
+    t->insert("v", std::forward<N>(node));
+    override_docs_.push_back(std::move(t));
+    return ValueRef{override_docs_.back()->get("v"), pos};
   }
 
   void read_node(const toml::table& t) {
@@ -235,6 +377,10 @@ class Loader {
 
   void apply_overrides(const std::vector<Override>& overrides) {
     for (const auto& o : overrides) {
+      if (o.kind == Override::Kind::kArg) {
+        apply_arg(o);
+        continue;
+      }
       SourcePos pos{fmt::format("--set {}={}", o.key, o.value), 0, 0};
       // Values parse as TOML where they can ("3", "true", "[1, 2]"); otherwise they are bare strings.
       toml::table t;
@@ -296,6 +442,24 @@ class Loader {
         }
       }
     }
+  }
+
+  void apply_arg(const Override& o) {
+    const SourcePos pos{fmt::format("--arg {}={}", o.key, o.value), 0, 0};
+    auto it = std::find_if(args_.begin(), args_.end(), [&](const ArgState& a) { return a.arg.name == o.key; });
+    if (it == args_.end()) {
+      std::vector<std::string_view> names;
+      for (const auto& a : args_) names.push_back(a.arg.name);
+      std::string declared;
+      for (const auto& a : args_) declared += (declared.empty() ? "" : ", ") + a.arg.name;
+      diags_.error(pos, fmt::format("the graph has no argument '{}'{} ({})", o.key, suggestion(o.key, names),
+                                    declared.empty() ? std::string("it declares none: add an [args] table")
+                                                     : "it declares: " + declared));
+      return;
+    }
+    it->arg.value = o.value;
+    it->arg.given = true;
+    it->from_command_line = true;
   }
 
   template <class Int>
@@ -509,6 +673,15 @@ class Loader {
           static_cast<int>(ei));
     }
     order_and_check_types(g);
+    // An argument without a default must be given, used or not (a batch's `input`, say).
+    for (auto& a : args_) {
+      if (!a.arg.given && !a.reported) {
+        diags_.error(a.arg.pos, fmt::format("graph argument '{}' has no default and is not given: add --arg {}=VALUE",
+                                            a.arg.name, a.arg.name));
+      }
+      g.args.push_back(a.arg);
+      g.args.back().given = a.from_command_line;
+    }
     return g;
   }
 
@@ -532,10 +705,12 @@ class Loader {
         continue;
       }
       const ParamSpec& ps = s.params[static_cast<std::size_t>(pi)];
-      if (auto v = convert(ps, ref, fmt::format("parameter '{}' of node '{}'", key, d.id))) {
+      given[static_cast<std::size_t>(pi)] = true;
+      const std::optional<ValueRef> value = substitute(ref, ps.type);
+      if (!value) continue;
+      if (auto v = convert(ps, *value, fmt::format("parameter '{}' of node '{}'", key, d.id))) {
         n.params[static_cast<std::size_t>(pi)] = std::move(*v);
       }
-      given[static_cast<std::size_t>(pi)] = true;
     }
     if (!dropped.empty()) {
       std::string list;
@@ -750,6 +925,14 @@ class Loader {
   std::map<std::string, ValueRef> graph_keys_;
   std::vector<NodeDecl> decls_;
   std::map<long, std::set<std::string>> attempted_;  // per node: inputs named in `in` (resolved or not)
+  struct ArgState {
+    GraphArg arg;  // arg.given: it has a value (a default or --arg)
+    bool has_default = false;
+    bool from_command_line = false;
+    bool used = false;
+    bool reported = false;
+  };
+  std::vector<ArgState> args_;
 };
 
 }  // namespace
@@ -768,6 +951,14 @@ Result<Override> parse_override(std::string_view text) {
     return invalid_argument(fmt::format("--set {}: expected node_id.param=value", text));
   }
   return Override{std::string(text.substr(0, eq)), std::string(text.substr(eq + 1))};
+}
+
+Result<Override> parse_arg(std::string_view text) {
+  const std::size_t eq = text.find('=');
+  if (eq == std::string_view::npos || eq == 0) {
+    return invalid_argument(fmt::format("--arg {}: expected name=value", text));
+  }
+  return Override{std::string(text.substr(0, eq)), std::string(text.substr(eq + 1)), Override::Kind::kArg};
 }
 
 std::optional<Graph> load_graph_string(std::string_view text, const std::string& name,

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include "context_access.hpp"
 #include "input_sync.hpp"
 #include "moodflow/registry.hpp"
 
@@ -15,7 +16,7 @@ std::optional<std::vector<ParamValue>> validate_params_text(const NodeSpec& spec
 namespace testing {
 
 struct NodeHarness::Impl final : EmitSink {
-  Impl(const NodeSpec& s, RunMode m) : spec(s), mode(m), outs(s.outputs.size()), ctx(s, outs, *this, m) {}
+  Impl(const NodeSpec& s, RunMode m) : spec(s), mode(m), outs(s.outputs.size()), ctx(s, outs, *this, m, "node") {}
   void deliver(int output, Packet&& p) noexcept override {
     if (p.entry_ns() == 0) p.stamp(1, p.seq());
     emitted[static_cast<std::size_t>(output)].push_back(std::move(p));
@@ -61,14 +62,15 @@ Result<std::unique_ptr<NodeHarness>> NodeHarness::create(std::string_view type, 
   return std::unique_ptr<NodeHarness>(new NodeHarness(std::move(impl)));
 }
 
+// Each call goes through the runtime's own rule (engine/context_access.hpp): exceptions become the node's error,
+// an error its context recorded stands behind the call's status.
 Status NodeHarness::open() {
   OpenContext oc(impl_->spec, impl_->params, "node", impl_->mode, ".");
   std::vector<bool> conn;
   for (const auto& s : impl_->sync) conn.push_back(s.connected);
-  oc.set_connected(std::move(conn));
   // Every output is captured by the harness, so every output counts as connected.
-  oc.set_outputs_connected(std::vector<bool>(impl_->spec.outputs.size(), true));
-  return impl_->node->open(oc);
+  detail::ContextAccess::set_connected(oc, std::move(conn), std::vector<bool>(impl_->spec.outputs.size(), true));
+  return detail::guarded([&] { return impl_->node->open(oc); });
 }
 
 void NodeHarness::push(std::string_view input, Packet p) {
@@ -87,25 +89,21 @@ Status NodeHarness::run() {
   Impl& m = *impl_;
   if (m.finished) return Status::ok();
   if (m.spec.is_source()) {
-    m.ctx.begin(ts::kUnset, nullptr, 0);
-    Status st = m.node->process(m.ctx);
-    Status e = m.ctx.take_error();
-    return st.is_ok() ? e : st;
+    detail::ContextAccess::begin(m.ctx, ts::kUnset, nullptr, 0);
+    return detail::call_node(*m.node, m.ctx, false);
   }
   Timestamp t = ts::kUnset;
   std::int64_t entry = 0;
   while (detail::next_input_set(m.sync, m.spec.traits.sync, m.mode != RunMode::kReplay, m.set.data(), t, entry,
                                 [](int, const detail::QEntry&) {})) {
-    m.ctx.begin(t, m.set.data(), entry);
-    Status st = m.node->process(m.ctx);
-    Status e = m.ctx.take_error();
+    detail::ContextAccess::begin(m.ctx, t, m.set.data(), entry);
+    Status st = detail::call_node(*m.node, m.ctx, false);
     for (auto& p : m.set) p = Packet{};
     m.processed.push_back(t);
     if (!m.spec.traits.holds_back) {
       for (auto& o : m.outs) o.bound = std::max(o.bound, t + 1);
     }
     if (!st.is_ok()) return st;
-    if (!e.is_ok()) return e;
   }
   return Status::ok();
 }
@@ -117,14 +115,15 @@ Status NodeHarness::finish() {
   if (!st.is_ok()) return st;
   if (m.finished) return Status::ok();
   m.finished = true;
-  m.ctx.begin(ts::kUnset, nullptr, 0);
-  st = m.node->finish(m.ctx);
-  Status e = m.ctx.take_error();
+  detail::ContextAccess::begin(m.ctx, ts::kUnset, nullptr, 0);
+  st = detail::call_node(*m.node, m.ctx, true);
   for (auto& o : m.outs) o.bound = ts::kDone;
-  return st.is_ok() ? e : st;
+  return st;
 }
 
-Status NodeHarness::close() { return impl_->node->close(); }
+Status NodeHarness::close() {
+  return detail::guarded([&] { return impl_->node->close(); });
+}
 
 std::vector<Packet>& NodeHarness::output(std::string_view name) {
   const int i = impl_->spec.find_output(name);

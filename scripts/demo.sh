@@ -21,13 +21,11 @@ $mf run graphs/engine_demo.toml --stats --trace "$out/trace.json" > "$out/engine
 bash scripts/train-performer.sh "$mf" "$out" neutral="$fx/crema1001_neu.mp4" happy="$fx/crema1001_hap.mp4" angry="$fx/crema1001_ang.mp4"
 # 3. Replay the happy take through the performer, and re-render the neutral take halfway happy.
 p="$out/performer"
-$mf run graphs/replay_file.toml --set "video.path=$fx/crema1001_hap.mp4" --set "speech.path=$out/clips/happy.wav" \
-  --set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p" \
-  --set "motion.performer=$p" --set "csv.path=$out/replay.csv" --set "gltf.path=$out/replay.glb" \
-  --set "bvh.path=$out/replay_head.bvh" --set "mp4.path=$out/replay_preview.mp4" --stats > "$out/replay_stats.txt" 2>&1
+$mf run graphs/replay_file.toml --arg "video=$fx/crema1001_hap.mp4" --arg "speech=$out/clips/happy.wav" \
+  --arg "performer=$p" --arg "out=$out" --stats > "$out/replay_stats.txt" 2>&1
 if [ -d tools/gltf-validator/node_modules/gltf-validator ]; then node tools/gltf-validator/validate.mjs "$out/replay.glb"; fi
-$mf run graphs/expression_shader.toml --set "video.path=$fx/crema1001_neu.mp4" --set "track.performer=$p" \
-  --set "shader.performer=$p" --set "rec.dir=$out/halfway_happy" > /dev/null
+$mf run graphs/expression_shader.toml --set "video.path=$fx/crema1001_neu.mp4" --arg "performer=$p" \
+  --set "rec.dir=$out/halfway_happy" > /dev/null
 echo
 echo "demo outputs in $(pwd)/$out:"
 echo "  performer/              the trained bundle: performer.toml, models, keyshapes/*_sheet.png, keymorphs.toml"

@@ -38,21 +38,25 @@ void install_signal_handlers() {
   std::signal(SIGPIPE, SIG_IGN);
 }
 
-std::optional<std::vector<Override>> parse_overrides(const std::vector<std::string>& sets) {
+std::optional<std::vector<Override>> parse_overrides(const GraphOptions& opts) {
   std::vector<Override> out;
-  for (const auto& s : sets) {
-    auto o = parse_override(s);
-    if (!o) {
-      std::fprintf(stderr, "error: %s\n", o.status().message().c_str());
-      return std::nullopt;
+  auto add = [&](const std::vector<std::string>& texts, auto parse) {
+    for (const auto& t : texts) {
+      auto o = parse(t);
+      if (!o) {
+        std::fprintf(stderr, "error: %s\n", o.status().message().c_str());
+        return false;
+      }
+      out.push_back(*o);
     }
-    out.push_back(*o);
-  }
+    return true;
+  };
+  if (!add(opts.args, parse_arg) || !add(opts.sets, parse_override)) return std::nullopt;
   return out;
 }
 
-std::optional<Graph> load(const std::string& path, const std::vector<std::string>& sets) {
-  auto ov = parse_overrides(sets);
+std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
+  auto ov = parse_overrides(opts);
   if (!ov) return std::nullopt;
   Diagnostics d;
   auto g = load_graph_file(path, *ov, d);
@@ -68,7 +72,7 @@ std::string short_file(const std::string& f) {
 }  // namespace
 
 int cmd_run(const RunArgs& a) {
-  auto g = load(a.graph, a.sets);
+  auto g = load(a.graph, a.opts);
   if (!g) return 2;
   install_signal_handlers();
   // The trace is written after the run: find out now that it cannot be (before anything runs).
@@ -100,13 +104,15 @@ int cmd_run(const RunArgs& a) {
   return 0;
 }
 
-int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::string>& sets) {
+int cmd_validate(const std::vector<std::string>& graphs, const GraphOptions& opts) {
   int bad = 0;
   for (const auto& path : graphs) {
-    auto g = load(path, sets);
+    auto g = load(path, opts);
     if (g) {
-      std::printf("%s: ok (%zu nodes, %zu connections, mode %s)\n", path.c_str(), g->nodes.size(), g->edges.size(),
-                  std::string(to_string(g->mode)).c_str());
+      std::string args;
+      for (const auto& a : g->args) args += fmt::format("{}{}={}", args.empty() ? "; args " : ", ", a.name, a.value);
+      std::printf("%s: ok (%zu nodes, %zu connections, mode %s%s)\n", path.c_str(), g->nodes.size(), g->edges.size(),
+                  std::string(to_string(g->mode)).c_str(), args.c_str());
     } else {
       ++bad;
     }
@@ -114,8 +120,31 @@ int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::
   return bad ? 2 : 0;
 }
 
-int cmd_nodes(const std::string& type) {
+// One Markdown table of every node type (the README's catalogue): type, kind, ports, what it does.
+std::string nodes_markdown() {
+  std::string out = "| type | kind | inputs | outputs | what it does |\n|---|---|---|---|---|\n";
+  auto ports = [](const std::vector<PortSpec>& ps) {
+    std::string t;
+    for (const auto& p : ps) t += fmt::format("{}`{}`{}", t.empty() ? "" : ", ", p.name, p.optional ? " (opt.)" : "");
+    return t.empty() ? std::string("—") : t;
+  };
+  for (const auto* s : Registry::instance().all()) {
+    const std::string kind = s->is_source() ? "source" : s->outputs.empty() ? "sink" : "filter";
+    std::string doc(s->doc);
+    for (auto& ch : doc) {
+      if (ch == '|') ch = '/';
+    }
+    out += fmt::format("| `{}` | {} | {} | {} | {} |\n", s->type, kind, ports(s->inputs), ports(s->outputs), doc);
+  }
+  return out;
+}
+
+int cmd_nodes(const std::string& type, bool markdown) {
   const auto& reg = Registry::instance();
+  if (markdown) {
+    std::fputs(nodes_markdown().c_str(), stdout);
+    return 0;
+  }
   if (type.empty()) {
     for (const auto* s : reg.all()) std::printf("%-20s %s\n", s->type.c_str(), std::string(s->doc).c_str());
     return 0;
@@ -165,8 +194,8 @@ int cmd_devices() {
   return 0;
 }
 
-int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out) {
-  auto g = load(graph, sets);
+int cmd_dot(const std::string& graph, const GraphOptions& opts, const std::string& out) {
+  auto g = load(graph, opts);
   if (!g) return 2;
   const std::string text = to_dot(*g);
   if (out.empty()) {

@@ -7,17 +7,25 @@
 
 namespace moodflow::app {
 
+// What every command that loads a graph takes: `--set node.param=value` and `--arg name=value`.
+struct GraphOptions {
+  std::vector<std::string> sets;
+  std::vector<std::string> args;
+};
+
 struct RunArgs {
   std::string graph;
-  std::vector<std::string> sets;
+  GraphOptions opts;
   bool stats = false;
   std::string trace;
   int threads = 0;
 };
 
 int cmd_run(const RunArgs& a);
-int cmd_validate(const std::vector<std::string>& graphs, const std::vector<std::string>& sets);
-int cmd_nodes(const std::string& type);
+int cmd_validate(const std::vector<std::string>& graphs, const GraphOptions& opts);
+// nodes: the catalogue (one line per type), one type described, or the catalogue as a Markdown table (the
+// README's copy is generated with it).
+int cmd_nodes(const std::string& type, bool markdown);
 int cmd_devices();
 // keymorphs suggest: writes BUNDLE/keymorphs.toml for the ARKit rig (refuses to replace one unless `force`).
 int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral, bool force);
@@ -27,6 +35,6 @@ int cmd_keymorphs_check(const std::string& bundle, double threshold);
 int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
-int cmd_dot(const std::string& graph, const std::vector<std::string>& sets, const std::string& out);
+int cmd_dot(const std::string& graph, const GraphOptions& opts, const std::string& out);
 
 }  // namespace moodflow::app

@@ -11,26 +11,33 @@ int main(int argc, char** argv) {
   moodflow::app::RunArgs run;
   auto* r = app.add_subcommand("run", "Run a graph file until its sources end (Ctrl-C drains and stops)");
   r->add_option("graph", run.graph, "graph file (TOML)")->required();
-  r->add_option("--set", run.sets, "override: node_id.param=value or a graph setting (mode=live)")
-      ->type_name("KEY=VALUE");
+  auto graph_options = [](CLI::App* c, moodflow::app::GraphOptions& o) {
+    c->add_option("--set", o.sets, "override: node_id.param=value or a graph setting (mode=live)")
+        ->type_name("KEY=VALUE");
+    c->add_option("--arg", o.args, "a graph argument declared in its [args]: name=value")->type_name("NAME=VALUE");
+  };
+  graph_options(r, run.opts);
   r->add_flag("--stats", run.stats, "print per-node statistics at the end");
   r->add_option("--trace", run.trace, "write a Chrome trace JSON (Perfetto, chrome://tracing)")->type_name("FILE");
   r->add_option("--threads", run.threads, "worker threads (default: the graph's `threads`)")->check(CLI::Range(1, 64));
 
-  std::vector<std::string> vgraphs, vsets;
+  std::vector<std::string> vgraphs;
+  moodflow::app::GraphOptions vopts;
   auto* v = app.add_subcommand("validate", "Validate graph files without opening any node or device");
   v->add_option("graphs", vgraphs, "graph files")->required();
-  v->add_option("--set", vsets, "override, as for run")->type_name("KEY=VALUE");
+  graph_options(v, vopts);
 
   std::string type;
+  bool markdown = false;
   auto* n = app.add_subcommand("nodes", "List node types, or describe one: ports, parameters, what it emits");
   n->add_option("type", type, "node type");
+  n->add_flag("--markdown", markdown, "the catalogue as a Markdown table (the README's node catalogue)");
 
   std::string dgraph, dout;
-  std::vector<std::string> dsets;
+  moodflow::app::GraphOptions dopts;
   auto* d = app.add_subcommand("dot", "Print a graph as Graphviz dot");
   d->add_option("graph", dgraph, "graph file")->required();
-  d->add_option("--set", dsets, "override, as for run")->type_name("KEY=VALUE");
+  graph_options(d, dopts);
   d->add_option("-o,--output", dout, "write to this file instead of stdout");
 
   auto* dev = app.add_subcommand("devices", "List cameras (formats, sizes, rates) and audio inputs");
@@ -70,9 +77,9 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;
   }
   if (*r) return moodflow::app::cmd_run(run);
-  if (*v) return moodflow::app::cmd_validate(vgraphs, vsets);
-  if (*n) return moodflow::app::cmd_nodes(type);
-  if (*d) return moodflow::app::cmd_dot(dgraph, dsets, dout);
+  if (*v) return moodflow::app::cmd_validate(vgraphs, vopts);
+  if (*n) return moodflow::app::cmd_nodes(type, markdown);
+  if (*d) return moodflow::app::cmd_dot(dgraph, dopts, dout);
   if (*dev) return moodflow::app::cmd_devices();
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);

@@ -72,6 +72,17 @@ struct GraphNode {
   SourcePos pos;
 };
 
+// A graph argument: declared in the file's [args] table (`name = "default"`, or
+// `name = { default = "...", doc = "..." }`; without a default it must be given), used in parameter values as
+// "${name}" ("$${" writes a literal "${"), given on the command line with `--arg name=value`.
+struct GraphArg {
+  std::string name;
+  std::string value;  // the value in force (the default, or the --arg)
+  std::string doc;
+  bool given = false;  // set by --arg
+  SourcePos pos;       // its declaration
+};
+
 // A validated graph, ready to run.
 struct Graph {
   std::string path;  // the graph file ("<string>" when parsed from text)
@@ -83,18 +94,23 @@ struct Graph {
   std::vector<GraphNode> nodes;
   std::vector<Edge> edges;
   std::vector<int> topo_order;  // sources first
+  std::vector<GraphArg> args;   // declared in [args], by name
 
   int find_node(std::string_view id) const noexcept;
 };
 
 // One `--set key=value` override: `node_id.param=value`, or a graph-level key (`mode=live`).
 // The value is read as a TOML value when it parses as one (`3`, `2.5`, `true`, `[1, 2]`, `"x"`), as a
-// bare string otherwise.
+// bare string otherwise. Or one `--arg name=value`: a value for an argument the graph declares in [args].
 struct Override {
+  enum class Kind { kSet, kArg };
   std::string key;
   std::string value;
+  Kind kind = Kind::kSet;
 };
 Result<Override> parse_override(std::string_view text);
+Result<Override> parse_arg(std::string_view text);
+
 
 // Parses and validates. Returns std::nullopt when there were errors (all of them in `diags`).
 std::optional<Graph> load_graph_file(const std::string& path, const std::vector<Override>& overrides,

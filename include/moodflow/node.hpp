@@ -24,6 +24,9 @@
 namespace moodflow {
 
 class Node;
+namespace detail {
+struct ContextAccess;  // the engine's and the harness's way into the contexts (engine/context_access.hpp)
+}
 
 enum class RunMode { kReplay, kLive, kPaced };
 std::string_view to_string(RunMode m) noexcept;
@@ -68,7 +71,7 @@ struct ParamSpec {
   bool required = false;
   Range range{};
   bool has_range = false;
-  std::string_view choices;  // kChoice: "a|b|c"
+  std::string choices;  // kChoice: "a|b|c"
   std::string_view doc;
   const void* key = nullptr;
   // "1 .. 10000", "sleep|spin", "" when unconstrained
@@ -88,7 +91,6 @@ struct NodeSpec {
   std::function<std::unique_ptr<Node>()> make;
 
   bool is_source() const noexcept { return inputs.empty(); }
-  // By the address of the static In/Out/Param object (what contexts use); -1 when absent.
   // By the address of the static In/Out/Param object (what the contexts use); -1 when absent.
   int input_index(const void* key) const noexcept;
   int output_index(const void* key) const noexcept;
@@ -118,7 +120,17 @@ class SpecBuilder {
     ps.required = p.required;
     ps.range = p.range;
     ps.has_range = p.has_range;
-    ps.choices = p.choices;
+    ps.doc = p.doc;
+    ps.key = &p;
+    s_.params.push_back(std::move(ps));
+  }
+  template <class E, std::size_t N>
+  void add(const ChoiceParam<E, N>& p) {
+    ParamSpec ps;
+    ps.name = p.name;
+    ps.type = ParamType::kChoice;
+    ps.def = std::string(p.word(p.def));
+    for (const auto& o : p.options) ps.choices += (ps.choices.empty() ? "" : "|") + std::string(o.name);
     ps.doc = p.doc;
     ps.key = &p;
     s_.params.push_back(std::move(ps));
@@ -146,6 +158,25 @@ class SpecBuilder {
 #define MOODFLOW_NODE_SPEC(...) \
   static void describe(::moodflow::SpecBuilder& b) { b.add_all(__VA_ARGS__); }
 
+// A node's messages on stderr, prefixed like its errors: "node 'ID' (TYPE): ..." and "warning: node 'ID' (TYPE):
+// ...". Copyable (keep one from open() for messages in close()); each message is one write, so lines from
+// several threads do not interleave.
+class NodeLog {
+ public:
+  NodeLog() = default;
+  NodeLog(std::string_view id, std::string_view type);
+  void info(std::string_view message) const;
+  void warn(std::string_view message) const;
+  const std::string& prefix() const noexcept { return prefix_; }  // "node 'ID' (TYPE)"
+
+ private:
+  std::string prefix_ = "node";
+};
+
+// A port or parameter used by a node but not listed in its MOODFLOW_NODE_SPEC (a programming error: the
+// registry test finds these in the sources; at run time it is the node's error, naming the port).
+[[noreturn]] void undeclared(std::string_view what, std::string_view name, std::string_view type);
+
 // What a node sees in open(): its validated parameters and where it sits in the graph.
 class OpenContext {
  public:
@@ -155,9 +186,14 @@ class OpenContext {
 
   template <class T>
   const typename Param<T>::Value& param(const Param<T>& p) const {
-    return std::get<typename Param<T>::Value>(values_[static_cast<std::size_t>(spec_.param_index(&p))]);
+    return std::get<typename Param<T>::Value>(values_[index_of(&p, p.name)]);
+  }
+  template <class E, std::size_t N>
+  E param(const ChoiceParam<E, N>& p) const {
+    return p.value(std::get<std::string>(values_[index_of(&p, p.name)]), p.def);
   }
   const std::string& node_id() const noexcept { return id_; }
+  NodeLog log() const { return NodeLog(id_, spec_.type); }
   RunMode mode() const noexcept { return mode_; }
   // The directory of the graph file (relative paths in parameters resolve against the working directory).
   const std::string& graph_dir() const noexcept { return graph_dir_; }
@@ -167,16 +203,20 @@ class OpenContext {
     const int i = spec_.input_index(&p);
     return i >= 0 && static_cast<std::size_t>(i) < connected_.size() && connected_[static_cast<std::size_t>(i)];
   }
-  void set_connected(std::vector<bool> c) { connected_ = std::move(c); }
   // Does anything consume this output? (A node may skip work for an output nobody reads.)
   template <class T>
   bool connected(const Out<T>& p) const noexcept {
     const int i = spec_.output_index(&p);
     return i >= 0 && static_cast<std::size_t>(i) < out_connected_.size() && out_connected_[static_cast<std::size_t>(i)];
   }
-  void set_outputs_connected(std::vector<bool> c) { out_connected_ = std::move(c); }
 
  private:
+  friend struct detail::ContextAccess;
+  std::size_t index_of(const void* key, std::string_view name) const {
+    const int i = spec_.param_index(key);
+    if (i < 0) undeclared("parameter", name, spec_.type);
+    return static_cast<std::size_t>(i);
+  }
   const NodeSpec& spec_;
   const std::vector<ParamValue>& values_;
   std::string id_;
@@ -202,13 +242,15 @@ struct OutputState {
 // time; emit() allocates nothing beyond what the payload itself needs.
 class ProcessContext {
  public:
-  ProcessContext(const NodeSpec& spec, std::vector<OutputState>& outs, EmitSink& sink, RunMode mode)
-      : spec_(spec), outs_(outs), sink_(sink), mode_(mode) {}
+  ProcessContext(const NodeSpec& spec, std::vector<OutputState>& outs, EmitSink& sink, RunMode mode,
+                 std::string_view node_id = "node")
+      : spec_(spec), outs_(outs), sink_(sink), mode_(mode), log_(node_id, spec.type) {}
 
   // The input set's timestamp (ts::kUnset in a source's process()).
   Timestamp timestamp() const noexcept { return ts_; }
   RunMode mode() const noexcept { return mode_; }
   bool stop_requested() const noexcept { return stop_ != nullptr && stop_->load(std::memory_order_relaxed); }
+  const NodeLog& log() const noexcept { return log_; }
 
   template <class T>
   const T* get(const In<T>& port) const noexcept {
@@ -223,12 +265,12 @@ class ProcessContext {
   // The packet on `port` in this input set, or nullptr where the input has none at this timestamp.
   template <class T>
   const Packet* packet(const In<T>& port) const noexcept {
-    const int i = spec_.input_index(&port);
+    const int i = input_of(&port, port.name);
     if (i < 0 || inputs_ == nullptr || inputs_[i].empty()) return nullptr;
     return &inputs_[i];
   }
   const Packet* packet(int input) const noexcept {
-    return (inputs_ == nullptr || inputs_[input].empty()) ? nullptr : &inputs_[input];
+    return (inputs_ == nullptr || input < 0 || inputs_[input].empty()) ? nullptr : &inputs_[input];
   }
 
   // Emits a value at the input set's timestamp (sources: pass one). Allocates the payload.
@@ -238,57 +280,57 @@ class ProcessContext {
   }
   template <class T>
   void emit_at(const Out<T>& port, T value, Timestamp t) {
-    emit_packet(spec_.output_index(&port), Packet::make<T>(t, std::move(value)));
+    emit_packet(output_of(&port, port.name), Packet::make<T>(t, std::move(value)));
   }
   // Emits a pooled payload (no allocation in steady state).
   template <class T>
   void emit(const Out<T>& port, Writable<T>&& w) {
-    emit_packet(spec_.output_index(&port), std::move(w).to_packet(ts_));
+    emit_packet(output_of(&port, port.name), std::move(w).to_packet(ts_));
   }
   template <class T>
   void emit_at(const Out<T>& port, Writable<T>&& w, Timestamp t) {
-    emit_packet(spec_.output_index(&port), std::move(w).to_packet(t));
+    emit_packet(output_of(&port, port.name), std::move(w).to_packet(t));
   }
   // Moves the packet out of this input set (no reference-count traffic); empty where absent.
   template <class T>
   Packet take(const In<T>& port) noexcept {
-    const int i = spec_.input_index(&port);
+    const int i = input_of(&port, port.name);
     if (i < 0 || inputs_ == nullptr) return {};
     return std::move(inputs_[i]);
   }
   // Emits an existing packet as it is (its own timestamp), e.g. one taken from the input set.
   template <class T>
   void forward(const Out<T>& port, Packet&& p) {
-    emit_packet(spec_.output_index(&port), std::move(p));
+    emit_packet(output_of(&port, port.name), std::move(p));
   }
   // Forwards an existing packet (shares its payload) at the input set's timestamp.
   template <class T>
   void forward(const Out<T>& port, const Packet& p) {
-    emit_packet(spec_.output_index(&port), p.at(ts_));
+    emit_packet(output_of(&port, port.name), p.at(ts_));
   }
   // Promises that nothing more will be emitted on `port` before `bound` (so joins downstream can settle).
   template <class T>
   void advance(const Out<T>& port, Timestamp bound) noexcept {
-    auto& o = outs_[static_cast<std::size_t>(spec_.output_index(&port))];
+    const int i = output_of(&port, port.name);
+    if (i < 0) return;
+    auto& o = outs_[static_cast<std::size_t>(i)];
     if (bound > o.bound) o.bound = bound;
   }
   // Sources: the monotonic time (ns) the next emitted packets entered the world (e.g. a driver's capture
   // timestamp); defaults to the time of emission.
   void set_entry_ns(std::int64_t ns) noexcept { entry_ns_ = ns; }
 
-  // Engine and harness use.
+ private:
+  friend struct detail::ContextAccess;
   void emit_packet(int output, Packet&& p) noexcept;
+  // The index of a port, or -1 with the node's error set (a port missing from MOODFLOW_NODE_SPEC).
+  int input_of(const void* key, std::string_view name) const noexcept;
+  int output_of(const void* key, std::string_view name) const noexcept;
   void begin(Timestamp t, Packet* inputs, std::int64_t entry_ns) noexcept {
     ts_ = t;
     inputs_ = inputs;
     entry_ns_ = entry_ns;
   }
-  void set_stop_flag(const std::atomic<bool>* stop) noexcept { stop_ = stop; }
-  bool has_error() const noexcept { return !error_.is_ok(); }
-  Status take_error() { return std::exchange(error_, Status::ok()); }
-  std::size_t emitted() const noexcept { return emitted_; }
-
- private:
   const NodeSpec& spec_;
   std::vector<OutputState>& outs_;
   EmitSink& sink_;
@@ -297,8 +339,9 @@ class ProcessContext {
   Packet* inputs_ = nullptr;
   std::int64_t entry_ns_ = 0;
   const std::atomic<bool>* stop_ = nullptr;
-  Status error_;
+  mutable Status error_;
   std::size_t emitted_ = 0;
+  NodeLog log_;
 };
 
 class Node {

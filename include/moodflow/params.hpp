@@ -3,8 +3,11 @@
 // validated values in open() through OpenContext::param().
 #pragma once
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -23,10 +26,6 @@ struct Required {};
 
 // A filesystem path (a string, documented as a path; relative paths resolve against the working dir).
 struct Path {
-  std::string value;
-};
-// One of a fixed set of words, declared as "a|b|c".
-struct Choice {
   std::string value;
 };
 
@@ -67,12 +66,6 @@ struct ParamTraits<Path> {
   using Value = std::string;
 };
 template <>
-struct ParamTraits<Choice> {
-  static constexpr ParamType kType = ParamType::kChoice;
-  using Default = std::string_view;
-  using Value = std::string;
-};
-template <>
 struct ParamTraits<std::vector<double>> {
   static constexpr ParamType kType = ParamType::kDoubleList;
   using Default = std::monostate;  // lists default to empty
@@ -86,8 +79,8 @@ struct ParamTraits<std::vector<std::string>> {
 };
 }  // namespace detail
 
-// Param<T> for T in bool, int64_t, double, std::string, Path, Choice, std::vector<double>,
-// std::vector<std::string>. Ranges apply to numbers (and to every element of a number list).
+// Param<T> for T in bool, int64_t, double, std::string, Path, std::vector<double>, std::vector<std::string>.
+// Ranges apply to numbers (and to every element of a number list). A choice of words is a ChoiceParam (below).
 template <class T>
 struct Param {
   using Traits = detail::ParamTraits<T>;
@@ -100,17 +93,60 @@ struct Param {
   constexpr Param(std::string_view n, Required, std::string_view doc_) : name(n), required(true), doc(doc_) {}
   constexpr Param(std::string_view n, Required, Range r, std::string_view doc_)
       : name(n), required(true), range(r), has_range(true), doc(doc_) {}
-  // Choice: Param<Choice>{"mode", "sleep", "sleep|spin", "doc"}
-  constexpr Param(std::string_view n, Default d, std::string_view choices_, std::string_view doc_)
-    requires std::is_same_v<T, Choice>
-      : name(n), def(d), choices(choices_), doc(doc_) {}
 
   std::string_view name;
   Default def{};
   bool required = false;
   Range range{};
   bool has_range = false;
-  std::string_view choices{};
+  std::string_view doc;
+};
+
+// One word of a choice and the value of the node's own enum it stands for.
+template <class E>
+struct ChoiceOption {
+  std::string_view name;
+  E value;
+};
+
+// A parameter that takes one of a fixed set of words, read in open() as the node's enum (parsed once, by the
+// validator's table; no string comparisons in the node):
+//   enum class Mode { kSpin, kSleep };
+//   static constexpr ChoiceParam kMode{"mode", Mode::kSpin, {{"spin", Mode::kSpin}, {"sleep", Mode::kSleep}}, "doc"};
+//   ... spin_ = ctx.param(kMode) == Mode::kSpin;
+// A default that is not among the options, or a word given twice, does not compile.
+template <class E, std::size_t N>
+struct ChoiceParam {
+  constexpr ChoiceParam(std::string_view n, E d, const ChoiceOption<E> (&opts)[N], std::string_view doc_)
+      : name(n), def(d), doc(doc_) {
+    bool has_default = false;
+    for (std::size_t i = 0; i < N; ++i) {
+      options[i] = opts[i];
+      has_default = has_default || opts[i].value == d;
+      for (std::size_t j = 0; j < i; ++j) {
+        if (opts[j].name == opts[i].name) throw std::logic_error("a choice lists the same word twice");
+      }
+    }
+    if (!has_default) throw std::logic_error("a choice's default is not one of its options");
+  }
+  // The word for a value (the first that maps to it).
+  constexpr std::string_view word(E v) const {
+    for (const auto& o : options) {
+      if (o.value == v) return o.name;
+    }
+    return {};
+  }
+  // The value for a word; `fallback` where it is not an option (the validator has already refused those).
+  constexpr E value(std::string_view w, E fallback) const {
+    for (const auto& o : options) {
+      if (o.name == w) return o.value;
+    }
+    return fallback;
+  }
+
+  std::string_view name;
+  E def;
+  std::array<ChoiceOption<E>, N> options{};
   std::string_view doc;
 };
 

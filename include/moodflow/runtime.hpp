@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "moodflow/graph.hpp"
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 
 namespace moodflow {
 

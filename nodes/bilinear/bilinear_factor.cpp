@@ -11,6 +11,7 @@
 #include "moodflow/types/face.hpp"
 
 namespace moodflow {
+namespace {
 
 class BilinearFactor final : public Node {
  public:
@@ -19,7 +20,7 @@ class BilinearFactor final : public Node {
       "training expressions.";
   static constexpr In<FaceObservation> kFace{"face", "face observations with y (face_tracker with a performer)"};
   static constexpr Out<ExpressionEstimate> kExpr{"expression", "e, c, alpha, label and confidence per frame"};
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with a [bilinear] model (required)"};
+  static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with a [bilinear] model"};
   static constexpr Param<double> kPrior{"prior", 1.0, Range{0, 1e6},
                                         "temporal prior strength toward the previous frame's e and c (0: off)"};
   static constexpr Param<double> kTol{"tolerance", 1e-6, Range{0, 1}, "relative change of the fit that ends the iterations"};
@@ -28,7 +29,6 @@ class BilinearFactor final : public Node {
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
-    if (b.empty()) return invalid_argument("bilinear_factor needs 'performer' (a bundle with a [bilinear] model)");
     auto m = bilinear::BilinearModel::load(b);
     if (!m) return m.status();
     model_ = std::make_unique<bilinear::BilinearModel>(std::move(*m));
@@ -90,6 +90,8 @@ class BilinearFactor final : public Node {
   Eigen::VectorXd y_;
   PacketPool<ExpressionEstimate> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(bilinear_factor, BilinearFactor);
 

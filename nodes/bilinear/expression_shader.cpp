@@ -17,6 +17,7 @@
 #include "tracking/face/performer.hpp"
 
 namespace moodflow {
+namespace {
 
 class ExpressionShader final : public Node {
  public:
@@ -25,7 +26,7 @@ class ExpressionShader final : public Node {
   static constexpr In<VideoFrame> kFrames{"frames", "the video the face was tracked in"};
   static constexpr In<FaceObservation> kFace{"face", "face_tracker's observations (with a performer bundle)"};
   static constexpr Out<VideoFrame> kOut{"shaded", "the frames with the modified expression"};
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with [face] and [bilinear] models (required)"};
+  static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with [face] and [bilinear] models"};
   static constexpr Param<std::string> kExpression{"expression", "",
       "target: a training expression's name, or a weighted mix such as \"happy:0.5, neutral:0.5\" (required)"};
   static constexpr Param<double> kAmount{"amount", 1.0, Range{-1, 3},
@@ -35,7 +36,6 @@ class ExpressionShader final : public Node {
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
-    if (b.empty()) return invalid_argument("expression_shader needs 'performer' (a trained bundle)");
     auto face = face::PerformerModel::load(b);
     if (!face) return face.status();
     auto bil = bilinear::BilinearModel::load(b);
@@ -142,6 +142,8 @@ class ExpressionShader final : public Node {
   cv::Mat delta_;
   PacketPool<VideoFrame> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(expression_shader, ExpressionShader);
 

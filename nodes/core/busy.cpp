@@ -4,6 +4,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class Busy final : public Node {
  public:
@@ -11,12 +12,14 @@ class Busy final : public Node {
   static constexpr In<AnyPacket> kIn{"in", "any packet"};
   static constexpr Out<AnyPacket> kOut{"out", "the same packet", "in"};
   static constexpr Param<double> kCost{"cost_us", 1000.0, Range{0, 1e8}, "time spent per packet (µs)"};
-  static constexpr Param<Choice> kMode{"mode", "spin", "spin|sleep", "spin: burn CPU; sleep: yield the core"};
+  enum class Mode { kSpin, kSleep };
+  static constexpr ChoiceParam kMode{"mode", Mode::kSpin, {{"spin", Mode::kSpin}, {"sleep", Mode::kSleep}},
+                                     "spin: burn CPU; sleep: yield the core"};
   MOODFLOW_NODE_SPEC(kIn, kOut, kCost, kMode);
 
   Status open(OpenContext& ctx) override {
     cost_ns_ = static_cast<std::int64_t>(ctx.param(kCost) * 1000.0);
-    spin_ = ctx.param(kMode) == "spin";
+    spin_ = ctx.param(kMode) == Mode::kSpin;
     return Status::ok();
   }
   Status process(ProcessContext& ctx) override {
@@ -35,6 +38,8 @@ class Busy final : public Node {
   std::int64_t cost_ns_ = 0;
   bool spin_ = true;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(busy, Busy);
 

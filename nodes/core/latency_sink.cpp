@@ -6,9 +6,10 @@
 
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 
 namespace moodflow {
+namespace {
 
 class LatencySink final : public Node {
  public:
@@ -22,7 +23,7 @@ class LatencySink final : public Node {
   MOODFLOW_NODE_SPEC(kIn, kCsv, kMax, kQuiet, kWarmup);
 
   Status open(OpenContext& ctx) override {
-    id_ = ctx.node_id();
+    log_ = ctx.log();
     csv_ = ctx.param(kCsv);
     quiet_ = ctx.param(kQuiet);
     warmup_ = static_cast<std::uint64_t>(ctx.param(kWarmup));
@@ -44,11 +45,7 @@ class LatencySink final : public Node {
   const Histogram& histogram() const noexcept { return hist_; }
   Status close() override {
     if (!quiet_ && hist_.count() > 0) {
-      std::fprintf(stderr, "%s\n",
-                   fmt::format("latency_sink '{}': {} packets, latency p50 {:.1f} us, p99 {:.1f} us, max {:.1f} us",
-                               id_, hist_.count(), hist_.quantile(0.5) / 1e3, hist_.quantile(0.99) / 1e3,
-                               static_cast<double>(hist_.max()) / 1e3)
-                       .c_str());
+      log_.info(fmt::format("{} packets, latency p50 {:.1f} us, p99 {:.1f} us, max {:.1f} us", hist_.count(), hist_.quantile(0.5) / 1e3, hist_.quantile(0.99) / 1e3, static_cast<double>(hist_.max()) / 1e3));
     }
     if (file_ == nullptr) return Status::ok();
     std::fputs("timestamp_us,seq,latency_us\n", file_);
@@ -62,18 +59,21 @@ class LatencySink final : public Node {
   }
 
  private:
+  NodeLog log_;
   struct Sample {
     Timestamp ts;
     std::uint64_t seq;
     std::int64_t lat;
   };
-  std::string id_, csv_;
+  std::string csv_;
   bool quiet_ = false;
   std::uint64_t warmup_ = 0, seen_ = 0;
   std::FILE* file_ = nullptr;
   std::vector<Sample> samples_;
   Histogram hist_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(latency_sink, LatencySink);
 

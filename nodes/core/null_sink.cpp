@@ -2,6 +2,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class NullSink final : public Node {
  public:
@@ -11,6 +12,8 @@ class NullSink final : public Node {
   MOODFLOW_NODE_SPEC(kIn);
   Status process(ProcessContext&) override { return Status::ok(); }
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(null_sink, NullSink);
 

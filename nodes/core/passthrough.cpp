@@ -3,6 +3,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class Passthrough final : public Node {
  public:
@@ -17,6 +18,8 @@ class Passthrough final : public Node {
     return Status::ok();
   }
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(passthrough, Passthrough);
 

@@ -7,6 +7,7 @@
 #include "moodflow/types/blob.hpp"
 
 namespace moodflow {
+namespace {
 
 class SyntheticSource final : public Node {
  public:
@@ -55,6 +56,8 @@ class SyntheticSource final : public Node {
   std::uint64_t seed_ = 1;
   std::uint64_t i_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(synthetic_source, SyntheticSource);
 

@@ -20,6 +20,7 @@
 #include "moodflow/types/prosody.hpp"
 
 namespace moodflow {
+namespace {
 
 class HeadMotionNode final : public Node {
  public:
@@ -29,7 +30,7 @@ class HeadMotionNode final : public Node {
   static constexpr NodeTraits kTraits{.holds_back = true};
   static constexpr In<PitchSample> kPitch{"pitch", "pitch_tracker's frames (10 ms)"};
   static constexpr Out<HeadPose> kPose{"pose", "synthesised head pose (degrees; translation in the database's units) at fps"};
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with a [headmotion] database (required)"};
+  static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with a [headmotion] database"};
   static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "output pose rate"};
   static constexpr Param<std::int64_t> kPhrases{"phrases", 10, Range{1, 10000}, "M: database phrases kept by the sentence-level match"};
   static constexpr Param<std::int64_t> kCandidates{"candidates", 10, Range{1, 1000}, "K: candidate segments per test segment"};
@@ -44,7 +45,6 @@ class HeadMotionNode final : public Node {
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
-    if (b.empty()) return invalid_argument("head_motion needs 'performer' (a bundle with a [headmotion] database)");
     auto db = headmotion::MotionDatabase::load(b);
     if (!db) return db.status();
     db_.emplace(std::move(*db));
@@ -182,6 +182,8 @@ class HeadMotionNode final : public Node {
   bool have_origin_ = false;
   PacketPool<HeadPose> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(head_motion, HeadMotionNode);
 

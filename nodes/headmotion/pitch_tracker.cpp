@@ -12,6 +12,7 @@
 #include "moodflow/types/prosody.hpp"
 
 namespace moodflow {
+namespace {
 
 class PitchTrackerNode final : public Node {
  public:
@@ -31,6 +32,7 @@ class PitchTrackerNode final : public Node {
   MOODFLOW_NODE_SPEC(kAudio, kPitch, kFloor, kCeiling, kSilence, kVoicing, kOctave, kJump, kVuv, kLag);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     o_.floor = ctx.param(kFloor);
     o_.ceiling = ctx.param(kCeiling);
     o_.silence_threshold = ctx.param(kSilence);
@@ -68,8 +70,7 @@ class PitchTrackerNode final : public Node {
       // Samples lost on the way (a device's input overflow): silence in their place keeps every pitch frame at its
       // time on the stream's clock.
       if (gaps_++ == 0)
-        std::fprintf(stderr, "%s: %lld samples (%.3f s) missing before %.3f s: analysed as silence (counting further gaps)\n", id_.c_str(),
-                     static_cast<long long>(gap), static_cast<double>(gap) / rate_, ts::to_seconds(ctx.timestamp()));
+        log_.warn(fmt::format("{} samples ({:.3f} s) missing before {:.3f} s: analysed as silence (counting further gaps)", static_cast<long long>(gap), static_cast<double>(gap) / rate_, ts::to_seconds(ctx.timestamp())));
       mono_.assign(static_cast<std::size_t>(gap), 0.0f);
       tracker_->push(mono_.data(), mono_.size(), out_);
     }
@@ -100,6 +101,7 @@ class PitchTrackerNode final : public Node {
   }
 
  private:
+  NodeLog log_;
   void publish(ProcessContext& ctx) {
     for (const auto& f : out_) {
       auto w = pool_.acquire();
@@ -124,6 +126,8 @@ class PitchTrackerNode final : public Node {
   std::vector<headmotion::PitchFrame> out_;
   PacketPool<PitchSample> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(pitch_tracker, PitchTrackerNode);
 

@@ -8,6 +8,7 @@
 #include "moodflow/types/face.hpp"
 
 namespace moodflow {
+namespace {
 
 class PoseSelect final : public Node {
  public:
@@ -16,11 +17,13 @@ class PoseSelect final : public Node {
   static constexpr In<HeadPose> kTracked{"tracked", "face_tracker's pose (sets the rate)"};
   static constexpr In<HeadPose> kSpeech{"speech", "head_motion's pose", PortFlags::kOptional};
   static constexpr Out<HeadPose> kPose{"pose", "the chosen pose"};
-  static constexpr Param<Choice> kSource{"source", "tracker", "tracker|speech", "tracker: the tracked pose; speech: synthesised from the voice"};
+  enum class Source { kTracker, kSpeech };
+  static constexpr ChoiceParam kSource{"source", Source::kTracker, {{"tracker", Source::kTracker}, {"speech", Source::kSpeech}},
+                                       "tracker: the tracked pose; speech: synthesised from the voice"};
   MOODFLOW_NODE_SPEC(kTracked, kSpeech, kPose, kSource);
 
   Status open(OpenContext& ctx) override {
-    speech_ = ctx.param(kSource) == "speech";
+    speech_ = ctx.param(kSource) == Source::kSpeech;
     if (speech_ && !ctx.connected(kSpeech)) return invalid_argument(ctx.node_id() + ": source = \"speech\" needs the 'speech' input connected");
     return Status::ok();
   }
@@ -40,6 +43,8 @@ class PoseSelect final : public Node {
  private:
   bool speech_ = false;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(pose_select, PoseSelect);
 

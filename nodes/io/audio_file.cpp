@@ -10,6 +10,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class AudioFile final : public Node {
  public:
@@ -30,7 +31,7 @@ class AudioFile final : public Node {
     auto r = media::AudioReader::open(path_);
     if (!r) return r.status();
     reader_ = std::move(*r);
-    if (!reader_->truncation_note().empty()) std::fprintf(stderr, "%s: warning: %s\n", ctx.node_id().c_str(), reader_->truncation_note().c_str());
+    if (!reader_->truncation_note().empty()) ctx.log().warn(reader_->truncation_note());
     in_rate_ = reader_->sample_rate();
     out_rate_ = ctx.param(kRate) > 0 ? static_cast<int>(ctx.param(kRate)) : in_rate_;
     mono_ = ctx.param(kMono);
@@ -91,6 +92,8 @@ class AudioFile final : public Node {
   io::BlockChunker chunker_;
   PacketPool<AudioBlock> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(audio_file, AudioFile);
 

@@ -7,10 +7,11 @@
 #include <fmt/format.h>
 
 #include "moodflow/registry.hpp"
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {
+namespace {
 
 class AvSkew final : public Node {
  public:
@@ -24,7 +25,7 @@ class AvSkew final : public Node {
   MOODFLOW_NODE_SPEC(kVideo, kAudio, kCsv, kQuiet);
 
   Status open(OpenContext& ctx) override {
-    id_ = ctx.node_id();
+    log_ = ctx.log();
     quiet_ = ctx.param(kQuiet);
     const auto& csv = ctx.param(kCsv);
     if (!csv.empty()) {
@@ -51,11 +52,7 @@ class AvSkew final : public Node {
 
   Status close() override {
     if (!quiet_ && hist_.count() > 0) {
-      std::fprintf(stderr, "%s\n",
-                   fmt::format("av_skew '{}': {} frames, |skew| p50 {:.0f} us, max {:.0f} us (audio block {:.0f} us)",
-                               id_, hist_.count(), hist_.quantile(0.5) / 1e3, static_cast<double>(hist_.max()) / 1e3,
-                               last_block_us_)
-                       .c_str());
+      log_.info(fmt::format("{} frames, |skew| p50 {:.0f} us, max {:.0f} us (audio block {:.0f} us)", hist_.count(), hist_.quantile(0.5) / 1e3, static_cast<double>(hist_.max()) / 1e3, last_block_us_));
     }
     if (csv_ != nullptr && std::fclose(csv_) != 0) return io_error("writing the skew CSV failed");
     csv_ = nullptr;
@@ -63,12 +60,14 @@ class AvSkew final : public Node {
   }
 
  private:
-  std::string id_;
+  NodeLog log_;
   bool quiet_ = false;
   std::FILE* csv_ = nullptr;
   Histogram hist_;
   double last_block_us_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(av_skew, AvSkew);
 

@@ -5,10 +5,12 @@
 #include <fmt/format.h>
 
 #include "audio_blocks.hpp"
+#include "color_param.hpp"
 #include "media/av_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class MediaFile final : public Node {
  public:
@@ -24,10 +26,11 @@ class MediaFile final : public Node {
   static constexpr Param<bool> kMono{"mono", true, "mix audio down to one channel"};
   static constexpr Param<std::int64_t> kWidth{"width", 0, Range{0, 16384}, "resize video to this width (0: keep)"};
   static constexpr Param<std::int64_t> kHeight{"height", 0, Range{0, 16384}, "resize video to this height (0: keep)"};
-  static constexpr Param<Choice> kColor{"color", "bgr", "bgr|rgb|gray", "pixel format of the frames"};
+  static constexpr const auto& kColor = io::kColorParam;
   MOODFLOW_NODE_SPEC(kFrames, kAudio, kPath, kVideo, kAudioOn, kRate, kBlock, kMono, kWidth, kHeight, kColor);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     media::AvOptions o;
     o.video = ctx.param(kVideo);
     o.audio = ctx.param(kAudioOn);
@@ -36,14 +39,12 @@ class MediaFile final : public Node {
     o.audio_channels = ctx.param(kMono) ? 1 : 0;
     o.width = static_cast<int>(ctx.param(kWidth));
     o.height = static_cast<int>(ctx.param(kHeight));
-    const auto& c = ctx.param(kColor);
-    o.format = c == "gray" ? PixelFormat::kGray8 : c == "rgb" ? PixelFormat::kRgb8 : PixelFormat::kBgr8;
+    o.format = ctx.param(kColor);
     block_ = ctx.param(kBlock);
     rate_ = o.audio_rate;
     mono_ = ctx.param(kMono);
     auto r = media::AvReader::open(ctx.param(kPath), o);
     if (!r) return r.status();
-    id_ = ctx.node_id();
     reader_ = std::move(*r);
     return Status::ok();
   }
@@ -75,7 +76,7 @@ class MediaFile final : public Node {
       }
       case media::AvReader::Kind::kEnd:
         if (const std::string note = reader_->truncation_note(); !note.empty())
-          std::fprintf(stderr, "%s: warning: %s\n", id_.c_str(), note.c_str());
+          log_.warn(note);
         if (audio_started_) chunker_.emit(ctx, kAudio, audio_pool_, true);
         return Status::end_of_stream();
     }
@@ -83,6 +84,7 @@ class MediaFile final : public Node {
   }
 
  private:
+  NodeLog log_;
   int channels() const { return mono_ ? 1 : reader_->info().audio_channels; }
   std::unique_ptr<media::AvReader> reader_;
   std::int64_t block_ = 320, frames_ = 0;
@@ -91,9 +93,10 @@ class MediaFile final : public Node {
   std::vector<float> samples_;
   io::BlockChunker chunker_;
   PacketPool<VideoFrame> frame_pool_;
-  std::string id_;
   PacketPool<AudioBlock> audio_pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(media_file, MediaFile);
 

@@ -12,6 +12,7 @@
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {
+namespace {
 
 class PortaudioInput final : public Node {
  public:
@@ -27,12 +28,13 @@ class PortaudioInput final : public Node {
   static constexpr Param<std::int64_t> kChannels{"channels", 1, Range{1, 32}, "channels (interleaved in a block)"};
   static constexpr Param<std::int64_t> kBlock{"block_frames", 320, Range{16, 1 << 20},
                                               "frames per block (320 at 16 kHz = 20 ms)"};
-  static constexpr Param<Choice> kLatency{"latency", "low", "low|high",
+  enum class Latency { kLow, kHigh };
+  static constexpr ChoiceParam kLatency{"latency", Latency::kLow, {{"low", Latency::kLow}, {"high", Latency::kHigh}},
                                           "the device's suggested input latency: low, or high (fewer overflows)"};
   MOODFLOW_NODE_SPEC(kAudio, kDevice, kRate, kChannels, kBlock, kLatency);
 
   Status open(OpenContext& ctx) override {
-    id_ = ctx.node_id();
+    log_ = ctx.log();
     const double rate = ctx.param(kRate);
     if (rate != std::floor(rate)) {
       return invalid_argument(fmt::format("sample_rate must be a whole number of Hz, not {}", rate));
@@ -42,17 +44,12 @@ class PortaudioInput final : public Node {
     c.sample_rate = static_cast<int>(rate);
     c.channels = static_cast<int>(ctx.param(kChannels));
     c.block_frames = static_cast<int>(ctx.param(kBlock));
-    c.low_latency = ctx.param(kLatency) == "low";
+    c.low_latency = ctx.param(kLatency) == Latency::kLow;
     std::string error;
     bool missing = false;
     stream_ = io::CaptureStream::open(c, error, &missing);
     if (!stream_) return missing ? not_found(error) : unavailable(error);
-    std::fprintf(stderr, "%s\n",
-                 fmt::format("portaudio_input '{}': [{}] {} ({}), {} Hz, {} channel(s), {} frames per block, "
-                             "input latency {:.1f} ms",
-                             id_, stream_->device().index, stream_->device().name, stream_->device().host_api,
-                             c.sample_rate, c.channels, c.block_frames, stream_->input_latency_s() * 1e3)
-                     .c_str());
+    log_.info(fmt::format("[{}] {} ({}), {} Hz, {} channel(s), {} frames per block, input latency {:.1f} ms", stream_->device().index, stream_->device().name, stream_->device().host_api, c.sample_rate, c.channels, c.block_frames, stream_->input_latency_s() * 1e3));
     return Status::ok();
   }
 
@@ -86,24 +83,22 @@ class PortaudioInput final : public Node {
     stream_->stop();
     const double seconds =
         static_cast<double>(blocks_ * stream_->block_frames()) / static_cast<double>(stream_->sample_rate());
-    std::fprintf(stderr, "%s\n",
-                 fmt::format("portaudio_input '{}': {} overflows, {} blocks ({:.3f} s){}", id_, stream_->overflows(),
-                             blocks_, seconds,
-                             stream_->frames_lost() > 0
+    log_.info(fmt::format("{} overflows, {} blocks ({:.3f} s){}", stream_->overflows(), blocks_, seconds, stream_->frames_lost() > 0
                                  ? fmt::format(", {} frames lost in overflows (skipped in the timestamps)",
                                                stream_->frames_lost())
-                                 : "")
-                     .c_str());
+                                 : ""));
     stream_.reset();
     return Status::ok();
   }
 
  private:
-  std::string id_;
+  NodeLog log_;
   std::unique_ptr<io::CaptureStream> stream_;
   PacketPool<AudioBlock> pool_;
   std::int64_t blocks_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(portaudio_input, PortaudioInput);
 

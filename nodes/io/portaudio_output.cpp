@@ -17,6 +17,7 @@
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {
+namespace {
 
 class PortaudioOutput final : public Node {
  public:
@@ -26,18 +27,21 @@ class PortaudioOutput final : public Node {
   static constexpr In<AudioBlock> kAudio{"audio", "float blocks, one rate and channel count for the whole stream"};
   static constexpr Param<std::string> kDevice{
       "device", "", "output device: \"\" = default, an index, or (part of) its name (`moodflow devices` lists inputs)"};
-  static constexpr Param<Choice> kLatency{"latency", "low", "low|high", "the device's suggested output latency"};
-  static constexpr Param<Choice> kWhenFull{
-      "when_full", "block", "block|drop",
+  enum class Latency { kLow, kHigh };
+  static constexpr ChoiceParam kLatency{"latency", Latency::kLow, {{"low", Latency::kLow}, {"high", Latency::kHigh}},
+                                        "the device's suggested output latency"};
+  enum class WhenFull { kBlock, kDrop };
+  static constexpr ChoiceParam kWhenFull{
+      "when_full", WhenFull::kBlock, {{"block", WhenFull::kBlock}, {"drop", WhenFull::kDrop}},
       "a block that does not fit in the device buffer: wait (paces a replay to real time) or drop it (counted)"};
   static constexpr Param<double> kDelay{"delay", 0.0, Range{0, 30}, "play everything this many seconds late (silence first); 0 = as it comes"};
   MOODFLOW_NODE_SPEC(kAudio, kDevice, kLatency, kWhenFull, kDelay);
 
   Status open(OpenContext& ctx) override {
-    id_ = ctx.node_id();
+    log_ = ctx.log();
     device_ = ctx.param(kDevice);
-    low_latency_ = ctx.param(kLatency) == "low";
-    drop_ = ctx.param(kWhenFull) == "drop";
+    low_latency_ = ctx.param(kLatency) == Latency::kLow;
+    drop_ = ctx.param(kWhenFull) == WhenFull::kDrop;
     delay_s_ = ctx.param(kDelay);
     // Check the device now, so that a missing one fails before the graph runs (the stream itself opens
     // on the first block, whose rate and channels it takes).
@@ -66,11 +70,7 @@ class PortaudioOutput final : public Node {
       channels_ = b->channels;
       delay_frames_ = static_cast<std::int64_t>(std::llround(delay_s_ * rate_));
       line_.assign(static_cast<std::size_t>(delay_frames_ * channels_), 0.0f);  // the delay's silence
-      std::fprintf(stderr, "%s\n",
-                   fmt::format("portaudio_output '{}': [{}] {} ({}), {} Hz, {} channel(s), output latency {:.1f} ms",
-                               id_, stream_->device().index, stream_->device().name, stream_->device().host_api, rate_,
-                               channels_, stream_->output_latency_s() * 1e3)
-                       .c_str());
+      log_.info(fmt::format("[{}] {} ({}), {} Hz, {} channel(s), output latency {:.1f} ms", stream_->device().index, stream_->device().name, stream_->device().host_api, rate_, channels_, stream_->output_latency_s() * 1e3));
     }
     if (b->sample_rate != rate_ || b->channels != channels_) {
       return invalid_argument(fmt::format("block at t = {:.6f} s has {} Hz, {} channel(s); the output plays {} Hz, {} "
@@ -96,12 +96,7 @@ class PortaudioOutput final : public Node {
   Status close() override {
     if (stream_) {
       stream_->drain();
-      std::fprintf(stderr, "%s\n",
-                   fmt::format("portaudio_output '{}': {} underflows, {:.3f} s played, {} frames dropped{}", id_,
-                               stream_->underflows(), static_cast<double>(stream_->frames_written()) / rate_,
-                               stream_->frames_dropped(),
-                               delay_frames_ > 0 ? fmt::format(" (the first {:.3f} s the delay's silence)", static_cast<double>(delay_frames_) / rate_) : "")
-                       .c_str());
+      log_.info(fmt::format("{} underflows, {:.3f} s played, {} frames dropped{}", stream_->underflows(), static_cast<double>(stream_->frames_written()) / rate_, stream_->frames_dropped(), delay_frames_ > 0 ? fmt::format(" (the first {:.3f} s the delay's silence)", static_cast<double>(delay_frames_) / rate_) : ""));
     }
     stream_.reset();
     session_.reset();
@@ -109,6 +104,7 @@ class PortaudioOutput final : public Node {
   }
 
  private:
+  NodeLog log_;
   // The delay line holds the last delay_frames_ frames (interleaved), the oldest at pos_. A block plays the oldest
   // frames and takes their place; a block at least as long as the line plays all of it and the block's head, and
   // the line keeps the block's tail.
@@ -134,7 +130,7 @@ class PortaudioOutput final : public Node {
   }
   float* at(std::int64_t frame) { return line_.data() + frame * channels_; }
 
-  std::string id_, device_;
+  std::string device_;
   bool low_latency_ = true, drop_ = false;
   double delay_s_ = 0;
   std::vector<float> line_;
@@ -143,6 +139,8 @@ class PortaudioOutput final : public Node {
   std::unique_ptr<io::PlaybackStream> stream_;
   int rate_ = 0, channels_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(portaudio_output, PortaudioOutput);
 

@@ -14,6 +14,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class Recorder final : public Node {
  public:
@@ -22,9 +23,13 @@ class Recorder final : public Node {
   static constexpr In<VideoFrame> kVideo{"video", "frames to record", PortFlags::kOptional};
   static constexpr In<AudioBlock> kAudio{"audio", "audio blocks to record", PortFlags::kOptional};
   static constexpr Param<Path> kDir{"dir", Required{}, "output directory (created; existing files are replaced)"};
-  static constexpr Param<Choice> kCodec{"codec", "ffv1", "ffv1|mjpeg", "ffv1: lossless in MKV; mjpeg: in AVI"};
+  enum class Codec { kFfv1, kMjpeg };
+  static constexpr ChoiceParam kCodec{"codec", Codec::kFfv1, {{"ffv1", Codec::kFfv1}, {"mjpeg", Codec::kMjpeg}},
+                                      "ffv1: lossless in MKV; mjpeg: in AVI"};
   static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "nominal frame rate written in the container"};
-  static constexpr Param<Choice> kSamples{"audio_format", "float", "float|pcm16", "WAV sample format"};
+  enum class Samples { kFloat, kPcm16 };
+  static constexpr ChoiceParam kSamples{"audio_format", Samples::kFloat,
+                                        {{"float", Samples::kFloat}, {"pcm16", Samples::kPcm16}}, "WAV sample format"};
   MOODFLOW_NODE_SPEC(kVideo, kAudio, kDir, kCodec, kFps, kSamples);
 
   Status open(OpenContext& ctx) override {
@@ -32,9 +37,9 @@ class Recorder final : public Node {
     std::error_code ec;
     std::filesystem::create_directories(dir_, ec);
     if (ec) return io_error(fmt::format("{}: cannot create the directory: {}", dir_, ec.message()));
-    mjpeg_ = ctx.param(kCodec) == "mjpeg";
+    mjpeg_ = ctx.param(kCodec) == Codec::kMjpeg;
     fps_ = ctx.param(kFps);
-    float_ = ctx.param(kSamples) == "float";
+    float_ = ctx.param(kSamples) == Samples::kFloat;
     has_video_ = ctx.connected(kVideo);
     has_audio_ = ctx.connected(kAudio);
     const std::string tl = dir_ + "/timeline.csv";
@@ -141,6 +146,8 @@ class Recorder final : public Node {
   int rate_ = 0, channels_ = 0, rows_since_flush_ = 0;
   std::int64_t video_frames_ = 0, audio_blocks_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(recorder, Recorder);
 

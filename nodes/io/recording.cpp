@@ -12,6 +12,7 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class Recording final : public Node {
  public:
@@ -137,6 +138,8 @@ class Recording final : public Node {
   PacketPool<VideoFrame> frame_pool_;
   PacketPool<AudioBlock> audio_pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(recording, Recording);
 

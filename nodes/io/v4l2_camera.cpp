@@ -14,6 +14,7 @@
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {
+namespace {
 
 class V4l2Camera final : public Node {
  public:
@@ -24,7 +25,9 @@ class V4l2Camera final : public Node {
   static constexpr Out<VideoFrame> kFrames{
       "frames", "BGR frames; timestamp = capture time since the first frame (us), capture_ns = driver time"};
   static constexpr Param<Path> kDevice{"device", "/dev/video0", "V4L2 device node (`moodflow devices` lists them)"};
-  static constexpr Param<Choice> kFormat{"format", "auto", "auto|mjpeg|yuyv",
+  static constexpr ChoiceParam kFormat{"format", io::CaptureFormat::kAuto,
+                                       {{"auto", io::CaptureFormat::kAuto}, {"mjpeg", io::CaptureFormat::kMjpeg},
+                                        {"yuyv", io::CaptureFormat::kYuyv}},
                                          "pixel format to capture (auto: MJPEG when offered, else YUYV)"};
   static constexpr Param<std::int64_t> kWidth{"width", 640, Range{0, 16384},
                                               "frame width to ask for (0: the driver's)"};
@@ -35,15 +38,16 @@ class V4l2Camera final : public Node {
       "buffers", 4, Range{2, 32}, "mmap buffers (more absorb processing stalls; frames waiting in them add latency)"};
   static constexpr Param<std::int64_t> kTimeout{"timeout_ms", 3000, Range{1, 600000},
                                                 "error when no frame arrives for this long (camera stalled)"};
-  static constexpr Param<Choice> kCorrupt{
-      "corrupt", "skip", "skip|error",
+  enum class Corrupt { kSkip, kError };
+  static constexpr ChoiceParam kCorrupt{
+      "corrupt", Corrupt::kSkip, {{"skip", Corrupt::kSkip}, {"error", Corrupt::kError}},
       "a frame that does not decode: skip it (counted as dropped) or stop with an error"};
   MOODFLOW_NODE_SPEC(kFrames, kDevice, kFormat, kWidth, kHeight, kFps, kBuffers, kTimeout, kCorrupt);
 
   Status open(OpenContext& ctx) override {
     id_ = ctx.node_id();
     timeout_ns_ = ctx.param(kTimeout) * 1'000'000;
-    skip_corrupt_ = ctx.param(kCorrupt) == "skip";
+    skip_corrupt_ = ctx.param(kCorrupt) == Corrupt::kSkip;
     auto dev = io::V4l2Device::open(ctx.param(kDevice));
     if (!dev) return dev.status();
     dev_ = std::move(*dev);
@@ -146,6 +150,8 @@ class V4l2Camera final : public Node {
   std::uint64_t corrupt_ = 0;
   Timestamp last_ts_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(v4l2_camera, V4l2Camera);
 

@@ -10,10 +10,12 @@
 #include <opencv2/videoio.hpp>
 
 #include "common/frame_mat.hpp"
+#include "color_param.hpp"
 #include "media/av_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class VideoFile final : public Node {
  public:
@@ -27,21 +29,22 @@ class VideoFile final : public Node {
   static constexpr Param<double> kDuration{"duration", 0.0, Range{0, 1e7}, "end once this much stream time (s) has been emitted; 0: no limit (with loop: a soak or a benchmark of fixed length)"};
   static constexpr Param<std::int64_t> kWidth{"width", 0, Range{0, 16384}, "resize to this width (0: keep)"};
   static constexpr Param<std::int64_t> kHeight{"height", 0, Range{0, 16384}, "resize to this height (0: keep)"};
-  static constexpr Param<Choice> kColor{"color", "bgr", "bgr|rgb|gray", "pixel format of the frames"};
-  static constexpr Param<Choice> kBackend{"backend", "ffmpeg", "ffmpeg|opencv", "decoder: FFmpeg directly, or OpenCV videoio"};
+  static constexpr const auto& kColor = io::kColorParam;
+  enum class Backend { kFfmpeg, kOpenCv };
+  static constexpr ChoiceParam kBackend{"backend", Backend::kFfmpeg, {{"ffmpeg", Backend::kFfmpeg}, {"opencv", Backend::kOpenCv}},
+                                        "decoder: FFmpeg directly, or OpenCV videoio"};
   MOODFLOW_NODE_SPEC(kFrames, kPath, kStart, kStop, kLoop, kDuration, kWidth, kHeight, kColor, kBackend);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     path_ = ctx.param(kPath);
     start_ = ts::from_seconds(ctx.param(kStart));
     stop_ = ctx.param(kStop) > 0 ? ts::from_seconds(ctx.param(kStop)) : ts::kMax;
     loop_ = ctx.param(kLoop);
-    id_ = ctx.node_id();
     duration_ = ctx.param(kDuration) > 0 ? ts::from_seconds(ctx.param(kDuration)) : ts::kMax;
     size_ = cv::Size(static_cast<int>(ctx.param(kWidth)), static_cast<int>(ctx.param(kHeight)));
-    const auto& c = ctx.param(kColor);
-    format_ = c == "gray" ? PixelFormat::kGray8 : c == "rgb" ? PixelFormat::kRgb8 : PixelFormat::kBgr8;
-    opencv_ = ctx.param(kBackend) == "opencv";
+    format_ = ctx.param(kColor);
+    opencv_ = ctx.param(kBackend) == Backend::kOpenCv;
     if (stop_ <= start_) return invalid_argument(fmt::format("stop ({} s) must be after start", ctx.param(kStop)));
     return reopen();
   }
@@ -85,6 +88,7 @@ class VideoFile final : public Node {
   }
 
  private:
+  NodeLog log_;
   // The next frame into `f` and its presentation time; false at the end of the file.
   Result<bool> read(VideoFrame& f, Timestamp& pts) {
     if (opencv_) {
@@ -99,7 +103,7 @@ class VideoFile final : public Node {
     if (!k) return k.status();
     if (*k == media::AvReader::Kind::kEnd && !warned_truncation_) {
       warned_truncation_ = true;  // once, not once per loop
-      if (const std::string note = reader_->truncation_note(); !note.empty()) std::fprintf(stderr, "%s: warning: %s\n", id_.c_str(), note.c_str());
+      if (const std::string note = reader_->truncation_note(); !note.empty()) log_.warn(note);
     }
     return *k == media::AvReader::Kind::kVideo;
   }
@@ -149,7 +153,6 @@ class VideoFile final : public Node {
   PixelFormat format_ = PixelFormat::kBgr8;
   bool opencv_ = false;
   std::unique_ptr<media::AvReader> reader_;
-  std::string id_;
   bool warned_truncation_ = false;
   std::vector<float> scratch_;
   cv::VideoCapture cap_;
@@ -158,6 +161,8 @@ class VideoFile final : public Node {
   std::int64_t frames_ = 0, frames_this_pass_ = 0;
   PacketPool<VideoFrame> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(video_file, VideoFile);
 

@@ -16,6 +16,7 @@
 #include "moodflow/types/face.hpp"
 
 namespace moodflow {
+namespace {
 
 class BvhExport final : public Node {
  public:
@@ -26,6 +27,7 @@ class BvhExport final : public Node {
   MOODFLOW_NODE_SPEC(kPose, kPath, kFps);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     path_ = ctx.param(kPath);
     fps_ = ctx.param(kFps);
     f_ = std::fopen(path_.c_str(), "w");
@@ -66,6 +68,7 @@ class BvhExport final : public Node {
   }
 
  private:
+  NodeLog log_;
   static bool finite(const HeadPose& p) {
     for (double v : {p.pitch_deg, p.yaw_deg, p.roll_deg, p.tx, p.ty, p.tz})
       if (!std::isfinite(v)) return false;
@@ -75,7 +78,7 @@ class BvhExport final : public Node {
   Status write_pending() {
     double dt = fps_ > 0 ? 1.0 / fps_ : pending_.size() >= 2 ? ts::to_seconds(t_second_ - t_first_) : 1.0 / 30.0;
     if (fps_ <= 0 && (dt < 1.0 / 240 || dt > 1.0)) {  // two poses with (nearly) the same time stamp, or far apart
-      std::fprintf(stderr, "%s: the first two poses are %.6f s apart; writing 30 fps (set 'fps' to choose)\n", path_.c_str(), dt);
+      log_.warn(fmt::format("{}: the first two poses are {:.6f} s apart; writing 30 fps (set 'fps' to choose)", path_, dt));
       dt = 1.0 / 30.0;
     }
     write_header(dt);
@@ -130,6 +133,8 @@ class BvhExport final : public Node {
   std::vector<HeadPose> pending_;
   static constexpr std::size_t kMaxPending = 300;  // poses held back at most while none is valid (10 s at 30 fps)
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(bvh_export, BvhExport);
 

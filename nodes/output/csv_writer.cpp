@@ -16,6 +16,7 @@
 #include "moodflow/types/rig.hpp"
 
 namespace moodflow {
+namespace {
 
 class CsvWriter final : public Node {
  public:
@@ -130,6 +131,8 @@ class CsvWriter final : public Node {
   std::deque<Pending> pending_;
   int since_flush_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(csv_writer, CsvWriter);
 

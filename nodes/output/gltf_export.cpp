@@ -13,6 +13,7 @@
 #include "output/model/gltf_animation.hpp"
 
 namespace moodflow {
+namespace {
 
 class GltfExport final : public Node {
  public:
@@ -25,6 +26,7 @@ class GltfExport final : public Node {
   MOODFLOW_NODE_SPEC(kRig, kPose, kPath, kCharacter);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     path_ = ctx.param(kPath);
     rig_ = ctx.param(kCharacter);
     with_pose_ = ctx.connected(kPose);
@@ -46,8 +48,7 @@ class GltfExport final : public Node {
     const auto t = static_cast<float>(ts::to_seconds(ctx.timestamp() - t0_));
     if (!track_.times.empty() && !(t > track_.times.back())) {
       if (merged_++ == 0)
-        std::fprintf(stderr, "%s: frame %lld at %.6f s is not after the last keyframe in float time; left out (counting)\n", id_.c_str(),
-                     static_cast<long long>(r->frame_index), ts::to_seconds(ctx.timestamp()));
+        log_.warn(fmt::format("frame {} at {:.6f} s is not after the last keyframe in float time; left out (counting)", static_cast<long long>(r->frame_index), ts::to_seconds(ctx.timestamp())));
       return Status::ok();
     }
     track_.times.push_back(t);
@@ -63,7 +64,7 @@ class GltfExport final : public Node {
 
   Status close() override {
     if (track_.times.empty()) {
-      std::fprintf(stderr, "%s: no channel frames arrived; %s not written\n", id_.c_str(), path_.c_str());
+      log_.warn(fmt::format("no channel frames arrived; {} not written", path_));
       return Status::ok();
     }
     auto s = output::write_gltf_animation(track_, rig_, path_);
@@ -71,15 +72,15 @@ class GltfExport final : public Node {
     if (!s->unmatched_channels.empty()) {
       std::string list;
       for (const auto& c : s->unmatched_channels) list += (list.empty() ? "" : ", ") + c;
-      std::fprintf(stderr, "%s: no morph target of %s takes %zu channels: %s\n", id_.c_str(), rig_.empty() ? "the reference head" : rig_.c_str(),
-                   s->unmatched_channels.size(), list.c_str());
+      log_.warn(fmt::format("no morph target of {} takes {} channels: {}", rig_.empty() ? "the reference head" : rig_, s->unmatched_channels.size(), list));
     }
-    if (merged_ > 1) std::fprintf(stderr, "%s: %d frames left out (not after the last keyframe in float time)\n", id_.c_str(), merged_);
-    if (with_pose_ && s->head_node.empty()) std::fprintf(stderr, "%s: %s has no head node: head rotation not written\n", id_.c_str(), rig_.c_str());
+    if (merged_ > 1) log_.warn(fmt::format("{} frames left out (not after the last keyframe in float time)", merged_));
+    if (with_pose_ && s->head_node.empty()) log_.warn(fmt::format("{} has no head node: head rotation not written", rig_));
     return Status::ok();
   }
 
  private:
+  NodeLog log_;
   std::string path_, rig_, id_;
   bool with_pose_ = false;
   Timestamp t0_ = 0;
@@ -87,6 +88,8 @@ class GltfExport final : public Node {
   output::AnimationTrack track_;
   std::array<float, 4> last_{0, 0, 0, 1};
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(gltf_export, GltfExport);
 

@@ -15,6 +15,7 @@
 #include "moodflow/types/rig.hpp"
 
 namespace moodflow {
+namespace {
 
 class JsonlWriter final : public Node {
  public:
@@ -94,6 +95,8 @@ class JsonlWriter final : public Node {
   std::FILE* f_ = nullptr;
   int since_flush_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(jsonl_writer, JsonlWriter);
 

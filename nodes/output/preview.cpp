@@ -175,8 +175,6 @@ cv::Scalar expression_colour(std::size_t i) {
   return k[i % 8];
 }
 
-}  // namespace
-
 class Preview final : public Node {
  public:
   static constexpr std::string_view kDoc = "The input with landmarks beside a 2-D face driven by the rig channels, with α, channel and pose bars.";
@@ -314,6 +312,8 @@ class Preview final : public Node {
   PacketPool<VideoFrame> pool_;
   std::int64_t frames_ = 0;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(preview, Preview);
 

@@ -19,23 +19,32 @@
 #include "moodflow/registry.hpp"
 
 namespace moodflow {
+namespace {
 
 class VideoWriter final : public Node {
  public:
   static constexpr std::string_view kDoc = "Encodes a frame stream to .mp4 (H.264), .mkv (FFV1) or .avi (MJPEG).";
   static constexpr In<VideoFrame> kFrames{"frames", "frames to encode"};
   static constexpr Param<Path> kPath{"path", Required{}, "output file: .mp4, .mkv or .avi (replaced)"};
-  static constexpr Param<Choice> kCodec{"codec", "auto", "auto|h264|mpeg4|ffv1|mjpeg", "auto: by the file's extension"};
+  enum class Codec { kAuto, kH264, kMpeg4, kFfv1, kMjpeg };
+  static constexpr ChoiceParam kCodec{"codec", Codec::kAuto,
+                                      {{"auto", Codec::kAuto}, {"h264", Codec::kH264}, {"mpeg4", Codec::kMpeg4},
+                                       {"ffv1", Codec::kFfv1}, {"mjpeg", Codec::kMjpeg}},
+                                      "auto: by the file's extension"};
   static constexpr Param<double> kFps{"fps", 0.0, Range{0, 1000}, "the file's frame rate; 0: the stream's (its first two frames' interval)"};
-  static constexpr Param<Choice> kTiming{"timing", "timestamps", "timestamps|frames", "timestamps: frames at their time (gaps repeat the last); frames: one per frame"};
+  enum class Timing { kTimestamps, kFrames };
+  static constexpr ChoiceParam kTiming{"timing", Timing::kTimestamps,
+                                       {{"timestamps", Timing::kTimestamps}, {"frames", Timing::kFrames}},
+                                       "timestamps: frames at their time (gaps repeat the last); frames: one per frame"};
   MOODFLOW_NODE_SPEC(kFrames, kPath, kCodec, kFps, kTiming);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     path_ = ctx.param(kPath);
     id_ = ctx.node_id();
     fps_ = ctx.param(kFps);
-    by_time_ = ctx.param(kTiming) == "timestamps";
-    codec_ = ctx.param(kCodec);
+    by_time_ = ctx.param(kTiming) == Timing::kTimestamps;
+    codec_ = kCodec.word(ctx.param(kCodec));  // the FFmpeg codec name (the words are FFmpeg's)
     const std::string ext = path_.size() >= 4 ? path_.substr(path_.size() - 4) : "";
     if (codec_ == "auto") codec_ = ext == ".mkv" ? "ffv1" : ext == ".avi" ? "mjpeg" : "h264";
     // OpenCV's writer reports no write errors: find a path that cannot be written (read-only, /dev/full) now, by
@@ -73,7 +82,7 @@ class VideoWriter final : public Node {
         t0_ = ctx.timestamp();
         return Status::ok();
       }
-      if (fps_ <= 0) fps_ = rate_from(ctx.timestamp() - t0_, id_);
+      if (fps_ <= 0) fps_ = rate_from(ctx.timestamp() - t0_, log_);
       if (first_.empty()) t0_ = ctx.timestamp();
       if (Status s = start(first_.empty() ? m.size() : first_.size()); !s.is_ok()) return s;
       if (!first_.empty()) {
@@ -96,8 +105,7 @@ class VideoWriter final : public Node {
     if (slot - written_ > static_cast<long long>(kMaxGapS * fps_)) {
       // A jump in the timestamps (a file's broken time stamps, a long pause): not kMaxGapS of frozen frames;
       // the timeline goes on from here.
-      std::fprintf(stderr, "%s: %s: a gap of %.1f s before %.3f s is not filled (more than %.0f s); the video goes on from there\n", id_.c_str(),
-                   path_.c_str(), static_cast<double>(slot - written_) / fps_, ts::to_seconds(ctx.timestamp()), kMaxGapS);
+      log_.warn(fmt::format("{}: a gap of {:.1f} s before {:.3f} s is not filled (more than {:.0f} s); the video goes on from there", path_, static_cast<double>(slot - written_) / fps_, ts::to_seconds(ctx.timestamp()), kMaxGapS));
       t0_ += ts::from_seconds(static_cast<double>(slot - written_) / fps_);
       ++skipped_gaps_;
     } else {
@@ -116,19 +124,19 @@ class VideoWriter final : public Node {
     if (!writer_.isOpened()) return Status::ok();
     writer_.release();
     if (repeated_ + dropped_ > 0)
-      std::fprintf(stderr, "%s: %s: %lld frames written (%lld repeated for gaps, %lld dropped as early)\n", id_.c_str(), path_.c_str(), written_,
-                   repeated_, dropped_);
+      log_.info(fmt::format("{}: {} frames written ({} repeated for gaps, {} dropped as early)", path_, written_, repeated_, dropped_));
     return verify();
   }
 
  private:
+  NodeLog log_;
   // A frame interval as a rate, snapped to the nearest common one (29.97 = 30000/1001) within 3%: containers with
   // millisecond timestamps (FLV) give 33 or 34 ms for 30 fps, and a rate off by 1-2% would repeat a frame every
   // 50-100 on the timestamp timeline.
-  static double rate_from(Timestamp dt, const std::string& id) {
+  static double rate_from(Timestamp dt, const NodeLog& log_) {
     double r = dt > 0 ? 1.0 / ts::to_seconds(dt) : 30.0;
     if (r < 1 || r > 240) {  // two frames with (nearly) the same time stamp, or far apart: not a frame rate
-      std::fprintf(stderr, "%s: the first two frames are %.6f s apart; writing 30 fps (set 'fps' to choose)\n", id.c_str(), ts::to_seconds(dt));
+      log_.warn(fmt::format("the first two frames are {:.6f} s apart; writing 30 fps (set 'fps' to choose)", ts::to_seconds(dt)));
       r = 30.0;
     }
     double best = r, err = 0.03;
@@ -166,7 +174,7 @@ class VideoWriter final : public Node {
     };
     if (open(codec_)) return Status::ok();
     if (codec_ == "h264" && open("mpeg4")) {
-      std::fprintf(stderr, "%s: no H.264 encoder in this FFmpeg: %s is MPEG-4 Part 2\n", id_.c_str(), path_.c_str());
+      log_.warn(fmt::format("no H.264 encoder in this FFmpeg: {} is MPEG-4 Part 2", path_));
       return Status::ok();
     }
     return io_error(fmt::format("{}: {}: cannot open a {} writer for {}x{} frames", id_, path_, codec_, size.width, size.height));
@@ -182,6 +190,8 @@ class VideoWriter final : public Node {
   long long written_ = 0, repeated_ = 0, dropped_ = 0, skipped_gaps_ = 0;
   static constexpr double kMaxGapS = 10.0;  // longer gaps in the timestamps are not filled with repeats
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(video_writer, VideoWriter);
 

@@ -30,6 +30,7 @@
 #include "output/model/gltf_animation.hpp"
 
 namespace moodflow {
+namespace {
 
 class VmcSender final : public Node {
  public:
@@ -39,29 +40,31 @@ class VmcSender final : public Node {
   static constexpr In<HeadPose> kPose{"pose", "head pose (face_tracker or head_motion)", PortFlags::kOptional};
   static constexpr Param<std::string> kHost{"host", "127.0.0.1", "receiver address"};
   static constexpr Param<std::int64_t> kPort{"port", 39539, Range{1, 65535}, "receiver UDP port (VSeeFace's default 39539)"};
-  static constexpr Param<Choice> kNames{"names", "rig", "rig|vrm", "blendshape names: the rig's own (ARKit), or VRM 0.x presets"};
+  enum class Names { kRig, kVrm };
+  static constexpr ChoiceParam kNames{"names", Names::kRig, {{"rig", Names::kRig}, {"vrm", Names::kVrm}},
+                                      "blendshape names: the rig's own (ARKit), or VRM 0.x presets"};
   static constexpr Param<double> kDelay{"delay", 0.0, Range{0, 30},
                                         "live/paced: send each frame this many seconds after its capture (a fixed delay, e.g. "
                                         "head_motion's decoder lag; 0 = at once)"};
   MOODFLOW_NODE_SPEC(kRig, kPose, kHost, kPort, kNames, kDelay);
 
   Status open(OpenContext& ctx) override {
+    log_ = ctx.log();
     if (!ctx.connected(kRig) && !ctx.connected(kPose)) return invalid_argument("vmc_sender needs 'channels' or 'pose' connected");
     host_ = ctx.param(kHost);
     const std::string port = std::to_string(ctx.param(kPort));
     addr_ = lo_address_new(host_.c_str(), port.c_str());
     if (addr_ == nullptr) return invalid_argument(fmt::format("vmc_sender: cannot use address {}:{}", host_, port));
-    vrm_ = ctx.param(kNames) == "vrm";
-    id_ = ctx.node_id();
+    vrm_ = ctx.param(kNames) == Names::kVrm;
     const double delay = ctx.param(kDelay);
     if (delay > 0 && ctx.mode() == RunMode::kReplay) {
-      std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': delay = {} s ignored in a replay (it runs as fast as it can)", id_, delay).c_str());
+      log_.warn(fmt::format("delay = {} s ignored in a replay (it runs as fast as it can)", delay));
     } else if (delay > 0) {
       delay_ns_ = static_cast<std::int64_t>(std::llround(delay * 1e9));
       sender_ = std::thread([this] { send_loop(); });
     }
     if (host_ != "127.0.0.1" && host_ != "localhost" && host_ != "::1") {
-      std::fprintf(stderr, "vmc_sender: sending to %s:%s (not this machine)\n", host_.c_str(), port.c_str());
+      log_.warn(fmt::format("sending to {}:{} (not this machine)", host_, port));
     }
     return Status::ok();
   }
@@ -96,8 +99,7 @@ class VmcSender final : public Node {
     if (now > due) {
       worst_late_ns_ = std::max(worst_late_ns_, now - due);
       if (late_++ == 0) {
-        std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': the frame at t = {:.3f} s arrived {:.3f} s after its send time (delay {:.3f} s); sent without waiting, "
-                                                 "further late frames are counted", id_, ts::to_seconds(ctx.timestamp()), (now - due) * 1e-9, delay_ns_ * 1e-9).c_str());
+        log_.warn(fmt::format("the frame at t = {:.3f} s arrived {:.3f} s after its send time (delay {:.3f} s); sent without waiting, further late frames are counted", ts::to_seconds(ctx.timestamp()), (now - due) * 1e-9, delay_ns_ * 1e-9));
       }
     }
     bool was_empty = false;
@@ -127,8 +129,7 @@ class VmcSender final : public Node {
   Status close() override {
     stop_sender();
     if (delay_ns_ > 0) {
-      std::fprintf(stderr, "%s\n", fmt::format("vmc_sender '{}': {} frames sent {:.3f} s after capture; {} arrived later than that (worst {:.3f} s late)", id_,
-                                               queued_, delay_ns_ * 1e-9, late_, worst_late_ns_ * 1e-9).c_str());
+      log_.info(fmt::format("{} frames sent {:.3f} s after capture; {} arrived later than that (worst {:.3f} s late)", queued_, delay_ns_ * 1e-9, late_, worst_late_ns_ * 1e-9));
     }
     if (addr_ != nullptr) lo_address_free(addr_);
     addr_ = nullptr;
@@ -146,6 +147,7 @@ class VmcSender final : public Node {
   static std::array<float, 4> quaternion(double pitch, double yaw, double roll) { return output::head_rotation(pitch, yaw, roll); }
 
  private:
+  NodeLog log_;
   static void add_blend(lo_bundle b, const std::string& name, float v) {
     lo_message m = lo_message_new();
     lo_message_add_string(m, name.c_str());
@@ -178,7 +180,7 @@ class VmcSender final : public Node {
     const int sent = lo_send_bundle(addr_, b);
     lo_bundle_free_recursive(b);
     if (sent < 0) {
-      if (++send_errors_ == 1) std::fprintf(stderr, "vmc_sender: send to %s failed: %s (counting further failures)\n", host_.c_str(), lo_address_errstr(addr_));
+      if (++send_errors_ == 1) log_.warn(fmt::format("send to {} failed: {} (counting further failures)", host_, lo_address_errstr(addr_)));
     }
   }
 
@@ -218,7 +220,7 @@ class VmcSender final : public Node {
     lo_bundle bundle;
   };
 
-  std::string host_, id_;
+  std::string host_;
   lo_address addr_ = nullptr;
   bool vrm_ = false;
   int send_errors_ = 0;
@@ -231,6 +233,8 @@ class VmcSender final : public Node {
   bool stopping_ = false;
   std::thread sender_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(vmc_sender, VmcSender);
 

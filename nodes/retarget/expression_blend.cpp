@@ -16,6 +16,7 @@
 #include "retarget/model/retargeter.hpp"
 
 namespace moodflow {
+namespace {
 
 class ExpressionBlend final : public Node {
  public:
@@ -23,7 +24,7 @@ class ExpressionBlend final : public Node {
       "Rig channel values per frame (paper Eq. 9): keyshape weights through the keymorphs, mixed by alpha.";
   static constexpr In<KeyshapeWeights> kWeights{"weights", "nnls_retarget's keyshape weights"};
   static constexpr Out<RigFrame> kRig{"channels", "named rig channel values per frame"};
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with keyshapes and keymorphs (required)"};
+  static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with keyshapes and keymorphs"};
   static constexpr Param<std::string> kRigName{"rig", "arkit", "\"arkit\" (the 52 ARKit blendshapes) or a .gltf/.glb/.vrm file whose morph targets are the channels"};
   static constexpr Param<std::string> kExpression{"expression", "", "fixed alpha: a name or a mix \"happy:0.5, neutral:0.5\" (\"\": alpha from the factoring)"};
   static constexpr Param<std::string> kSchedule{"schedule", "", "alpha over media time: \"0: neutral; 2.5: happy; 4: happy:0.5, angry:0.5\" (linear between entries)"};
@@ -32,7 +33,6 @@ class ExpressionBlend final : public Node {
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
-    if (b.empty()) return invalid_argument("expression_blend needs 'performer' (a trained bundle)");
     const std::string& rig = ctx.param(kRigName);
     if (rig == "arkit") {
       rig_ = retarget::Rig::arkit();
@@ -165,6 +165,8 @@ class ExpressionBlend final : public Node {
   std::shared_ptr<const std::vector<std::string>> names_;
   PacketPool<RigFrame> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(expression_blend, ExpressionBlend);
 

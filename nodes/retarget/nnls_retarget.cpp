@@ -9,6 +9,7 @@
 #include "retarget/model/retargeter.hpp"
 
 namespace moodflow {
+namespace {
 
 class NnlsRetarget final : public Node {
  public:
@@ -17,12 +18,11 @@ class NnlsRetarget final : public Node {
       "expression with this frame's content.";
   static constexpr In<ExpressionEstimate> kExpr{"expression", "bilinear_factor's estimates (c and alpha)"};
   static constexpr Out<KeyshapeWeights> kWeights{"weights", "keyshape weights per expression, with alpha"};
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle with face, bilinear, keyshapes and keymorphs (required)"};
+  static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with face, bilinear, keyshapes and keymorphs"};
   MOODFLOW_NODE_SPEC(kExpr, kWeights, kPerformer);
 
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
-    if (b.empty()) return invalid_argument("nnls_retarget needs 'performer' (a trained bundle)");
     auto face = face::PerformerModel::load(b);
     if (!face) return face.status();
     auto model = bilinear::BilinearModel::load(b);
@@ -76,6 +76,8 @@ class NnlsRetarget final : public Node {
   Eigen::VectorXd c_;
   PacketPool<KeyshapeWeights> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(nnls_retarget, NnlsRetarget);
 

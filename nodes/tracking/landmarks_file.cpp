@@ -10,6 +10,7 @@
 #include "tracking/face/landmark_csv.hpp"
 
 namespace moodflow {
+namespace {
 
 class LandmarksFile final : public Node {
  public:
@@ -57,6 +58,8 @@ class LandmarksFile final : public Node {
   double fps_ = 30;
   PacketPool<FaceObservation> pool_;
 };
+
+}  // namespace
 
 MOODFLOW_REGISTER_NODE(landmarks_file, LandmarksFile);
 

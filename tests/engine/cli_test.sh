@@ -28,7 +28,7 @@ in = { in = "src.out" }
 G
 sed -i "s|OUT|$tmp/lat.csv|" "$tmp/ok.toml"
 
-out=$("$mf" run "$tmp/ok.toml" --stats 2>&1); check run_ok 0 $? "$out" "latency_sink 'sink': 50 packets"
+out=$("$mf" run "$tmp/ok.toml" --stats 2>&1); check run_ok 0 $? "$out" "node 'sink' (latency_sink): 50 packets"
 check run_stats 0 0 "$out" "compute p50/p99/max us"
 rows=$(($(wc -l < "$tmp/lat.csv") - 1)); check latency_csv_rows 50 "$rows"
 
@@ -55,7 +55,7 @@ id = "sink"
 type = "latency_sink"
 in = { in = "pass.out" }
 G
-out=$("$mf" run "$tmp/swap.toml" --set pass.type=passthrough 2>&1); check set_type_swap 0 $? "$out" "latency_sink 'sink': 20 packets"
+out=$("$mf" run "$tmp/swap.toml" --set pass.type=passthrough 2>&1); check set_type_swap 0 $? "$out" "node 'sink' (latency_sink): 20 packets"
 check set_type_swap_warns 0 0 "$out" "node 'pass' is a passthrough now: the file's parameters cost_us do not apply to it and are dropped"
 out=$("$mf" run "$tmp/swap.toml" --set pass.type=passthrough --set pass.nosuch=1 2>&1); check set_type_checks_set_params 2 $? "$out" \
   "node 'pass' (passthrough) has no parameter 'nosuch'"
@@ -81,6 +81,48 @@ out=$("$mf" frobnicate 2>&1); check usage 2 $?
 printf '[[node]]\nid = "src"\ntype = "synthetic_source"\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "/nonexistent/dir/x.csv"\nin = { in = "src.out" }\n' > "$tmp/rt.toml"
 out=$("$mf" run "$tmp/rt.toml" 2>&1); check runtime_error 1 $? "$out" \
   "$tmp/rt.toml:4:1: error: node 'sink' (latency_sink): open failed: I/O error: cannot write '/nonexistent/dir/x.csv'"
+
+# Graph arguments: --arg sets one the graph declares; an unknown one, or one without a default left unset, is exit 2
+# naming it; `validate` lists the arguments in force.
+cat > "$tmp/args.toml" <<'G'
+[args]
+count = 5
+out = { doc = "the CSV" }
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = "${count}"
+[[node]]
+id = "sink"
+type = "latency_sink"
+csv = "${out}"
+in = { in = "src.out" }
+G
+out=$("$mf" run "$tmp/args.toml" --arg count=9 --arg "out=$tmp/args.csv" 2>&1); check arg_run 0 $? "$out" "9 packets"
+rows=$(($(wc -l < "$tmp/args.csv") - 1)); check arg_csv_rows 9 "$rows"
+out=$("$mf" validate "$tmp/args.toml" 2>&1); check arg_unset 2 $? "$out" "args.toml:11:7: error: graph argument 'out' (declared at line 3) has no default and is not given: add --arg out=VALUE"
+out=$("$mf" validate "$tmp/args.toml" --arg out=x --arg cuont=3 2>&1); check arg_unknown 2 $? "$out" "--arg cuont=3: error: the graph has no argument 'cuont' (did you mean 'count'?)"
+out=$("$mf" validate "$tmp/args.toml" --arg out=x.csv 2>&1); check arg_validate_lists 0 $? "$out" "args count=5, out=x.csv"
+out=$("$mf" run "$tmp/args.toml" --arg bad 2>&1); check arg_syntax 2 $? "$out" "--arg bad: expected name=value"
+
+# A graph whose node cannot run without a performer bundle fails validation before anything opens, at file:line.
+cat > "$tmp/noperf.toml" <<'G'
+[[node]]
+id = "face"
+type = "landmarks_file"
+path = "x.csv"
+[[node]]
+id = "factor"
+type = "bilinear_factor"
+in = { face = "face.face" }
+G
+out=$("$mf" validate "$tmp/noperf.toml" 2>&1); check no_performer 2 $? "$out" "noperf.toml:5:1: error: node 'factor' (bilinear_factor): missing required parameter 'performer'"
+
+# The README's node catalogue is the registry's: `moodflow nodes --markdown` between its markers.
+readme_nodes=$(sed -n '/^<!-- nodes:begin/,/^<!-- nodes:end -->/p' README.md | sed '1d;$d')
+if [ "$readme_nodes" = "$("$mf" nodes --markdown)" ]; then passes=$((passes+1)); else
+  echo "FAIL readme_catalogue: the README's node catalogue is not \`moodflow nodes --markdown\` (regenerate it: scripts/update-readme-nodes.sh)"
+  diff <(echo "$readme_nodes") <("$mf" nodes --markdown) | head -20; fails=$((fails+1)); fi
 
 # SIGINT: the endless source stops, in-flight packets drain, the sink's CSV is written and complete.
 printf '[[node]]\nid = "src"\ntype = "synthetic_source"\ncount = 0\nrate = 1000\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "%s"\nin = { in = "src.out" }\n' "$tmp/int.csv" > "$tmp/int.toml"

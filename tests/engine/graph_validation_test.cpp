@@ -1,5 +1,6 @@
 // Graph validation: the bad-graph corpus (tests/engine/bad_graphs/NAME.toml, optional NAME.set with one
-// --set override per line) must produce exactly NAME.expected; and good graphs resolve as documented.
+// --set override per line, or "--arg name=value") must produce exactly NAME.expected; and good graphs resolve as
+// documented.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -39,7 +40,7 @@ TEST_P(BadGraph, ReportsExactlyTheExpectedDiagnostics) {
     std::istringstream sets(read(kCorpus / (name + ".set")));
     for (std::string line; std::getline(sets, line);) {
       if (line.empty()) continue;
-      auto o = parse_override(line);
+      auto o = line.rfind("--arg ", 0) == 0 ? parse_arg(line.substr(6)) : parse_override(line);
       ASSERT_TRUE(o) << line;
       overrides.push_back(*o);
     }
@@ -125,6 +126,48 @@ TEST(Overrides, ParseKeyValue) {
 TEST(DidYouMean, SuggestsOnlyCloseWords) {
   EXPECT_EQ(did_you_mean("pasthrough", {"passthrough", "busy"}), "passthrough");
   EXPECT_EQ(did_you_mean("xyz", {"passthrough", "busy"}), "");
+}
+
+// Graph arguments: [args] defaults, --arg values, "${name}" in string, path, list and number parameters, "$${" for a
+// literal "${".
+TEST(GoodGraph, ArgumentsFillParameters) {
+  const char* text = R"(
+[args]
+count = 7
+key = { default = "k", doc = "the record key" }
+rate = { doc = "frames per second" }
+[[node]]
+id = "a"
+type = "synthetic_source"
+count = "${count}"
+rate = "${rate}"
+[[node]]
+id = "sink"
+type = "test_record"
+key = "${key}-$${literal}"
+in = { in = "a.out" }
+)";
+  Diagnostics d;
+  std::vector<Override> ov{*parse_arg("rate=25"), *parse_arg("key=take1")};
+  auto g = load_graph_string(text, "g.toml", ov, d);
+  ASSERT_TRUE(g) << d.format();
+  const auto& a = g->nodes[static_cast<std::size_t>(g->find_node("a"))];
+  EXPECT_EQ(std::get<std::int64_t>(a.params[static_cast<std::size_t>(a.spec->find_param("count"))]), 7);
+  EXPECT_EQ(std::get<double>(a.params[static_cast<std::size_t>(a.spec->find_param("rate"))]), 25.0);
+  const auto& sink = g->nodes[static_cast<std::size_t>(g->find_node("sink"))];
+  EXPECT_EQ(std::get<std::string>(sink.params[static_cast<std::size_t>(sink.spec->find_param("key"))]), "take1-${literal}");
+  ASSERT_EQ(g->args.size(), 3u);
+  EXPECT_EQ(g->args[0].name, "count");
+  EXPECT_EQ(g->args[0].value, "7");
+  EXPECT_FALSE(g->args[0].given);
+  EXPECT_EQ(g->args[1].doc, "the record key");
+  EXPECT_TRUE(g->args[2].given);
+  EXPECT_EQ(g->args[2].value, "25");
+  // Without --arg rate, the argument that has no default is an error at its declaration and at its use.
+  Diagnostics d2;
+  EXPECT_FALSE(load_graph_string(text, "g.toml", {}, d2));
+  EXPECT_EQ(d2.format(), "g.toml:10:8: error: graph argument 'rate' (declared at line 5) has no default and is not given: "
+                         "add --arg rate=VALUE\n");
 }
 
 }  // namespace

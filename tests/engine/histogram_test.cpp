@@ -5,7 +5,7 @@
 #include <cmath>
 #include <random>
 
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 
 namespace moodflow {
 namespace {

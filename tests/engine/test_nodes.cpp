@@ -151,7 +151,10 @@ class TestFail final : public Node {
   static constexpr In<AnyPacket> kIn{"in", "any"};
   static constexpr Out<AnyPacket> kOut{"out", "the same", "in"};
   static constexpr Param<double> kAt{"fail_at", 0.0, Range{0, 1e9}, "fail from this timestamp on (s)"};
-  static constexpr Param<Choice> kHow{"how", "status", "status|throw|open|eos", "how to fail"};
+  enum class How { kStatus, kThrow, kOpen, kEos };
+  static constexpr ChoiceParam kHow{
+      "how", How::kStatus, {{"status", How::kStatus}, {"throw", How::kThrow}, {"open", How::kOpen}, {"eos", How::kEos}},
+      "how to fail"};
   static constexpr Param<std::string> kKey{"key", "fail", "TestStore key for open/close counts"};
   MOODFLOW_NODE_SPEC(kIn, kOut, kAt, kHow, kKey);
   Status open(OpenContext& ctx) override {
@@ -159,13 +162,13 @@ class TestFail final : public Node {
     how_ = ctx.param(kHow);
     key_ = ctx.param(kKey);
     TestStore::get().opened(key_);
-    if (how_ == "open") return not_found("the device /dev/nothing is not there");
+    if (how_ == How::kOpen) return not_found("the device /dev/nothing is not there");
     return Status::ok();
   }
   Status process(ProcessContext& ctx) override {
     if (ctx.timestamp() >= at_) {
-      if (how_ == "throw") throw std::runtime_error("library exploded");
-      if (how_ == "eos") return Status::end_of_stream();
+      if (how_ == How::kThrow) throw std::runtime_error("library exploded");
+      if (how_ == How::kEos) return Status::end_of_stream();
       return data_loss("frame is corrupt");
     }
     if (const Packet* p = ctx.packet(kIn)) ctx.forward(kOut, *p);
@@ -178,7 +181,7 @@ class TestFail final : public Node {
 
  private:
   Timestamp at_ = 0;
-  std::string how_;
+  How how_ = How::kStatus;
   std::string key_;
 };
 MOODFLOW_REGISTER_NODE(test_fail, TestFail);
@@ -210,14 +213,14 @@ class TestTail final : public Node {
   Status process(ProcessContext& ctx) override {
     held_.push_back(*ctx.packet(kIn));
     if (held_.size() > hold_) {
-      ctx.emit_packet(0, std::move(held_.front()));
+      ctx.forward(kOut, std::move(held_.front()));
       held_.erase(held_.begin());
     }
     ctx.advance(kOut, held_.front().timestamp());
     return Status::ok();
   }
   Status finish(ProcessContext& ctx) override {
-    for (auto& p : held_) ctx.emit_packet(0, std::move(p));
+    for (auto& p : held_) ctx.forward(kOut, std::move(p));
     held_.clear();
     return Status::ok();
   }
@@ -227,5 +230,31 @@ class TestTail final : public Node {
   std::vector<Packet> held_;
 };
 MOODFLOW_REGISTER_NODE(test_tail, TestTail);
+
+// Uses a parameter or a port that its spec does not list (the trap Registry.AnUndeclared... checks).
+class TestUndeclared final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: uses a parameter or port missing from its spec";
+  static constexpr In<Blob> kIn{"in", "Blob"};
+  static constexpr Param<std::string> kUse{"use", "param", "param | input | output: what to use undeclared"};
+  MOODFLOW_NODE_SPEC(kIn, kUse);
+  Status open(OpenContext& ctx) override {
+    use_ = ctx.param(kUse);
+    if (use_ == "param") (void)ctx.param(kMissing);
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    if (use_ == "input") (void)ctx.get(kMissingIn);
+    if (use_ == "output") ctx.emit(kMissingOut, Blob{});
+    return Status::ok();
+  }
+
+ private:
+  static constexpr Param<double> kMissing{"missing", 1.0, "not in the spec"};
+  static constexpr In<Blob> kMissingIn{"missing_input", "not in the spec"};
+  static constexpr Out<Blob> kMissingOut{"missing_output", "not in the spec"};
+  std::string use_;
+};
+MOODFLOW_REGISTER_NODE(test_undeclared, TestUndeclared);
 
 }  // namespace moodflow::test

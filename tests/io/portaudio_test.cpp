@@ -225,7 +225,7 @@ void expect_faithful_capture(const std::vector<std::int16_t>& speech) {
   const std::int64_t c0 = c.packets[0].get<AudioBlock>().capture_ns;
   EXPECT_GT(c0, before - 1'000'000'000);
   EXPECT_LT(c0, monotonic_now_ns());
-  EXPECT_NE(said.find("portaudio_input 'node': 0 overflows, " + std::to_string(c.packets.size()) + " blocks"),
+  EXPECT_NE(said.find("node 'node' (portaudio_input): 0 overflows, " + std::to_string(c.packets.size()) + " blocks"),
             std::string::npos)
       << said;
   EXPECT_EQ(said.find("ALSA lib"), std::string::npos) << said;
@@ -509,7 +509,7 @@ TEST(PortAudioOutput, PlaysEveryBlockToTheDevice) {
   const auto speech = to_float(read_raw_s16(test::fixture("audio/speech_16k_s16le.raw")));
   std::string said;
   const std::vector<float> played = play_speech("", speech, 75, said);  // the default output
-  EXPECT_NE(said.find("portaudio_output 'node': [") , std::string::npos) << said;
+  EXPECT_NE(said.find("node 'node' (portaudio_output): [") , std::string::npos) << said;
   EXPECT_NE(said.find("1.500 s played, 0 frames dropped"), std::string::npos) << said;
   ASSERT_GE(played.size(), speech.size());
   const long off = alignment(played, speech);

@@ -606,7 +606,7 @@ class FakeCamera final : public io::V4l2Sys {
   bool streaming_ = false;
 };
 
-io::V4l2Config config(const std::string& format, int w, int h, double fps) {
+io::V4l2Config config(io::CaptureFormat format, int w, int h, double fps) {
   io::V4l2Config c;
   c.format = format;
   c.width = w;
@@ -622,7 +622,7 @@ TEST(V4l2FakeCamera, StreamsRealMjpegFramesWithTimestampsAndGaps) {
     auto dev = io::V4l2Device::open(cam.path, cam);
     ASSERT_TRUE(dev) << dev.status().message();
     io::V4l2Device& d = **dev;
-    ASSERT_TRUE(d.start(config("auto", 180, 144, 30)));
+    ASSERT_TRUE(d.start(config(io::CaptureFormat::kAuto, 180, 144, 30)));
     EXPECT_EQ(d.format().describe(), "MJPG 180x144 @ 30 fps, 4 buffers");
     EXPECT_EQ(cam.calls, (std::vector<std::string>{"S_FMT MJPG 180x144", "S_PARM 1/30"}));
     EXPECT_EQ(cam.maps, 4);
@@ -666,10 +666,10 @@ TEST(V4l2FakeCamera, NegotiationReportsWhatTheDriverChose) {
   auto dev = io::V4l2Device::open(cam.path, cam);
   ASSERT_TRUE(dev);
   // 1280x720 at 60 fps is not offered: the driver picks the nearest, and that is what is reported.
-  ASSERT_TRUE((*dev)->start(config("yuyv", 1280, 720, 60)));
+  ASSERT_TRUE((*dev)->start(config(io::CaptureFormat::kYuyv, 1280, 720, 60)));
   EXPECT_EQ((*dev)->format().describe(), "YUYV 640x480 @ 30 fps, 4 buffers");
   EXPECT_EQ((*dev)->format().bytes_per_line, 1280);
-  ASSERT_TRUE((*dev)->start(config("auto", 320, 240, 14.985)));  // restarting releases the old buffers
+  ASSERT_TRUE((*dev)->start(config(io::CaptureFormat::kAuto, 320, 240, 14.985)));  // restarting releases the old buffers
   EXPECT_EQ((*dev)->format().describe(), "MJPG 320x240 @ 15 fps, 4 buffers");
   EXPECT_EQ(cam.calls.back(), "S_PARM 1001/15000");
   EXPECT_EQ(cam.maps, 8);
@@ -679,17 +679,17 @@ TEST(V4l2FakeCamera, NegotiationReportsWhatTheDriverChose) {
 
   cam.formats = {io::kFourccYuyv};
   dev = io::V4l2Device::open(cam.path, cam);
-  Status st = (*dev)->start(config("mjpeg", 640, 480, 30));
+  Status st = (*dev)->start(config(io::CaptureFormat::kMjpeg, 640, 480, 30));
   EXPECT_EQ(st.code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(st.message(),
             "/dev/video7: 'Fake Cam' offers YUYV but not MJPG (moodflow decodes MJPG and YUYV; "
             "`moodflow devices` lists each format's sizes)");
-  ASSERT_TRUE((*dev)->start(config("auto", 640, 480, 30)));
+  ASSERT_TRUE((*dev)->start(config(io::CaptureFormat::kAuto, 640, 480, 30)));
   EXPECT_EQ((*dev)->format().fourcc, io::kFourccYuyv);
 
   cam.formats = {io::make_fourcc('H', '2', '6', '4')};
   dev = io::V4l2Device::open(cam.path, cam);
-  st = (*dev)->start(config("auto", 640, 480, 30));
+  st = (*dev)->start(config(io::CaptureFormat::kAuto, 640, 480, 30));
   EXPECT_EQ(st.message(),
             "/dev/video7: 'Fake Cam' offers H264 but not MJPG or YUYV (moodflow decodes MJPG and YUYV; "
             "`moodflow devices` lists each format's sizes)");
@@ -702,7 +702,7 @@ TEST(V4l2FakeCamera, FailuresReleaseEverythingTakenSoFar) {
   cam.s_fmt_errno = EBUSY;
   {
     auto dev = io::V4l2Device::open(cam.path, cam);
-    Status st = (*dev)->start(config("auto", 640, 480, 30));
+    Status st = (*dev)->start(config(io::CaptureFormat::kAuto, 640, 480, 30));
     EXPECT_EQ(st.code(), StatusCode::kUnavailable);
     EXPECT_EQ(st.message(),
               "/dev/video7: VIDIOC_S_FMT MJPG 640x480 failed: Device or resource busy "
@@ -712,7 +712,7 @@ TEST(V4l2FakeCamera, FailuresReleaseEverythingTakenSoFar) {
   cam.grant_buffers = 1;
   {
     auto dev = io::V4l2Device::open(cam.path, cam);
-    Status st = (*dev)->start(config("auto", 640, 480, 30));
+    Status st = (*dev)->start(config(io::CaptureFormat::kAuto, 640, 480, 30));
     EXPECT_EQ(st.message(), "/dev/video7: the driver granted 1 buffer(s); streaming needs at least 2");
     EXPECT_FALSE((*dev)->streaming());
   }
@@ -720,7 +720,7 @@ TEST(V4l2FakeCamera, FailuresReleaseEverythingTakenSoFar) {
   cam.streamon_errno = ENOSPC;
   {
     auto dev = io::V4l2Device::open(cam.path, cam);
-    Status st = (*dev)->start(config("yuyv", 640, 480, 30));
+    Status st = (*dev)->start(config(io::CaptureFormat::kYuyv, 640, 480, 30));
     EXPECT_EQ(st.message(),
               "/dev/video7: VIDIOC_STREAMON (YUYV 640x480 @ 30 fps, 4 buffers) failed: No space left on "
               "device (not enough USB bandwidth: another camera on the same controller? try MJPEG, a "
@@ -736,7 +736,7 @@ TEST(V4l2FakeCamera, ACameraThatGoesAwayMidStreamIsAClearError) {
   FakeCamera cam;
   {
     auto dev = io::V4l2Device::open(cam.path, cam);
-    ASSERT_TRUE((*dev)->start(config("yuyv", 180, 144, 30)));
+    ASSERT_TRUE((*dev)->start(config(io::CaptureFormat::kYuyv, 180, 144, 30)));
     cam.add(yuyv, 0, 0.0);
     cam.add(yuyv, 1, 0.033);
     io::V4l2Capture cap;

@@ -17,5 +17,5 @@ fake_speaker() {
 }
 # vmc_delay_summary LOG: "SENT LATE WORST" from a delayed vmc_sender's close-time line; empty when there is none.
 vmc_delay_summary() {
-  sed -nE "s/.*vmc_sender '[^']*': ([0-9]+) frames sent [0-9.]+ s after capture; ([0-9]+) arrived later than that \(worst ([0-9.]+) s late\)/\1 \2 \3/p" "$1"
+  sed -nE "s/.*node '[^']*' \(vmc_sender\): ([0-9]+) frames sent [0-9.]+ s after capture; ([0-9]+) arrived later than that \(worst ([0-9.]+) s late\)/\1 \2 \3/p" "$1"
 }

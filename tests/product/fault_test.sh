@@ -22,8 +22,7 @@ bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 hap
   { cat "$tmp/train.log"; echo "FAIL: training"; exit 1; }
 p=$tmp/t/performer
 # The bundle for the face chain (graphs/soak_replay.toml has only that), and for the graphs with head motion too.
-face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
-perf=("${face_perf[@]}" --set "motion.performer=$p")
+perf=(--arg "performer=$p")
 validator=tools/gltf-validator/validate.mjs
 [ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
 
@@ -118,13 +117,13 @@ done
 # 5. A corrupt bundle (the texture PCA cut short): the graph does not start; the message names the file.
 cp -r "$p" "$tmp/bad"
 truncate -s 1000 "$tmp/bad/face_texture.pca"
-"$mf" run graphs/replay_file.toml --set "track.performer=$tmp/bad" > "$tmp/bad.log" 2>&1; rc=$?
+"$mf" run graphs/replay_file.toml --arg "performer=$tmp/bad" > "$tmp/bad.log" 2>&1; rc=$?
 { [ "$rc" = 1 ] && grep -q "face_texture.pca" "$tmp/bad.log"; } || { cat "$tmp/bad.log"; fail "corrupt bundle: exit $rc"; }
 [ "$rc" = 1 ] && echo "corrupt bundle: exit 1, '$(grep -m1 -o 'face_texture.pca[^;]*' "$tmp/bad.log" | head -c 120)'"
 
 # 6. A wrong sample rate where resampling is off: an error naming the file and both rates.
 ffmpeg -v error -y -i "$tmp/t/clips/happy.wav" -ar 44100 "$tmp/44k.wav"
-"$mf" run graphs/head_motion.toml --set "speech.path=$tmp/44k.wav" --set speech.resample=false --set "motion.performer=$p" > "$tmp/rate.log" 2>&1; rc=$?
+"$mf" run graphs/head_motion.toml --set "speech.path=$tmp/44k.wav" --set speech.resample=false --arg "performer=$p" > "$tmp/rate.log" 2>&1; rc=$?
 { [ "$rc" != 0 ] && grep -q "44100" "$tmp/rate.log"; } || { cat "$tmp/rate.log"; fail "wrong sample rate: exit $rc"; }
 [ "$rc" != 0 ] && echo "wrong sample rate: exit $rc, '$(grep -m1 -o '[^ ]*44k.wav.*' "$tmp/rate.log" | head -c 140)'"
 
@@ -153,15 +152,15 @@ if [ -f "$tmp/lm_out.csv" ] && grep -qi nan "$tmp/lm_out.csv"; then fail "a NaN 
 #    With mismatch = "error" the run stops: exit 1, naming the node and the frame.
 other=../shared/data/grid/bbaf2n.mpg
 if [ -f "$other" ]; then
-  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
+  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${perf[@]}" \
     --set "csv.path=$tmp/other.csv" > "$tmp/other.log" 2>&1; rc=$?
   tracked=$(awk -F, 'NR > 1 && $4 == 1' "$tmp/other.csv" | wc -l)
   with_alpha=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^alpha_/) c = i; next } c && $c != ""' "$tmp/other.csv" | wc -l)
-  { [ "$rc" = 0 ] && grep -q "track: frame 0 (0.000 s): the face does not match the performer in '$p'" "$tmp/other.log"; } ||
+  { [ "$rc" = 0 ] && grep -q "warning: node 'track' (face_tracker): frame 0 (0.000 s): the face does not match the performer in '$p'" "$tmp/other.log"; } ||
     { cat "$tmp/other.log"; fail "another performer: exit $rc"; }
   [ "$tracked" -gt 0 ] && [ "$with_alpha" = 0 ] || fail "another performer: $tracked tracked rows, $with_alpha with alpha (want none)"
   echo "another performer (hold): exit $rc, $tracked frames tracked, $with_alpha with an expression; '$(grep -m1 -o 'the face does not match[^(]*' "$tmp/other.log")'"
-  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
+  "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${perf[@]}" \
     --set track.mismatch=error --set "csv.path=$tmp/other2.csv" > "$tmp/other2.log" 2>&1; rc=$?
   { [ "$rc" = 1 ] && grep -q "node 'track' (face_tracker).*frame 0 (0.000 s): the face does not match the performer" "$tmp/other2.log"; } ||
     { cat "$tmp/other2.log"; fail "another performer, mismatch = error: exit $rc"; }

@@ -43,8 +43,7 @@ fi
 echo "trained in $(( $(date +%s) - start )) s"
 p=$tmp/performer
 # The bundle for the face chain (graphs/soak_replay.toml has only that), and for the graphs with head motion too.
-face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
-perf=("${face_perf[@]}" --set "motion.performer=$p")
+perf=(--arg "performer=$p")
 validator=tools/gltf-validator/validate.mjs
 [ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
 for e in neutral happy angry; do
@@ -79,9 +78,9 @@ v=${video[happy]}
 n=$(frames_of "$v")
 fps=$(ffprobe -v error -select_streams v -show_entries stream=avg_frame_rate -of csv=p=0 "$v")
 dur=$(awk -v n="$n" -v r="$fps" 'BEGIN { split(r, f, "/"); printf "%.3f", 2.5 * n * f[2] / f[1] }')
-if "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
+if "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set video.loop=false --set video.duration=0 "${perf[@]}" \
      --set "csv.path=$tmp/single.csv" > "$tmp/single.log" 2>&1 &&
-   "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set "video.duration=$dur" "${face_perf[@]}" \
+   "$mf" run graphs/soak_replay.toml --set "video.path=$v" --set "video.duration=$dur" "${perf[@]}" \
      --set "csv.path=$tmp/looped.csv" > "$tmp/looped.log" 2>&1; then
   loopcheck=$(/usr/bin/python3 - "$tmp/single.csv" "$tmp/looped.csv" "$n" <<'PY'
 import csv, sys

@@ -103,8 +103,7 @@ fi
 "$mf" run "$root/tests/train/replay_retarget.toml" --stats \
   --set "video.path=$data/crema-d/actor1001/video/1001_DFA_HAP_XX.flv" \
   --set "speech.path=$data/crema-d/actor1001/wav16k/1001_DFA_HAP_XX.wav" \
-  --set "track.performer=$tmp/bundle" --set "factor.performer=$tmp/bundle" --set "retarget.performer=$tmp/bundle" \
-  --set "blend.performer=$tmp/bundle" --set "motion.performer=$tmp/bundle" --set "csv.path=$tmp/out.csv" > "$tmp/stats.txt" 2>&1 || { cat "$tmp/stats.txt"; echo "FAIL: replay"; exit 1; }
+  --arg "performer=$tmp/bundle" --set "csv.path=$tmp/out.csv" > "$tmp/stats.txt" 2>&1 || { cat "$tmp/stats.txt"; echo "FAIL: replay"; exit 1; }
 frames=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 "$data/crema-d/actor1001/video/1001_DFA_HAP_XX.flv")
 rig=$(awk '$1 == "rig_sink" {print $3}' "$tmp/stats.txt")
 poses=$(awk '$1 == "pose_sink" {print $3}' "$tmp/stats.txt")

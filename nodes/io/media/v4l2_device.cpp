@@ -295,14 +295,10 @@ Status V4l2Device::negotiate(const V4l2Config& config) {
   const std::vector<std::uint32_t> offered = capture_fourccs(sys_, fd_);
   const auto has = [&](std::uint32_t f) { return std::find(offered.begin(), offered.end(), f) != offered.end(); };
   std::vector<std::uint32_t> wanted;
-  if (config.format == "mjpeg") {
-    wanted = {kFourccMjpeg, kFourccJpeg};
-  } else if (config.format == "yuyv") {
-    wanted = {kFourccYuyv};
-  } else if (config.format == "auto") {
-    wanted = {kFourccMjpeg, kFourccJpeg, kFourccYuyv};  // MJPEG: more frames per USB bandwidth
-  } else {
-    return invalid_argument(fmt::format("{}: unknown format '{}' (auto, mjpeg or yuyv)", path(), config.format));
+  switch (config.format) {
+    case CaptureFormat::kMjpeg: wanted = {kFourccMjpeg, kFourccJpeg}; break;
+    case CaptureFormat::kYuyv: wanted = {kFourccYuyv}; break;
+    case CaptureFormat::kAuto: wanted = {kFourccMjpeg, kFourccJpeg, kFourccYuyv}; break;  // MJPEG: more frames per USB bandwidth
   }
   std::uint32_t want = 0;
   for (auto f : wanted) {
@@ -316,7 +312,7 @@ Status V4l2Device::negotiate(const V4l2Config& config) {
         fmt::format("{}: '{}' offers {} but not {} (moodflow decodes MJPG and YUYV; "
                     "`moodflow devices` lists each format's sizes)",
                     path(), info_.card, offered_list(offered),
-                    config.format == "auto" ? std::string("MJPG or YUYV") : fourcc_to_string(wanted[0])));
+                    config.format == CaptureFormat::kAuto ? std::string("MJPG or YUYV") : fourcc_to_string(wanted[0])));
   }
   if (want == 0) want = wanted[0];  // the driver enumerates nothing: ask, and see what it says
 

@@ -65,9 +65,12 @@ class SequenceTracker {
 std::int64_t capture_time_ns(std::uint32_t flags, std::int64_t tv_sec, std::int64_t tv_usec, std::int64_t dequeue_ns,
                              bool* from_driver = nullptr) noexcept;
 
+// The pixel format to capture: MJPEG when offered, else YUYV (auto); or one of them.
+enum class CaptureFormat { kAuto, kMjpeg, kYuyv };
+
 // What to ask the driver for.
 struct V4l2Config {
-  std::string format = "auto";  // "auto" (MJPEG when offered, else YUYV), "mjpeg", "yuyv"
+  CaptureFormat format = CaptureFormat::kAuto;
   int width = 640;              // 0: keep the driver's current size (both width and height)
   int height = 480;
   double fps = 30.0;  // 0: keep the driver's current rate

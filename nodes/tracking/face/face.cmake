@@ -14,6 +14,7 @@ moodflow_model_library(moodflow_face
   ${CMAKE_CURRENT_LIST_DIR}/one_euro.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pca.cpp
   ${CMAKE_CURRENT_LIST_DIR}/performer.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/performer_check.cpp
   ${CMAKE_CURRENT_LIST_DIR}/procrustes.cpp
   ${CMAKE_CURRENT_LIST_DIR}/warp.cpp
 )

@@ -114,7 +114,7 @@ struct LandmarkDetector::Impl {
 
   void start_verify(const cv::Mat& gray, const cv::Rect& roi) {
     if (!bg.worker.joinable()) {
-      if (opt.detector == "haar") {
+      if (opt.detector == Detector::kHaar) {
         bg.haar.load(opt.haar_path);
       } else {
         bg.hog = hog;
@@ -195,7 +195,7 @@ struct LandmarkDetector::Impl {
     cv::resize(gray, small, cv::Size(), s, s, cv::INTER_AREA);
     std::vector<std::pair<cv::Rect2f, double>> out;
     const double min_h = opt.min_face_fraction * gray.rows;
-    if (opt.detector == "haar") {
+    if (opt.detector == Detector::kHaar) {
       std::vector<cv::Rect> faces;
       std::vector<int> levels;
       std::vector<double> weights;
@@ -263,7 +263,7 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
     return invalid_argument(fmt::format("{}: has {} landmarks, the tracker needs the 68-point iBUG model",
                                         opt.predictor_path, m->predictor.num_parts()));
   }
-  if (opt.detector == "haar") {
+  if (opt.detector == Detector::kHaar) {
     if (!m->haar.load(opt.haar_path)) {
       return not_found(fmt::format("{}: cannot load the Haar cascade (Debian package opencv-data installs it)", opt.haar_path));
     }

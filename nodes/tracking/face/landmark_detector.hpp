@@ -15,9 +15,12 @@
 
 namespace moodflow::face {
 
+// The face detector that finds a face when there is none to track.
+enum class Detector { kHog, kHaar };  // dlib's HOG detector, or an OpenCV Haar cascade
+
 struct DetectorOptions {
   std::string predictor_path = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
-  std::string detector = "hog";  // hog | haar
+  Detector detector = Detector::kHog;
   std::string haar_path = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
   double detect_scale = 0.5;       // the detector runs on the frame scaled by this (speed)
   double min_face_fraction = 0.1;  // faces smaller than this fraction of the frame height are ignored

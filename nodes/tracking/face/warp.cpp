@@ -316,4 +316,14 @@ Status ShapeFreeWarp::render(const cv::Mat& patch_f32, const Points2& landmarks,
   return Status::ok();
 }
 
+void ShapeFreeWarp::to_gray8(const cv::Mat& patch_f32, std::uint8_t* out) {
+  for (int y = 0; y < patch_f32.rows; ++y) {
+    const float* src = patch_f32.ptr<float>(y);
+    for (int x = 0; x < patch_f32.cols; ++x) {
+      const float v = 128.0f + 42.0f * src[x];
+      *out++ = static_cast<std::uint8_t>(std::clamp(v, 0.0f, 255.0f) + 0.5f);
+    }
+  }
+}
+
 }  // namespace moodflow::face

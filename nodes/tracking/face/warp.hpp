@@ -3,6 +3,7 @@
 // create() allocates; then all members are const and thread-safe; warp()/render() into sized outputs allocate nothing.
 #pragma once
 
+#include <cstdint>
 #include <Eigen/Core>
 #include <array>
 #include <moodflow/status.hpp>
@@ -58,6 +59,10 @@ class ShapeFreeWarp {
   // Zero mean and unit variance over the mask (CV_32FC1 patch, CV_8UC1 mask of the same size); 0 outside the
   // mask. A flat patch (stddev < 1e-6) becomes all 0. Returns what was removed. Allocates nothing.
   static GrayStats normalise_gray(cv::Mat& patch_f32, const cv::Mat& mask);
+
+  // A normalised patch (CV_32FC1) as 8-bit gray for viewing: 128 + 42 × value, rounded and clamped to 0..255
+  // (±3 standard deviations fill the range), row-major into `out` (width × height bytes). Allocates nothing.
+  static void to_gray8(const cv::Mat& patch_f32, std::uint8_t* out);
 
   // The texture vector g of Eq. 2: the hull pixels of a CV_32FC1 patch in row-major order, and back (pixels
   // outside the mask set to 0). g must have pixel_count() entries. Allocate nothing (patch created once).

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <fmt/format.h>
 
-#include "moodflow/trace.hpp"
+#include "moodflow/stats.hpp"
 
 namespace moodflow {
 

@@ -1,6 +1,6 @@
-// Tracing and statistics, always on and cheap: each node's compute time, queue wait, queue depth, drops
-// and (at sinks) end-to-end latency go into fixed-size log-linear histograms written by the one thread
-// that runs the node (no atomics, no allocation). Optional Chrome trace JSON (Perfetto, chrome://tracing).
+// Statistics, always on and cheap: each node's compute time, queue wait, queue depth, drops and (at sinks)
+// end-to-end latency go into fixed-size log-linear histograms written by the one thread that runs the node (no
+// atomics, no allocation). The --stats table. (The Chrome trace is written by engine/chrome_trace.cpp.)
 #pragma once
 
 #include <array>

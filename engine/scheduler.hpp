@@ -1,0 +1,214 @@
+// The scheduler's state, shared by the files that implement it (internal to engine/):
+//   scheduler.cpp     the core: notify/dispatch, a node's run, draining its queues, an input set's call,
+//                     publishing bounds, delivering packets, the worker loop
+//   sources.cpp       source threads: pacing, replay back-pressure (and its deadlock rule), the in-flight limit
+//   topology.cpp      building the run's nodes and queues from a validated graph
+//   runtime.cpp       open, run, close, and the report
+//   chrome_trace.cpp  the trace buffers and the Chrome trace JSON
+// How it works: each source runs on a thread of its own (it may block on a device); every other node runs on a
+// small worker pool, or inline on its producer's thread when it is cheap. Threads meet only at moodycamel
+// queues: one lock-free queue per connected input (single producer: a node is never re-entered) and the pool's
+// blocking ready-queue, whose idle workers sleep on a semaphore. A node is scheduled at most once at a time
+// (RunState). Timestamp bounds are published after packets, so a consumer that reads a bound has every packet
+// below it. Replay back-pressure throttles sources (never intermediate nodes, so nothing blocks a worker); when
+// throttling would deadlock (every node idle, every source waiting) the full queues grow, counted.
+#pragma once
+
+#include <atomic>
+#include <concurrentqueue/blockingconcurrentqueue.h>
+#include <concurrentqueue/concurrentqueue.h>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "chrome_trace.hpp"
+#include "input_sync.hpp"
+#include "ticks.hpp"
+#include "moodflow/runtime.hpp"
+
+namespace moodflow::detail {
+
+struct NodeRt;
+class Runtime;
+
+// Room beyond an edge's capacity in its queue's preallocation (a consumer drains a few packets late).
+constexpr std::size_t kQueueSlack = 64;
+// Replay: a node publishes its bounds every this many input sets at most (fewer hand-offs).
+constexpr int kMaxPublishBatch = 8;
+// Calls shorter than this many ticks (~1.5-2 µs of TSC ticks; 4 µs where ticks are ns) are timed one in
+// kCheapSampleEvery (every call is still counted).
+constexpr std::int64_t kCheapTicks = 4096;
+constexpr std::uint64_t kCheapSampleEvery = 16;
+// Inline runs nest (a cheap consumer of a cheap consumer ...) at most this deep; deeper ones are queued.
+constexpr int kMaxInlineDepth = 64;
+// A paced source sleeps in slices of this length, so a stop request is seen within it.
+constexpr std::int64_t kPaceSliceNs = 20'000'000;
+// A throttled source re-checks its queues (and the deadlock rule) at least this often.
+constexpr auto kBackPressurePoll = std::chrono::milliseconds(5);
+// run() checks for an interrupt this often while the graph runs.
+constexpr auto kInterruptPoll = std::chrono::milliseconds(20);
+
+// A node's scheduling state: idle; scheduled or running; running and notified again (so it runs once more).
+enum class RunState : int { kIdle, kScheduled, kRunAgain };
+
+struct Stream {
+  // Sized for the edge's capacity up front, so the queue allocates nothing while it runs.
+  explicit Stream(const Edge& e)
+      : q(static_cast<std::size_t>(e.capacity) + kQueueSlack), tok(q), capacity(e.capacity), policy(e.policy) {}
+  moodycamel::ConcurrentQueue<QEntry> q;
+  moodycamel::ProducerToken tok;
+  std::atomic<Timestamp> bound{ts::kMin};
+  std::atomic<std::int64_t> depth{0};
+  std::atomic<std::int64_t> capacity;
+  EdgePolicy policy;
+  NodeRt* consumer = nullptr;
+  int input = -1;
+};
+
+struct NodeRt final : EmitSink {
+  NodeRt(Runtime& r, int i, const GraphNode& g, RunMode mode)
+      : rt(r), index(i), gn(g), outs(g.spec->outputs.size()), ctx(*g.spec, outs, *this, mode, g.id) {}
+  void deliver(int output, Packet&& p) noexcept override;
+
+  Runtime& rt;
+  int index;
+  const GraphNode& gn;
+  std::unique_ptr<Node> node;
+  std::atomic<RunState> state{RunState::kIdle};
+  bool opened = false;
+  bool finished = false;  // touched only by the thread running the node
+  NodeStats stats;
+
+  // Inputs: one queue per connected input (null when unconnected), drained into the sync state that forms
+  // input sets.
+  std::vector<std::unique_ptr<Stream>> streams;
+  std::vector<SyncInput> sync;
+  std::vector<Packet> set;
+  std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
+  bool drained = false;  // acquired by its producer, which drained it already (skip once)
+
+  // Outputs and their consumers.
+  std::vector<OutputState> outs;
+  std::vector<Timestamp> published;
+  std::vector<std::vector<Stream*>> targets;  // per output
+  ProcessContext ctx;
+  std::vector<NodeRt*> pending;  // consumers to notify after this call
+  std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
+  int unpublished = 0;           // replay: input sets handled since the last publish()
+  int publish_batch = 1;         // replay: publish every this many sets (a quarter of the smallest queue, <= 8)
+  bool cheap_calls = false;      // the last timed call was short: time one call in kCheapSampleEvery
+  std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
+
+  // Sources.
+  std::vector<Stream*> reachable;  // every queue downstream of this source
+  std::vector<NodeRt*> region;     // every node downstream of this source
+  std::vector<NodeRt*> related;    // the sources (this one included) that feed a node of its region
+  std::atomic<bool> waiting{false}, done{false};  // in wait_for_space; the source has finished
+  bool paced = false;
+  std::int64_t slept_ticks = 0;  // paced: time this call spent waiting for its packets' due time
+  std::thread thread;
+};
+
+class Runtime {
+ public:
+  Runtime(const Graph& g, const RunOptions& o) : g_(g), opt_(o), live_(g.mode != RunMode::kReplay) {}
+  RunReport run();
+
+  // --- the scheduler core (scheduler.cpp) ---
+  // Marks a consumer as having work: schedules it when idle, asks a running one to go again.
+  void notify(NodeRt* c);
+  // Called while emitting: takes ownership of an idle consumer so the packet can go straight into its input set
+  // (no queue); it is dispatched when the producer publishes. Anything already queued for it is drained first.
+  bool try_hold(NodeRt* producer, NodeRt* c);
+  void publish(NodeRt* c);
+  void record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call = true);
+  void handle_error(NodeRt* c, Status st, Timestamp t, const char* phase);
+  void finish_node(NodeRt* c, bool call_finish);
+  void worker_loop(int i);
+  // This thread's trace buffer (none without --trace).
+  void enter_thread(std::string name);
+
+  // --- sources (sources.cpp) ---
+  void source_loop(NodeRt* c);
+  // Paced sources: waits until the packet is due (one clock for every source of the run).
+  void pace(NodeRt* c, const Packet& p);
+  // Live: packets queued downstream of this source have reached the graph's in_flight limit (the source drops
+  // the packet, counted; its bound has advanced, so downstream does not wait for it).
+  bool over_in_flight(const NodeRt* c) const noexcept {
+    if (!live_ || g_.in_flight <= 0) return false;
+    std::int64_t queued = 0;
+    for (const Stream* s : c->reachable) queued += s->depth.load(std::memory_order_relaxed);
+    return queued >= g_.in_flight;
+  }
+  void space_available() {
+    if (waiting_sources_.load(std::memory_order_acquire) > 0) {
+      std::lock_guard lk(space_mu_);
+      space_cv_.notify_all();
+    }
+  }
+
+  bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
+  bool collect() const noexcept { return opt_.stats || tracing_; }
+  // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all
+  // counted); longer ones every time; with --trace, every call.
+  bool timed_call(const NodeRt* c) const noexcept {
+    return collect() && (tracing_ || !c->cheap_calls || (c->stats.calls % kCheapSampleEvery) == 0);
+  }
+  // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
+  std::int64_t now() const noexcept { return ticks(); }
+  bool live() const noexcept { return live_; }
+
+ private:
+  void dispatch(NodeRt* c);
+  void run_inline(NodeRt* c);
+  void run_node(NodeRt* c, bool counted);
+  void work(NodeRt* c);
+  void drain(NodeRt* c);
+  void process_set(NodeRt* c, Timestamp t, std::int64_t entry);
+  bool wait_for_space(NodeRt* c);
+  std::pair<Timestamp, std::int64_t> pace_epoch(Timestamp ts, std::int64_t wall_ns);
+  void request_stop() { stop_.store(true, std::memory_order_relaxed); }
+  void record_error(NodeRt* c, const Status& st, Timestamp t, const char* phase) {
+    std::lock_guard lk(err_mu_);
+    errors_.push_back({c->gn.id, c->gn.spec->type, c->gn.pos, t, st, phase});
+  }
+  void node_finished();
+  void build();  // topology.cpp
+  void open_all();
+  void close_all();
+
+  const Graph& g_;
+  RunOptions opt_;
+  bool live_;
+  bool tracing_ = false;
+  std::vector<std::unique_ptr<NodeRt>> nodes_;
+  moodycamel::BlockingConcurrentQueue<NodeRt*> ready_;
+  std::vector<std::thread> workers_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> active_{0};  // pool runs in progress (the back-pressure deadlock check)
+  std::atomic<int> finished_count_{0};
+  // Pacing: media time pace_ts0_ is due at wall time pace_wall0_ for every source.
+  std::mutex pace_mu_;
+  std::atomic<bool> pace_ready_{false};
+  Timestamp pace_ts0_ = 0;
+  std::int64_t pace_wall0_ = 0;
+  // Back-pressure.
+  std::atomic<int> waiting_sources_{0};
+  std::atomic<int> running_sources_{0};
+  std::atomic<std::uint64_t> grows_{0};
+  std::mutex space_mu_;
+  std::condition_variable space_cv_;
+  std::mutex done_mu_;
+  std::condition_variable done_cv_;
+  std::mutex err_mu_;
+  std::vector<NodeError> errors_;
+  TraceBuffers traces_;
+  std::int64_t t_start_ = 0, t_active_ = 0, t_done_ = 0;  // ticks
+  std::int64_t t_start_ns_ = 0;
+  double unit_ns_ = 1.0;  // ns per tick, measured over the run
+};
+
+}  // namespace moodflow::detail
