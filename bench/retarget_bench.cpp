@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   fs::create_directories(out);
   std::vector<Clip> clips = crema3();
   Performer p = build(clips);
-  const auto& rig = retarget::Rig::arkit();
+  const auto& rig = Rig::arkit();
   auto r = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, rig);
   if (!r) {
     std::fprintf(stderr, "%s\n", r.status().message().c_str());

@@ -56,6 +56,14 @@ struct NodeDecl {
 constexpr std::string_view kGraphKeys[] = {"description", "mode", "threads", "capacity", "in_flight", "args", "node"};
 constexpr std::string_view kNodeKeys[] = {"id", "type", "in", "sync", "on_error", "inline"};
 
+// The words of the graph's own choices (settings of the graph, a node and a connection).
+constexpr ChoiceOption<RunMode> kModes[] = {{"replay", RunMode::kReplay}, {"live", RunMode::kLive}, {"paced", RunMode::kPaced}};
+constexpr ChoiceOption<SyncPolicy> kSyncs[] = {
+    {"exact", SyncPolicy::kExact}, {"nearest", SyncPolicy::kNearest}, {"latest", SyncPolicy::kLatest}};
+constexpr ChoiceOption<ErrorPolicy> kOnErrors[] = {{"stop", ErrorPolicy::kStop}, {"drop", ErrorPolicy::kDrop}};
+constexpr ChoiceOption<EdgePolicy> kPolicies[] = {
+    {"block", EdgePolicy::kBlock}, {"drop_oldest", EdgePolicy::kDropOldest}, {"latest", EdgePolicy::kLatest}};
+
 std::string_view toml_type_name(const toml::node& n) {
   switch (n.type()) {
     case toml::node_type::string: return "a string";
@@ -493,6 +501,18 @@ class Loader {
     return v;
   }
 
+  template <class E, std::size_t N>
+  std::optional<E> choice_setting(const ValueRef& r, std::string_view what, const ChoiceOption<E> (&options)[N]) {
+    std::string words;
+    for (const auto& o : options) words += (words.empty() ? "" : "|") + std::string(o.name);
+    const auto v = choice_value(r, what, words);
+    if (!v) return std::nullopt;
+    for (const auto& o : options) {
+      if (o.name == *v) return o.value;
+    }
+    return std::nullopt;
+  }
+
   // Converts a TOML value to a parameter value of the declared type, with range/choice checks.
   std::optional<ParamValue> convert(const ParamSpec& ps, const ValueRef& r, const std::string& what) {
     const toml::node& n = *r.node;
@@ -590,9 +610,7 @@ class Loader {
       }
     }
     if (auto it = graph_keys_.find("mode"); it != graph_keys_.end()) {
-      if (auto m = choice_value(it->second, "'mode'", "replay|live|paced")) {
-        g.mode = *m == "replay" ? RunMode::kReplay : *m == "live" ? RunMode::kLive : RunMode::kPaced;
-      }
+      if (auto m = choice_setting(it->second, "'mode'", kModes)) g.mode = *m;
     }
     if (auto v = int_setting<int>("threads", 1, 64)) g.threads = *v;
     if (auto v = int_setting<int>("capacity", 1, 1'000'000)) g.capacity = *v;
@@ -625,14 +643,10 @@ class Loader {
         n.run_inline = n.spec->traits.cheap;
       }
       if (d.sync) {
-        if (auto v = choice_value(*d.sync, "'sync'", "exact|nearest|latest")) {
-          n.sync = *v == "exact" ? SyncPolicy::kExact : *v == "nearest" ? SyncPolicy::kNearest : SyncPolicy::kLatest;
-        }
+        if (auto v = choice_setting(*d.sync, "'sync'", kSyncs)) n.sync = *v;
       }
       if (d.on_error) {
-        if (auto v = choice_value(*d.on_error, "'on_error'", "stop|drop")) {
-          n.on_error = *v == "stop" ? ErrorPolicy::kStop : ErrorPolicy::kDrop;
-        }
+        if (auto v = choice_setting(*d.on_error, "'on_error'", kOnErrors)) n.on_error = *v;
       }
       if (d.run_inline) {
         if (d.run_inline->node->is_boolean()) {
@@ -754,10 +768,7 @@ class Loader {
         const std::string key(k.str());
         if (key == "from") continue;
         if (key == "policy") {
-          if (auto p = choice_value({&v, pos_of(v)}, "'policy'", "block|drop_oldest|latest")) {
-            e.policy = *p == "block" ? EdgePolicy::kBlock : *p == "drop_oldest" ? EdgePolicy::kDropOldest
-                                                                                  : EdgePolicy::kLatest;
-          }
+          if (auto p = choice_setting({&v, pos_of(v)}, "'policy'", kPolicies)) e.policy = *p;
         } else if (key == "capacity") {
           if (!v.is_integer() || v.as_integer()->get() < 1 || v.as_integer()->get() > 1'000'000) {
             diags_.error(pos_of(v), "'capacity' must be an integer in 1 .. 1000000");

@@ -9,8 +9,8 @@
 #include "fuzz_util.hpp"
 #include "headmotion/model/motion.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "retarget/model/rig.hpp"
-#include "tracking/face/performer.hpp"
+#include "common/rig.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace {
 
@@ -45,7 +45,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     (void)moodflow::retarget::load_keyshapes(dir);
     (void)moodflow::headmotion::MotionDatabase::load(dir);
   } else {
-    (void)moodflow::retarget::load_keymorphs(dir, sets(), moodflow::retarget::Rig::arkit());
+    (void)moodflow::retarget::load_keymorphs(dir, sets(), moodflow::Rig::arkit());
   }
   return 0;
 }

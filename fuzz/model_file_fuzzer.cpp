@@ -10,7 +10,7 @@
 #include "common/binary_file.hpp"
 #include "common/matrix_file.hpp"
 #include "fuzz_util.hpp"
-#include "tracking/face/pca.hpp"
+#include "tracking/model/pca.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 2) return 0;

@@ -6,7 +6,7 @@
 
 #include "fuzz_util.hpp"
 #include "headmotion/model/sources.hpp"
-#include "tracking/face/landmark_csv.hpp"
+#include "tracking/model/landmark_csv.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 1) return 0;

@@ -11,4 +11,6 @@ bash scripts/setup-tools.sh
 jobs=$(nproc)
 cmake --preset "$preset" -DMOODFLOW_BUILD_TESTS=ON
 cmake --build --preset "$preset" -j "$jobs"
+# Every engine-free model library configured, built and tested on its own (no engine, no nodes).
+if [ "$preset" = release ]; then bash scripts/model-libs.sh; fi
 ctest --preset "$preset" -j "$jobs"

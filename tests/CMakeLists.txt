@@ -1,5 +1,6 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+set(MOODFLOW_TESTS_DIR ${CMAKE_CURRENT_SOURCE_DIR})  # for the test .cmake files shared with tests/standalone
 
 # The node files every registration test checks (each must register a type).
 get_property(node_files GLOBAL PROPERTY MOODFLOW_NODE_FILES)

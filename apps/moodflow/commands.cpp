@@ -10,7 +10,7 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
-#include "io/devices.hpp"
+#include "io/model/devices.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/runtime.hpp"

@@ -25,7 +25,7 @@ int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral,
     fmt::print(stderr, "moodflow: {}\n", morphs.status().message());
     return 1;
   }
-  if (Status st = retarget::save_keymorphs(bundle, *sets, *morphs, retarget::Rig::arkit()); !st.is_ok()) {
+  if (Status st = retarget::save_keymorphs(bundle, *sets, *morphs, Rig::arkit()); !st.is_ok()) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
   }
@@ -41,7 +41,7 @@ int cmd_keymorphs_check(const std::string& bundle, double threshold) {
     fmt::print(stderr, "moodflow: {}\n", sets.status().message());
     return 1;
   }
-  const retarget::Rig& rig = retarget::Rig::arkit();
+  const Rig& rig = Rig::arkit();
   auto morphs = retarget::load_keymorphs(bundle, *sets, rig);
   if (!morphs) {
     fmt::print(stderr, "moodflow: {}\n", morphs.status().message());

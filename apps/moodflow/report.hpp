@@ -22,7 +22,7 @@
 #include "bilinear/model/training.hpp"
 #include "headmotion/model/motion.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::app {
 

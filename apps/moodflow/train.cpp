@@ -45,7 +45,7 @@
 #include "report.hpp"
 #include "retarget/model/contact_sheet.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::app {
 namespace {
@@ -251,7 +251,7 @@ int cmd_train(const std::string& file, const std::string& bundle) {
     fmt::print(stderr, "moodflow: {}\n", morphs.status().message());
     return 1;
   }
-  if (Status st = retarget::save_keymorphs(bundle, sets, *morphs, retarget::Rig::arkit()); !st.is_ok()) {
+  if (Status st = retarget::save_keymorphs(bundle, sets, *morphs, Rig::arkit()); !st.is_ok()) {
     fmt::print(stderr, "moodflow: {}\n", st.message());
     return 1;
   }

@@ -19,7 +19,7 @@
 #include "bilinear/model/bilinear.hpp"
 #include "bilinear/model/training.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::training {
 

@@ -3,9 +3,7 @@
 include(${CMAKE_CURRENT_SOURCE_DIR}/model/bilinear.cmake)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_bilinear)
 
-# The shader's renderer (OpenCV + the face model).
-moodflow_model_library(moodflow_shader ${CMAKE_CURRENT_SOURCE_DIR}/render/face_morph.cpp)
-target_link_libraries(moodflow_shader PUBLIC moodflow_face)
+include(${CMAKE_CURRENT_SOURCE_DIR}/render/shader.cmake)
 target_link_libraries(moodflow_nodes PUBLIC moodflow_shader)
 
 moodflow_add_nodes(

@@ -14,7 +14,7 @@
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow {
 namespace {

@@ -6,7 +6,7 @@
 #include <cstdio>
 
 #include "audio_blocks.hpp"
-#include "media/audio_reader.hpp"
+#include "io/model/audio_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {

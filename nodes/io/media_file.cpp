@@ -6,7 +6,7 @@
 
 #include "audio_blocks.hpp"
 #include "color_param.hpp"
-#include "media/av_reader.hpp"
+#include "io/model/av_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {

@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <memory>
 
-#include "media/pa_stream.hpp"
+#include "io/model/pa_stream.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/media.hpp"
 

@@ -12,7 +12,7 @@
 #include <memory>
 #include <vector>
 
-#include "media/pa_stream.hpp"
+#include "io/model/pa_stream.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/media.hpp"
 

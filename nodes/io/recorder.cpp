@@ -10,7 +10,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "common/frame_mat.hpp"
-#include "media/audio_reader.hpp"
+#include "io/model/audio_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {

@@ -7,8 +7,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "media/audio_reader.hpp"
-#include "media/av_reader.hpp"
+#include "io/model/audio_reader.hpp"
+#include "io/model/av_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {

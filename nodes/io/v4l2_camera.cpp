@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <memory>
 
-#include "media/frame_decode.hpp"
-#include "media/v4l2_device.hpp"
+#include "io/model/frame_decode.hpp"
+#include "io/model/v4l2_device.hpp"
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/media.hpp"

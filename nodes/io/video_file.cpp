@@ -11,7 +11,7 @@
 
 #include "common/frame_mat.hpp"
 #include "color_param.hpp"
-#include "media/av_reader.hpp"
+#include "io/model/av_reader.hpp"
 #include "moodflow/registry.hpp"
 
 namespace moodflow {

@@ -18,7 +18,7 @@
 #include "moodflow/types/expression.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
-#include "retarget/model/rig.hpp"
+#include "common/rig.hpp"
 
 namespace moodflow {
 namespace {
@@ -30,9 +30,9 @@ class Channels {
   void bind(const RigFrame& r) {
     if (r.names.get() != names_) {
       names_ = r.names.get();
-      index_.assign(retarget::Rig::arkit().size(), -1);
+      index_.assign(Rig::arkit().size(), -1);
       for (std::size_t i = 0; i < r.names->size(); ++i) {
-        const int k = retarget::Rig::arkit().index_of((*r.names)[i]);
+        const int k = Rig::arkit().index_of((*r.names)[i]);
         if (k >= 0) index_[static_cast<std::size_t>(k)] = static_cast<int>(i);
       }
     }
@@ -41,7 +41,7 @@ class Channels {
   // `name` is ARKit's canonical spelling ("jawOpen").
   float operator()(std::string_view name) const {
     if (values_ == nullptr) return 0;
-    const auto& ch = retarget::Rig::arkit().channels();
+    const auto& ch = Rig::arkit().channels();
     for (std::size_t k = 0; k < ch.size(); ++k) {
       if (ch[k].name != name) continue;
       const int i = index_[k];

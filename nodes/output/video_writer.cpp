@@ -44,9 +44,9 @@ class VideoWriter final : public Node {
     id_ = ctx.node_id();
     fps_ = ctx.param(kFps);
     by_time_ = ctx.param(kTiming) == Timing::kTimestamps;
-    codec_ = kCodec.word(ctx.param(kCodec));  // the FFmpeg codec name (the words are FFmpeg's)
+    codec_ = ctx.param(kCodec);
     const std::string ext = path_.size() >= 4 ? path_.substr(path_.size() - 4) : "";
-    if (codec_ == "auto") codec_ = ext == ".mkv" ? "ffv1" : ext == ".avi" ? "mjpeg" : "h264";
+    if (codec_ == Codec::kAuto) codec_ = ext == ".mkv" ? Codec::kFfv1 : ext == ".avi" ? Codec::kMjpeg : Codec::kH264;
     // OpenCV's writer reports no write errors: find a path that cannot be written (read-only, /dev/full) now, by
     // writing a byte, and check the finished file at close.
     {
@@ -165,22 +165,31 @@ class VideoWriter final : public Node {
 
   Status start(cv::Size size) {
     size_ = size;
-    auto open = [&](const std::string& c) {
-      const int fourcc = c == "h264"    ? cv::VideoWriter::fourcc('a', 'v', 'c', '1')
-                         : c == "mpeg4" ? cv::VideoWriter::fourcc('m', 'p', '4', 'v')
-                         : c == "ffv1"  ? cv::VideoWriter::fourcc('F', 'F', 'V', '1')
-                                        : cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
-      return writer_.open(path_, cv::CAP_FFMPEG, fourcc, fps_, size, true);
+    auto open = [&](Codec c) {
+      return writer_.open(path_, cv::CAP_FFMPEG, fourcc(c), fps_, size, true);
     };
     if (open(codec_)) return Status::ok();
-    if (codec_ == "h264" && open("mpeg4")) {
+    if (codec_ == Codec::kH264 && open(Codec::kMpeg4)) {
       log_.warn(fmt::format("no H.264 encoder in this FFmpeg: {} is MPEG-4 Part 2", path_));
       return Status::ok();
     }
-    return io_error(fmt::format("{}: {}: cannot open a {} writer for {}x{} frames", id_, path_, codec_, size.width, size.height));
+    return io_error(fmt::format("{}: {}: cannot open a {} writer for {}x{} frames", id_, path_, kCodec.word(codec_),
+                                size.width, size.height));
   }
 
-  std::string path_, id_, codec_;
+  static int fourcc(Codec c) {
+    switch (c) {
+      case Codec::kH264: return cv::VideoWriter::fourcc('a', 'v', 'c', '1');
+      case Codec::kMpeg4: return cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+      case Codec::kFfv1: return cv::VideoWriter::fourcc('F', 'F', 'V', '1');
+      case Codec::kMjpeg:
+      case Codec::kAuto: break;
+    }
+    return cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
+  }
+
+  std::string path_, id_;
+  Codec codec_ = Codec::kAuto;
   double fps_ = 30;
   bool by_time_ = true;
   cv::VideoWriter writer_;

@@ -11,6 +11,7 @@
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/rig.hpp"
+#include "retarget/model/rig_gltf.hpp"
 #include "bilinear/model/bilinear.hpp"
 #include "retarget/model/keyshapes.hpp"
 #include "retarget/model/retargeter.hpp"
@@ -35,9 +36,9 @@ class ExpressionBlend final : public Node {
     const std::string& b = ctx.param(kPerformer);
     const std::string& rig = ctx.param(kRigName);
     if (rig == "arkit") {
-      rig_ = retarget::Rig::arkit();
+      rig_ = Rig::arkit();
     } else {
-      auto r = retarget::Rig::from_gltf(rig);
+      auto r = retarget::rig_from_gltf(rig);
       if (!r) return r.status();
       rig_ = std::move(*r);
     }
@@ -153,7 +154,7 @@ class ExpressionBlend final : public Node {
     alpha_ = schedule_.back().second;
   }
 
-  retarget::Rig rig_;
+  Rig rig_;
   std::vector<retarget::KeyshapeSet> sets_;
   std::vector<retarget::KeymorphSet> morphs_;
   std::vector<std::string> names_in_order_;

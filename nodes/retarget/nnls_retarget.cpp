@@ -32,7 +32,7 @@ class NnlsRetarget final : public Node {
     face_ = std::make_unique<face::PerformerModel>(std::move(*face));
     model_ = std::make_unique<bilinear::BilinearModel>(std::move(*model));
     // Weights only: the keymorphs are expression_blend's business.
-    auto r = retarget::Retargeter::create(*face_, *model_, *ks, {}, retarget::Rig());
+    auto r = retarget::Retargeter::create(*face_, *model_, *ks, {}, Rig());
     if (!r) return r.status();
     retarget_ = std::move(*r);
     names_ = std::make_shared<const std::vector<std::string>>(model_->expressions());

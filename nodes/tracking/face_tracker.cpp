@@ -13,11 +13,11 @@
 #include "common/frame_mat.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
-#include "tracking/face/head_pose.hpp"
-#include "tracking/face/landmark_detector.hpp"
-#include "tracking/face/one_euro.hpp"
-#include "tracking/face/performer.hpp"
-#include "tracking/face/performer_check.hpp"
+#include "tracking/model/head_pose.hpp"
+#include "tracking/model/landmark_detector.hpp"
+#include "tracking/model/one_euro.hpp"
+#include "tracking/model/performer.hpp"
+#include "tracking/model/performer_check.hpp"
 
 namespace moodflow {
 namespace {

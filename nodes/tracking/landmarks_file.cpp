@@ -7,7 +7,7 @@
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
-#include "tracking/face/landmark_csv.hpp"
+#include "tracking/model/landmark_csv.hpp"
 
 namespace moodflow {
 namespace {

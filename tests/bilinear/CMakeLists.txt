@@ -1,8 +1,5 @@
 # Expression model tests: the engine-free library (synthetic truth) and, on real clips, recognition and the shader.
-add_executable(bilinear_math_tests bilinear_math_test.cpp ${PROJECT_SOURCE_DIR}/tests/tracking/alloc_counter.cpp)
-target_include_directories(bilinear_math_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(bilinear_math_tests PRIVATE moodflow_bilinear GTest::gtest_main)
-gtest_discover_tests(bilinear_math_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS bilinear)
+include(${CMAKE_CURRENT_SOURCE_DIR}/math.cmake)
 
 add_executable(expression_tests expression_test.cpp)
 target_include_directories(expression_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/nodes)

@@ -16,7 +16,7 @@
 #include "common/frame_mat.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 #include "training_pipeline.hpp"
 
 namespace moodflow::expression_data {

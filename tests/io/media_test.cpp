@@ -15,8 +15,8 @@
 #include "moodflow/graph.hpp"
 #include "moodflow/runtime.hpp"
 #include "moodflow/testing/harness.hpp"
-#include "media/audio_reader.hpp"
-#include "media/av_reader.hpp"
+#include "io/model/audio_reader.hpp"
+#include "io/model/av_reader.hpp"
 #include "moodflow/types/media.hpp"
 
 namespace moodflow {

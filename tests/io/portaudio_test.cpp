@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "common/data.hpp"
-#include "devices.hpp"
-#include "media/pa_stream.hpp"
+#include "io/model/devices.hpp"
+#include "io/model/pa_stream.hpp"
 #include "moodflow/clock.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/runtime.hpp"

@@ -22,9 +22,9 @@
 #include <vector>
 
 #include "common/data.hpp"
-#include "devices.hpp"
-#include "media/frame_decode.hpp"
-#include "media/v4l2_device.hpp"
+#include "io/model/devices.hpp"
+#include "io/model/frame_decode.hpp"
+#include "io/model/v4l2_device.hpp"
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/testing/harness.hpp"

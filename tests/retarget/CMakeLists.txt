@@ -1,8 +1,5 @@
 # Retargeting tests: the engine-free library (NNLS vs brute force, keyshapes, rigs) and real-data checks.
-add_executable(retarget_math_tests retarget_math_test.cpp ${PROJECT_SOURCE_DIR}/tests/tracking/alloc_counter.cpp)
-target_include_directories(retarget_math_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(retarget_math_tests PRIVATE moodflow_retarget GTest::gtest_main)
-gtest_discover_tests(retarget_math_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS retarget)
+include(${CMAKE_CURRENT_SOURCE_DIR}/math.cmake)
 
 add_executable(retarget_tests retarget_test.cpp)
 target_include_directories(retarget_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/nodes)

@@ -14,7 +14,7 @@
 #include "../tracking/alloc_counter.hpp"
 #include "common/nnls.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "retarget/model/rig.hpp"
+#include "retarget/model/rig_gltf.hpp"
 
 namespace moodflow {
 namespace {
@@ -145,7 +145,7 @@ TEST(Keyshapes, AreTheExtremesOfThePrincipalAxes) {
 }
 
 TEST(Rig, ArkitHas52ChannelsAndResolvesAliases) {
-  const auto& r = retarget::Rig::arkit();
+  const auto& r = Rig::arkit();
   EXPECT_EQ(r.size(), 52);
   const int blink = r.index_of("eyeBlinkLeft");
   ASSERT_GE(blink, 0);
@@ -153,14 +153,14 @@ TEST(Rig, ArkitHas52ChannelsAndResolvesAliases) {
   EXPECT_NE(r.index_of("eyeBlink_R"), blink);
   EXPECT_EQ(r.index_of("eyeBlink_R"), r.index_of("eyeBlinkRight"));
   EXPECT_EQ(r.index_of("notAChannel"), -1);
-  EXPECT_FALSE(retarget::Rig::from_gltf("/nonexistent/model.glb"));
+  EXPECT_FALSE(retarget::rig_from_gltf("/nonexistent/model.glb"));
 }
 
 TEST(Rig, ReadsMorphTargetNamesFromAGltfFile) {
   // A minimal glTF 2.0 document with one mesh whose extras name its morph targets (the convention Blender writes).
   const fs::path p = fs::temp_directory_path() / ("moodflow_rig_" + std::to_string(::getpid()) + ".gltf");
   std::ofstream(p) << R"({"asset":{"version":"2.0"},"meshes":[{"primitives":[],"extras":{"targetNames":["jawOpen","mouthSmile_L","browInnerUp"]}}]})";
-  auto r = retarget::Rig::from_gltf(p.string());
+  auto r = retarget::rig_from_gltf(p.string());
   ASSERT_TRUE(r) << r.status().message();
   ASSERT_EQ(r->size(), 3);
   EXPECT_EQ(r->channels()[1].name, "mouthSmile_L");

@@ -102,9 +102,9 @@ TEST(Retarget, SuggestedKeymorphsOpenTheJawAndSmileWhereTheFaceDoes) {
   MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
   std::vector<Clip> clips = crema3();
   Performer p = build(clips);
-  auto r = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, retarget::Rig::arkit());
+  auto r = retarget::Retargeter::create(p.t.face, p.t.model, p.keyshapes, p.keymorphs, Rig::arkit());
   ASSERT_TRUE(r) << r.status().message();
-  const auto& rig = retarget::Rig::arkit();
+  const auto& rig = Rig::arkit();
   const int jaw = rig.index_of("jawOpen"), sl = rig.index_of("mouthSmileLeft"), sr = rig.index_of("mouthSmileRight");
   Eigen::VectorXd h(rig.size());
   std::vector<double> smile(clips.size(), 0.0);
@@ -167,9 +167,9 @@ TEST(Retarget, BundleCommandLineAndNodes) {
   EXPECT_NE(std::system((mf + " keymorphs suggest " + bundle.string() + " 2> /dev/null").c_str()), 0);  // refuses to overwrite
   EXPECT_EQ(std::system((mf + " keymorphs check " + bundle.string() + " > /dev/null").c_str()), 0);
   // The paper's example: in one keyshape, the brow raise on another channel.
-  auto morphs = retarget::load_keymorphs(bundle.string(), p.keyshapes, retarget::Rig::arkit());
+  auto morphs = retarget::load_keymorphs(bundle.string(), p.keyshapes, Rig::arkit());
   ASSERT_TRUE(morphs) << morphs.status().message();
-  const auto& rig = retarget::Rig::arkit();
+  const auto& rig = Rig::arkit();
   int best_s = 0, best_i = 0;
   double best = -1;
   for (std::size_t s = 0; s < morphs->size(); ++s)

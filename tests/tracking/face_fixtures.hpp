@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "common/data.hpp"
-#include "tracking/face/procrustes.hpp"
+#include "tracking/model/procrustes.hpp"
 
 namespace moodflow::face::test_fixtures {
 

@@ -25,11 +25,11 @@
 #include "alloc_counter.hpp"
 #include "face_fixtures.hpp"
 #include "common/data.hpp"
-#include "tracking/face/head_pose.hpp"
-#include "tracking/face/one_euro.hpp"
-#include "tracking/face/pca.hpp"
-#include "tracking/face/procrustes.hpp"
-#include "tracking/face/warp.hpp"
+#include "tracking/model/head_pose.hpp"
+#include "tracking/model/one_euro.hpp"
+#include "tracking/model/pca.hpp"
+#include "tracking/model/procrustes.hpp"
+#include "tracking/model/warp.hpp"
 
 namespace moodflow::face {
 namespace {

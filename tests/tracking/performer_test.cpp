@@ -16,7 +16,7 @@
 
 #include "alloc_counter.hpp"
 #include "face_fixtures.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::face {
 namespace {

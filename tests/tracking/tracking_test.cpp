@@ -19,8 +19,8 @@
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
 #include "common/frame_mat.hpp"
-#include "tracking/face/landmark_csv.hpp"
-#include "tracking/face/performer.hpp"
+#include "tracking/model/landmark_csv.hpp"
+#include "tracking/model/performer.hpp"
 #include <opencv2/imgproc.hpp>
 
 namespace moodflow {

@@ -1,5 +1,6 @@
 # moodflow_bilinear: the engine-free expression model (paper §3.2–3.3): DTW alignment, bilinear fitting
 # (Tenenbaum & Freeman), per-frame factoring. Eigen + moodflow_common. Included from nodes/bilinear/CMakeLists.txt.
+include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 moodflow_model_library(moodflow_bilinear
   ${CMAKE_CURRENT_LIST_DIR}/bilinear.cpp

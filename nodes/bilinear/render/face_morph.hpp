@@ -16,7 +16,7 @@
 #include <opencv2/core/types.hpp>
 #include <vector>
 
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::shader {
 

@@ -1,6 +1,7 @@
 # moodflow_headmotion: the engine-free head-motion-from-speech library (paper §5): pitch (Boersma's AC method),
 # segmentation, the motion database, matching, trellis, decoders, blending.
 # Eigen (its FFT module). Included from nodes/headmotion/CMakeLists.txt.
+include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 moodflow_model_library(moodflow_headmotion
   ${CMAKE_CURRENT_LIST_DIR}/motion.cpp

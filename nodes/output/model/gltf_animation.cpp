@@ -12,7 +12,7 @@
 
 #include "common/binary_file.hpp"
 
-#include "retarget/model/rig.hpp"
+#include "common/rig.hpp"
 
 namespace moodflow::output {
 namespace {
@@ -275,7 +275,7 @@ int find_head(const tinygltf::Model& m) {
       return h.Get("head").Get("node").Get<int>();
   }
   for (std::size_t i = 0; i < m.nodes.size(); ++i) {
-    const std::string k = retarget::channel_key(m.nodes[i].name);
+    const std::string k = channel_key(m.nodes[i].name);
     if (k == "head" || (k.size() > 4 && k.ends_with("head") && k.find("top") == std::string::npos)) return static_cast<int>(i);
   }
   return -1;
@@ -346,7 +346,7 @@ Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const st
     anim.channels.push_back(ch);
   };
   std::vector<std::string> keys;
-  for (const auto& c : track.channels) keys.push_back(retarget::channel_key(c));
+  for (const auto& c : track.channels) keys.push_back(channel_key(c));
   for (std::size_t n = 0; n < m.nodes.size(); ++n) {
     const int mi = m.nodes[n].mesh;
     if (mi < 0 || static_cast<std::size_t>(mi) >= m.meshes.size()) continue;
@@ -354,7 +354,7 @@ Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const st
     if (tn.empty()) continue;
     std::vector<int> map(tn.size(), -1);
     for (std::size_t t = 0; t < tn.size(); ++t) {
-      const std::string k = retarget::channel_key(tn[t]);
+      const std::string k = channel_key(tn[t]);
       for (std::size_t c = 0; c < nc; ++c)
         if (!k.empty() && keys[c] == k) map[t] = static_cast<int>(c), used[c] = true;
       sum.morph_targets++;

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "retarget/model/rig.hpp"
+#include "common/rig.hpp"
 
 namespace moodflow::retarget {
 

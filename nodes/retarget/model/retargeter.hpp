@@ -15,8 +15,8 @@
 #include "bilinear/model/bilinear.hpp"
 #include "common/nnls.hpp"
 #include "retarget/model/keyshapes.hpp"
-#include "retarget/model/rig.hpp"
-#include "tracking/face/performer.hpp"
+#include "common/rig.hpp"
+#include "tracking/model/performer.hpp"
 
 namespace moodflow::retarget {
 

@@ -1,6 +1,6 @@
 // The person-specific shape + texture model (paper §3.1, Eq. 1–3): training, per-frame configuration, synthesis,
 // and the [face] part of the performer bundle.
-#include "tracking/face/performer.hpp"
+#include "tracking/model/performer.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -20,9 +20,9 @@
 #include <string>
 #include <vector>
 
-#include "tracking/face/pca.hpp"
-#include "tracking/face/procrustes.hpp"
-#include "tracking/face/warp.hpp"
+#include "tracking/model/pca.hpp"
+#include "tracking/model/procrustes.hpp"
+#include "tracking/model/warp.hpp"
 
 namespace moodflow::face {
 

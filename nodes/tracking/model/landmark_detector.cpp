@@ -14,7 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/objdetect.hpp>
 
-#include "tracking/face/procrustes.hpp"
+#include "tracking/model/procrustes.hpp"
 
 namespace moodflow::face {
 

@@ -7,7 +7,7 @@
 #include <moodflow/status.hpp>
 #include <vector>
 
-#include "tracking/face/procrustes.hpp"
+#include "tracking/model/procrustes.hpp"
 
 namespace moodflow::face {
 

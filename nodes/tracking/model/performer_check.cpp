@@ -1,5 +1,5 @@
 // The performer check's window (see performer_check.hpp).
-#include "tracking/face/performer_check.hpp"
+#include "tracking/model/performer_check.hpp"
 
 #include <algorithm>
 

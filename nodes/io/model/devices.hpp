@@ -1,5 +1,5 @@
-// Device listing for `moodflow devices`: each device family fills in its own function (v4l2_camera.cpp,
-// portaudio_input.cpp). Human-readable text, one device per block.
+// Device listings for `moodflow devices`, one function per device family (defined in nodes/io/model/v4l2_device.cpp
+// and nodes/io/model/pa_stream.cpp). Human-readable text, one device per block.
 #pragma once
 
 #include <string>

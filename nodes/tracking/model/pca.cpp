@@ -1,6 +1,6 @@
 // PCA for the shape and texture models (paper Eq. 1 and 2): thin SVD of the centred data, truncation by variance
 // fraction or count, a validated binary file. fit()/load() allocate; project()/reconstruct() into sized outputs don't.
-#include "tracking/face/pca.hpp"
+#include "tracking/model/pca.hpp"
 
 #include "common/binary_file.hpp"
 

@@ -1,7 +1,7 @@
 // V4L2 capture through ioctl + mmap streaming (see v4l2_device.hpp), and moodflow::io::list_cameras().
 // Every system call goes through V4l2Sys (tests script a fake camera), every ioctl through xioctl()
 // (retried on EINTR); errors name the device path and the errno text. read_frame() allocates nothing.
-#include "media/v4l2_device.hpp"
+#include "io/model/v4l2_device.hpp"
 
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -20,7 +20,7 @@
 #include <numeric>
 #include <system_error>
 
-#include "devices.hpp"
+#include "io/model/devices.hpp"
 #include "moodflow/clock.hpp"
 
 namespace moodflow::io {

@@ -10,7 +10,7 @@
 #include <opencv2/core/mat.hpp>
 #include <vector>
 
-#include "tracking/face/procrustes.hpp"
+#include "tracking/model/procrustes.hpp"
 
 namespace moodflow::face {
 

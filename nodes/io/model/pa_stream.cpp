@@ -1,7 +1,7 @@
 // PortAudio devices (see pa_stream.hpp), and moodflow::io::list_audio_inputs() for `moodflow devices`.
 // ALSA's messages are caught with a thread-local handler around each PortAudio call and JACK's through its
 // error/info callbacks, so probing devices prints nothing. Reads and writes allocate nothing.
-#include "media/pa_stream.hpp"
+#include "io/model/pa_stream.hpp"
 
 #include <dlfcn.h>
 #include <portaudio.h>
@@ -26,7 +26,7 @@ extern "C" {
 
 #include <fmt/format.h>
 
-#include "devices.hpp"
+#include "io/model/devices.hpp"
 
 namespace moodflow::io {
 namespace {

@@ -1,6 +1,6 @@
 // Similarity Procrustes (Umeyama 1991, in its 2-D closed form) and the generalised Procrustes mean for paper Eq. 1's
 // shape vectors. Pure functions, thread-safe. align_similarity() uses fixed-size Eigen types only: no heap allocation.
-#include "tracking/face/procrustes.hpp"
+#include "tracking/model/procrustes.hpp"
 
 #include <algorithm>
 #include <cmath>

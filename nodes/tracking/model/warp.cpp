@@ -1,6 +1,6 @@
 // Shape-free texture (paper Eq. 2): piecewise-affine warp over the mean shape's Delaunay triangles, sampled
 // bilinearly into a fixed patch; gray normalisation; the inverse render. warp()/render() allocate nothing once sized.
-#include "tracking/face/warp.hpp"
+#include "tracking/model/warp.hpp"
 
 #include <Eigen/LU>
 #include <algorithm>

@@ -1,7 +1,7 @@
 // Head pose from 2-D landmarks: cv::solvePnP (SOLVEPNP_ITERATIVE) against a generic 68-point 3-D face, Euler angles
 // R = Rx(pitch)·Ry(yaw)·Rz(roll) in a y-up frame. Rigid motion removed from Eq. 1's shape, as its own stream. One
 // estimator per stream; its buffers are sized at construction, solvePnP allocates small temporaries internally.
-#include "tracking/face/head_pose.hpp"
+#include "tracking/model/head_pose.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>

@@ -1,6 +1,6 @@
 // One Euro filter (Casiez et al. 2012): adaptive first-order low-pass for landmark jitter (before Eq. 1).
 // Not thread-safe; filter() allocates only when the vector size changes.
-#include "tracking/face/one_euro.hpp"
+#include "tracking/model/one_euro.hpp"
 
 #include <cmath>
 #include <numbers>

@@ -1,13 +1,13 @@
-// Target rigs (paper §4): a named list of channels (blendshapes) with value ranges. Built in: ARKit's 52
-// blendshapes, with the common spellings of their names (`eyeBlinkLeft`, `eyeBlink_L`, `EyeBlinkLeft`,
-// `eye_blink_left`) resolved to the canonical one. Loaded: the morph targets of a glTF 2.0 / VRM model, by name.
+// Target rigs (paper §4): a named list of channels (blendshapes) with value ranges, and the naming rules every
+// capability that reads or writes rig channels shares. Built in: ARKit's 52 blendshapes, with the common spellings
+// of their names (`eyeBlinkLeft`, `eyeBlink_L`, `EyeBlinkLeft`, `eye_blink_left`) resolved to the canonical one.
+// A glTF 2.0 / VRM model's morph targets are read by retarget::rig_from_gltf (retarget/model/rig_gltf.hpp).
 #pragma once
 
-#include <moodflow/status.hpp>
 #include <string>
 #include <vector>
 
-namespace moodflow::retarget {
+namespace moodflow {
 
 struct Channel {
   std::string name;
@@ -22,9 +22,6 @@ class Rig {
 
   // ARKit's 52 face blendshapes (Apple ARFaceAnchor.BlendShapeLocation), each in [0, 1].
   static const Rig& arkit();
-  // The morph targets of a .gltf / .glb / .vrm file: names from each mesh's `extras.targetNames` (the glTF
-  // convention Blender and three.js use), or the VRM 0.x blend-shape groups; ranges [0, 1]. Errors name the file.
-  static Result<Rig> from_gltf(const std::string& path);
 
   const std::string& name() const { return name_; }
   int size() const { return static_cast<int>(channels_.size()); }
@@ -42,4 +39,4 @@ class Rig {
 // "left"/"right" ("eyeBlink_L" → "eyeblinkleft").
 std::string channel_key(const std::string& name);
 
-}  // namespace moodflow::retarget
+}  // namespace moodflow

@@ -1,6 +1,6 @@
 // MJPEG (libjpeg-turbo, TJPF_BGR) and YUYV (cv::cvtColor, COLOR_YUV2BGR_YUYV) decoding into reused
 // VideoFrame buffers. No allocation once the frame is sized; errors allocate their message only.
-#include "media/frame_decode.hpp"
+#include "io/model/frame_decode.hpp"
 
 #include <fmt/format.h>
 #include <turbojpeg.h>

@@ -1,0 +1,40 @@
+# The engine-free tracking libraries (paper §3.1, Eq. 1–3):
+#   moodflow_face       Procrustes, One Euro filter, PCA, shape-free warp, head pose, the performer model (Eq. 1–3),
+#                       its bundle and the performer check. Eigen, OpenCV core/imgproc/calib3d, moodflow_common.
+#   moodflow_landmarks  face detection and 68 landmarks (dlib; OpenCV objdetect for the Haar cascade), landmark CSVs.
+# Of the engine, only status.hpp's inline parts.
+# Included from nodes/tracking/CMakeLists.txt, or alone (tests/standalone).
+# The packages are looked up only if the includer has not already, so its OpenCV_LIBS is left as it was.
+if(NOT TARGET opencv_core OR NOT TARGET opencv_imgproc OR NOT TARGET opencv_calib3d)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
+endif()
+
+include_guard(GLOBAL)
+include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
+
+moodflow_model_library(moodflow_face
+  ${CMAKE_CURRENT_LIST_DIR}/head_pose.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/one_euro.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/pca.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/performer.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/performer_check.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/procrustes.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/warp.cpp
+)
+# The OpenCV targets by name (what ${OpenCV_LIBS} holds for these components), independent of the includer's list.
+target_link_libraries(moodflow_face PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d
+                      PRIVATE moodflow_common)
+
+if(NOT TARGET opencv_objdetect)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc objdetect calib3d)
+endif()
+find_package(dlib REQUIRED)
+if(NOT TARGET fmt::fmt)
+  find_package(fmt REQUIRED)
+endif()
+moodflow_model_library(moodflow_landmarks
+  ${CMAKE_CURRENT_LIST_DIR}/landmark_detector.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/landmark_csv.cpp
+)
+target_link_libraries(moodflow_landmarks PUBLIC moodflow_face opencv_core opencv_imgproc opencv_objdetect
+                      PRIVATE dlib::dlib fmt::fmt)
