@@ -309,7 +309,9 @@ TEST(Factorizer, PriorReducesJitterOnANoisySequence) {
   };
   const double off = jitter(0.0), on = jitter(1.0);
   std::printf("synthetic jitter mean |de| per frame: prior off %.4f, on %.4f\n", off, on);
-  EXPECT_LT(on, 0.7 * off);
+  // At least 5-fold. Measured 10.7-fold (off 0.0278, on 0.0026): the bound leaves a factor of 2 of margin, and a
+  // prior that stopped working (a 2-fold cut or less) fails.
+  EXPECT_LT(on, 0.2 * off);
   (void)gauss;
   (void)rng;
 }

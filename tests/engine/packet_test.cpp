@@ -1,7 +1,9 @@
 // Packets: shared payloads, reference counts, type checks, pool recycling.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <thread>
+#include <vector>
 
 #include "moodflow/packet.hpp"
 #include "moodflow/types/blob.hpp"
@@ -60,12 +62,24 @@ TEST(PacketPool, PayloadsOutliveThePoolAndCrossThreads) {
       w->index = static_cast<std::uint64_t>(i);
       kept.push_back(std::move(w).to_packet(i));
     }
-  }  // pool gone; payloads still alive
+  }  // pool gone; payloads still alive, each with what was written into it
+  for (std::size_t i = 0; i < kept.size(); ++i) {
+    ASSERT_EQ(kept[i].use_count(), 1u) << i;
+    EXPECT_EQ(kept[i].get<Blob>().index, i) << i;
+  }
+  // Read back and released on another thread (ASan/TSan check the memory and the release order).
+  std::vector<std::uint64_t> read(kept.size(), ~std::uint64_t{0});
   std::thread t([&] {
-    for (auto& p : kept) p = Packet{};  // released on another thread (ASan/TSan check the rest)
+    for (std::size_t i = 0; i < kept.size(); ++i) {
+      read[i] = kept[i].get<Blob>().index;
+      kept[i] = Packet{};
+    }
   });
   t.join();
-  SUCCEED();
+  for (std::size_t i = 0; i < kept.size(); ++i) {
+    EXPECT_EQ(read[i], i) << i;
+    EXPECT_TRUE(kept[i].empty()) << i;
+  }
 }
 
 }  // namespace
