@@ -92,7 +92,10 @@ void check_clips(const std::string& video_dir, const std::string& ref_dir, const
   for (const auto& e : fs::directory_iterator(vd)) {
     if (e.path().extension() != ext) continue;
     const fs::path ref = rd / (e.path().stem().string() + ".csv");
-    if (!fs::exists(ref)) continue;
+    if (!fs::exists(ref)) {
+      ADD_FAILURE() << e.path() << ": no reference landmarks " << ref;
+      continue;
+    }
     auto r = face::read_landmark_csv(ref.string());
     ASSERT_TRUE(r) << r.status().message();
     const auto frames = decode(e.path());
@@ -107,6 +110,7 @@ void check_clips(const std::string& video_dir, const std::string& ref_dir, const
     clips++;
   }
   ASSERT_GT(clips, 0);
+  std::printf("%d clips checked\n", clips);
   std::sort(errors.begin(), errors.end());
   EXPECT_LE(errors[errors.size() / 2], 0.05);
 }
@@ -117,25 +121,43 @@ TEST(FaceTracker, CremaD1001AgainstFaceApiReference) {
 }
 
 // The live graphs cut the landmark cascade to 7 of its 15 levels (about half the predictor's time in live mode,
-// bench/latency.sh): against the same independent reference, that keeps every clip within 5% and the mean error
-// within 0.3 points of the full cascade's.
+// bench/latency.sh): against the same independent reference, on the 6 CREMA-D clips and (from ../shared/data when
+// there) the 8 MEAD clips, that keeps every clip within its set's bound (5%; MEAD 15%, as
+// MeadM030AgainstFaceApiReference) and the mean error over all the clips within 0.3 points of the full cascade's.
 TEST(FaceTracker, SevenCascadeLevelsKeepTheAccuracy) {
   MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
-  const fs::path vd = test::shared_data_dir() / "crema-d/actor1001/video", rd = test::shared_data_dir() / "crema-d/actor1001/landmarks_faceapi68";
+  struct Set {
+    const char *video, *ref, *ext;
+    double per_clip;
+  };
   double full = 0, cut = 0;
   int clips = 0;
-  for (const auto& e : fs::directory_iterator(vd)) {
-    if (e.path().extension() != ".flv" || !fs::exists(rd / (e.path().stem().string() + ".csv"))) continue;
-    auto r = face::read_landmark_csv((rd / (e.path().stem().string() + ".csv")).string());
-    ASSERT_TRUE(r) << r.status().message();
-    const auto frames = decode(e.path());
-    const double a = score(track(frames, "filter = false"), *r).mean_error;
-    const double b = score(track(frames, "filter = false\ncascade_levels = 7"), *r).mean_error;
-    std::printf("%-28s 15 levels %.2f%%, 7 levels %.2f%%\n", e.path().filename().c_str(), 100 * a, 100 * b);
-    EXPECT_LE(b, 0.05) << e.path();
-    full += a, cut += b, ++clips;
+  for (const Set& set : {Set{"crema-d/actor1001/video", "crema-d/actor1001/landmarks_faceapi68", ".flv", 0.05},
+                         Set{"mead/M030/video", "mead/M030/landmarks_faceapi68", ".mp4", 0.15}}) {
+    const fs::path vd = test::shared_data_dir() / set.video, rd = test::shared_data_dir() / set.ref;
+    if (!fs::exists(vd)) {
+      std::printf("../shared/data/%s not here: not checked\n", set.video);
+      continue;
+    }
+    for (const auto& e : fs::directory_iterator(vd)) {
+      if (e.path().extension() != set.ext) continue;
+      const fs::path ref = rd / (e.path().stem().string() + ".csv");
+      if (!fs::exists(ref)) {
+        ADD_FAILURE() << e.path() << ": no reference landmarks " << ref;
+        continue;
+      }
+      auto r = face::read_landmark_csv(ref.string());
+      ASSERT_TRUE(r) << r.status().message();
+      const auto frames = decode(e.path());
+      const double a = score(track(frames, "filter = false"), *r).mean_error;
+      const double b = score(track(frames, "filter = false\ncascade_levels = 7"), *r).mean_error;
+      std::printf("%-40s 15 levels %.2f%%, 7 levels %.2f%%\n", e.path().filename().c_str(), 100 * a, 100 * b);
+      EXPECT_LE(b, set.per_clip) << e.path();
+      full += a, cut += b, ++clips;
+    }
   }
   ASSERT_GT(clips, 0);
+  std::printf("mean over %d clips: 15 levels %.2f%%, 7 levels %.2f%%\n", clips, 100 * full / clips, 100 * cut / clips);
   EXPECT_LE(cut / clips, full / clips + 0.003);
 }
 
@@ -378,8 +400,9 @@ TEST(FaceTracker, WithAPerformerBundleEmitsTheFacialConfiguration) {
 
 // A bundle from another performer (issue #8): the performer's texture model leaves most of somebody else's
 // shape-normalised texture unexplained. Trained on the neutral take only: the performer's other takes (unseen
-// expressions) must pass with y, other people's faces (GRID speakers, MEAD M030; from ../shared/data when there)
-// must be flagged on every frame with y withheld, and mismatch = "error" must stop at the first frame, naming it.
+// expressions) must pass with y, other people's faces (a GRID speaker shipped in tests/fixtures/grid; more GRID
+// speakers and MEAD M030 from ../shared/data when there) must be flagged on every frame with y withheld, and
+// mismatch = "error" must stop at the first frame, naming it.
 TEST(FaceTracker, FlagsAFaceThatIsNotThePerformers) {
   const fs::path dir = fs::temp_directory_path() / ("moodflow_bundle_mm_" + std::to_string(::getpid()));
   train_bundle(decode(test::fixture("media/crema1001_neu.mp4")), dir, "crema1001_neu");
@@ -404,22 +427,29 @@ TEST(FaceTracker, FlagsAFaceThatIsNotThePerformers) {
     EXPECT_GT(tracked, 40) << take;
     EXPECT_EQ(flagged, 0) << take;
   }
-  std::vector<fs::path> others;
-  for (const char* rel : {"grid/bbaf2n.mpg", "grid/lbax4n.mpg", "grid/pwij3p.mpg", "grid/sbia1a.mpg", "mead/M030/video/M030_front_neutral_level1_001.mp4"})
-    if (fs::exists(test::shared_data_dir() / rel)) others.push_back(test::shared_data_dir() / rel);
+  // Somebody else: the shipped GRID take (tests/fixtures/grid, so this half runs on a clone), and more speakers
+  // and MEAD M030 from ../shared/data when it is there.
+  std::vector<fs::path> others{test::fixture("grid/grid_bbaf2n.mp4")};
+  for (const char* rel : {"grid/lbax4n.mpg", "grid/pwij3p.mpg", "grid/sbia1a.mpg", "mead/M030/video/M030_front_neutral_level1_001.mp4"}) {
+    if (fs::exists(test::shared_data_dir() / rel)) {
+      others.push_back(test::shared_data_dir() / rel);
+    } else {
+      std::printf("../shared/data/%s not here: that face not checked (the shipped GRID take is)\n", rel);
+    }
+  }
   for (const auto& v : others) {
     run_clip(v, flagged, tracked, worst, best);
     std::printf("somebody else, %-28s %3d tracked, %3d flagged, texture residual %.3f-%.3f\n", v.filename().c_str(), tracked, flagged, best, worst);
     EXPECT_GT(tracked, 40) << v;
     EXPECT_EQ(flagged, tracked) << v;
   }
-  if (others.empty()) std::printf("../shared/data not here: other people's faces not checked\n");
   // mismatch = "error": the first frame of somebody else stops the node with a message naming the frame.
-  if (!others.empty()) {
+  {
     auto h = NodeHarness::create("face_tracker", params + "\nmismatch = \"error\"");
     ASSERT_TRUE(h);
     ASSERT_TRUE((*h)->open().is_ok());
     const auto frames = decode(others.front());
+    ASSERT_FALSE(frames.empty()) << others.front();
     (*h)->push("frames", frames.front());
     const Status st = (*h)->run();
     EXPECT_FALSE(st.is_ok());
@@ -501,9 +531,19 @@ TEST(FaceTracker, KnownSimilarityTransformsOfARealFaceAreRecovered) {
                 "aligned shape moved %.2f%% of eye distance, roll %+6.2f deg (expected %+5.1f), tz x scale / tz0 %.3f\n",
                 mv.scale, mv.angle_deg, 100 * err, 100 * dbs, droll, mv.angle_deg, ztz);
     EXPECT_LT(err, 0.03) << k;
-    EXPECT_LT(dbs, 0.03) << k;
-    EXPECT_NEAR(droll, mv.angle_deg, 2.0) << k;
-    EXPECT_NEAR(ztz, 1.0, 0.05) << k;
+    // Bounds set above the measured worst (deterministic: one frame, fixed moves), with the margin each leaves:
+    // the aligned shape within 1.5% of the eye distance (measured worst 1.33%, scale 1.20 angle -25: margin 0.17
+    // points);
+    EXPECT_LT(dbs, 0.015) << k;
+    // roll turns by the rotation within 0.5° on the four rotated copies (measured worst 0.43°, angle -18: margin
+    // 0.07°) and within 1.5° on every copy (measured worst +1.12° on the unrotated copy at scale 0.75, where the face
+    // is smallest; -0.63° and +0.55° on two other unrotated ones: margin 0.38°);
+    EXPECT_NEAR(droll, mv.angle_deg, 1.5) << k;
+    if (mv.angle_deg != 0) {
+      EXPECT_NEAR(droll, mv.angle_deg, 0.5) << k;
+    }
+    // the distance scales by 1 / scale within 0.5% (measured worst 0.3%: margin 0.2 points).
+    EXPECT_NEAR(ztz, 1.0, 0.005) << k;
     // Moving a face across the image under a perspective camera is turning it relative to the optical axis: the
     // same image at another place is a head rotated by the change in the viewing ray's angle (f = frame width).
     auto ray = [](const face::Points2& p) -> Eigen::Vector2d {
