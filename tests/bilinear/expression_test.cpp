@@ -1,9 +1,12 @@
 // The expression model on real clips: CREMA-D actor 1001 (6 emotions, one sentence) and MEAD M030 (8 emotions,
 // one sentence). Train on the first 60% of each clip's frames; the held-out 40% of each clip is factored frame
-// by frame, e averaged, and the clip's expression is the nearest training vector: recognised for ≥ 90% of the
-// clips, with neutral/happy/angry and with every expression. Labels come from the file names (independent of
-// the model). Also: the temporal prior's effect on jitter, and the expression shader checked by re-tracking its
-// output with the independent tracker path (the shaded neutral clip must factor as the target expression).
+// by frame, e averaged, and the clip's expression is the nearest training vector. Labels come from the file names
+// (independent of the model). Held: MEAD M030 ≥ 90% of the clips with neutral/happy/angry and with all eight;
+// CREMA-D 1001 5 of 6 (below the 90% target: held at what is reached). The temporal prior's jitter on these real
+// clips is printed only (the prior's effect is asserted on synthetic truth in bilinear_math_test.cpp). Also the
+// expression shader, by a self-consistency check: its output is re-tracked and re-factored by the model's own
+// tracker and factoring (the same bundle that drove the shader, no independent judge), and the shaded neutral
+// clip must factor as the target expression; amount = 0 must give back the input frames (PSNR > 100 dB).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -102,9 +105,10 @@ TEST(ExpressionRecognition, MeadM030AllEight) {
 }
 
 
-// The shader, checked from outside: its output is tracked again and factored again (face_tracker +
-// bilinear_factor, the same nodes a user runs). Shading the neutral clip toward "happy" must make the re-factored
-// expression happy; amount 0 must give back the input frames.
+// The shader, by self-consistency: its output is tracked again and factored again by the model's own face_tracker +
+// bilinear_factor (the nodes a user runs, with the bundle that drove the shader: this shows the shader moves the
+// model's own recogniser, not that an independent judge sees "happy"). Shading the neutral clip toward "happy" must
+// make the re-factored expression happy; amount 0 must give back the input frames.
 TEST(ExpressionShader, ShadedNeutralFramesFactorAsTheTargetExpression) {
   MOODFLOW_SHARED_DATA(dir, "crema-d/actor1001/video");
   std::vector<Clip> clips = track_all(crema(), {"neutral", "happy", "angry"});
@@ -136,13 +140,16 @@ TEST(ExpressionShader, ShadedNeutralFramesFactorAsTheTargetExpression) {
   // amount 0: the frame itself (the morph to the same shape and a zero texture change).
   const auto same = shade("expression = \"happy\"\namount = 0.0");
   ASSERT_EQ(same.size(), neutral.frames.size());
-  double worst_psnr = 1e9;
+  double worst_psnr = 1e9, worst_abs = 0;
   for (std::size_t i = 0; i < same.size(); ++i) {
     const cv::Mat a = as_mat(same[i].get<VideoFrame>()), b = as_mat(neutral.frames[i].video.get<VideoFrame>());
     worst_psnr = std::min(worst_psnr, cv::PSNR(a, b));
+    worst_abs = std::max(worst_abs, cv::norm(a, b, cv::NORM_INF));
   }
-  std::printf("shader with amount 0: worst PSNR against the input %.1f dB\n", worst_psnr);
-  EXPECT_GT(worst_psnr, 38.0);
+  std::printf("shader with amount 0: worst PSNR against the input %.1f dB, largest pixel difference %.0f\n", worst_psnr, worst_abs);
+  // The input itself: > 100 dB on 8-bit frames allows at most a few values one level off in a frame (measured 361 dB,
+  // OpenCV's figure for identical images).
+  EXPECT_GT(worst_psnr, 100.0);
 
   // Toward happy: track and factor the shaded frames; compare α(happy) with the original's.
   auto refactor = [&](const std::vector<Packet>& frames) {

@@ -37,6 +37,17 @@ std::string sh(const std::string& cmd) {
 
 bool have_ffprobe() { return std::system("ffprobe -version > /dev/null 2>&1") == 0; }
 
+// Adds ../shared/data/REL to `files` when it is there, and says so when it is not (that file is then not checked;
+// the shipped fixture still is), so a renamed or missing data file shows in the test's output.
+void add_shared(std::vector<fs::path>& files, const std::string& rel) {
+  const fs::path f = test::shared_data_dir() / rel;
+  if (fs::exists(f)) {
+    files.push_back(f);
+  } else {
+    std::printf("../shared/data/%s not here: not checked (the fixture is)\n", rel.c_str());
+  }
+}
+
 // ffprobe's presentation times of every video frame, in µs from the container's start.
 std::vector<Timestamp> ffprobe_video_pts(const fs::path& f) {
   const double start = std::atof(sh("ffprobe -v error -show_entries format=start_time -of csv=p=0 '" + f.string() + "'").c_str());
@@ -110,9 +121,7 @@ TEST(VideoFile, RealClipsFramesAndTimestampsEqualFfprobe) {
 TEST(VideoFile, OpenCvBackendDecodesEveryFrame) {
   if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
   std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
-  for (const char* rel : {"mead/M030/video/M030_front_happy_level3_001.mp4", "grid/bbaf2n.mpg"}) {
-    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
-  }
+  for (const char* rel : {"mead/M030/video/M030_front_happy_level3_001.mp4", "grid/bbaf2n.mpg"}) add_shared(files, rel);
   for (const auto& f : files) {
     auto h = source("video_file", "path = \"" + f.string() + "\"\nbackend = \"opencv\"\nwidth = 128\ncolor = \"gray\"");
     ASSERT_TRUE(h);
@@ -156,9 +165,7 @@ TEST(VideoFile, StartStopAndLoop) {
 TEST(MediaFile, AudioSampleCountsEqualFfprobeAndShareTheVideoTimeBase) {
   if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed";
   std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
-  for (const char* rel : {"crema-d/actor1001/video/1001_DFA_NEU_XX.flv", "grid/bbaf2n.mpg"}) {
-    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
-  }
+  for (const char* rel : {"crema-d/actor1001/video/1001_DFA_NEU_XX.flv", "grid/bbaf2n.mpg"}) add_shared(files, rel);
   for (const auto& f : files) {
     SCOPED_TRACE(f.string());
     auto h = source("media_file", "path = \"" + f.string() + "\"\nsample_rate = 0\nblock_frames = 441");
@@ -314,12 +321,10 @@ TEST(BadMedia, ClearErrorsNamingTheFile) {
        d + "/notes.mp4: not a video file FFmpeg can read (or no video stream)"},
       {"not media", "media_file", "path = \"" + d + "/notes.mp4\"", d + "/notes.mp4: cannot open: Invalid data found when processing input"},
       {"not audio", "audio_file", "path = \"" + d + "/notes.mp4\"", d + "/notes.mp4: not an audio file libsndfile can read"},
-      {"no audio", "media_file", "path = \"" + d + "/../nothing\"", ""},
       {"truncated", "media_file", "path = \"" + d + "/truncated.mp4\"", "truncated.mp4"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name + " " + c.type);
-    if (c.message.empty()) continue;
     auto h = NodeHarness::create(c.type, c.params);
     ASSERT_TRUE(h);
     Status st = (*h)->open();
@@ -339,11 +344,23 @@ TEST(BadMedia, ClearErrorsNamingTheFile) {
   EXPECT_FALSE(h->output("frames").empty());
 }
 
+// media_file on a video with no audio stream: the fixture's video alone (its audio dropped by ffmpeg, the video
+// stream copied), and MEAD's cropped takes (which have none) when ../shared/data is there.
 TEST(BadMedia, AFileWithoutAudioSaysSo) {
-  MOODFLOW_SHARED_DATA(mead, "mead/M030/video/M030_front_happy_level3_001.mp4");
-  auto h = NodeHarness::create("media_file", "path = \"" + mead.string() + "\"");
-  ASSERT_TRUE(h);
-  EXPECT_EQ((*h)->open().message(), mead.string() + ": the file has no audio stream");
+  if (std::system("ffmpeg -version > /dev/null 2>&1") != 0) GTEST_SKIP() << "ffmpeg (Debian ffmpeg) not installed";
+  const fs::path dir = fs::temp_directory_path() / ("moodflow_noaudio_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path silent = dir / "video_only.mp4";
+  ASSERT_EQ(std::system(("ffmpeg -v error -y -i '" + test::fixture("media/crema1001_neu.mp4").string() + "' -an -c:v copy '" +
+                         silent.string() + "'").c_str()), 0);
+  std::vector<fs::path> files{silent};
+  add_shared(files, "mead/M030/video/M030_front_happy_level3_001.mp4");
+  for (const auto& f : files) {
+    auto h = NodeHarness::create("media_file", "path = \"" + f.string() + "\"");
+    ASSERT_TRUE(h);
+    EXPECT_EQ((*h)->open().message(), f.string() + ": the file has no audio stream");
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace
@@ -376,10 +393,9 @@ TEST(AvSync, SkewAtAJoinIsWithinOneAudioBlock) {
   // One file's video and audio (media_file), and a video with its separate WAV (HDTF): each frame is
   // paired with the nearest 20 ms block; the pair's timestamps differ by at most half a block.
   std::vector<std::pair<std::string, std::string>> inputs{{test::fixture("media/crema1001_neu.mp4").string(), ""}};
-  if (fs::exists(test::shared_data_dir() / "hdtf/video/feifeili_clip1.mp4")) {
-    inputs.push_back({(test::shared_data_dir() / "hdtf/video/feifeili_clip1.mp4").string(),
-                      (test::shared_data_dir() / "hdtf/wav/feifeili_clip1.wav").string()});
-  }
+  std::vector<fs::path> hdtf;
+  add_shared(hdtf, "hdtf/video/feifeili_clip1.mp4");
+  if (!hdtf.empty()) inputs.push_back({hdtf[0].string(), (test::shared_data_dir() / "hdtf/wav/feifeili_clip1.wav").string()});
   for (const auto& [video, wav] : inputs) {
     SCOPED_TRACE(video);
     const fs::path csv = fs::temp_directory_path() / "moodflow_skew.csv";
@@ -399,7 +415,7 @@ TEST(AvSync, AudioSampleClockDoesNotDriftFromTheContainerTimestamps) {
   std::vector<fs::path> files{test::fixture("media/crema1001_neu.mp4")};
   for (const char* rel : {"crema-d/actor1001/video/1001_DFA_ANG_XX.flv", "grid/bbaf2n.mpg",
                           "mead/M030/with_audio/M030_sad_3_001_1080p.mp4"}) {
-    if (fs::exists(test::shared_data_dir() / rel)) files.push_back(test::shared_data_dir() / rel);
+    add_shared(files, rel);
   }
   for (const auto& f : files) {
     media::AvOptions o;

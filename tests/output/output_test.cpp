@@ -180,7 +180,7 @@ TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {
     const double after = (m.at_ns - captured[static_cast<std::size_t>(i)]) * 1e-9;
     if (i == 7) {  // late: it goes out right after frame 6 (in order, never before an earlier frame)
       EXPECT_GE(m.at_ns, received[6].at_ns);
-      EXPECT_LT((m.at_ns - received[6].at_ns) * 1e-9, 0.05);
+      EXPECT_LT((m.at_ns - received[6].at_ns) * 1e-9, 0.15);  // not held for a delay of its own; as generous as below
     } else {
       EXPECT_GE(after, 0.3) << "frame " << i << " went out before its time";
       EXPECT_LT(after, 0.3 + 0.15) << "frame " << i;  // generous for a loaded machine
