@@ -60,7 +60,8 @@ foreach(set shipped crema mead)
   set_tests_properties(product_test.${set} PROPERTIES LABELS product SKIP_RETURN_CODE 77 TIMEOUT 900)
 endforeach()
 
-# Faults on the product path: signals at random points, unwritable sinks, truncated and corrupt inputs (always runs).
+# Faults on the product path: signals at random points, unwritable sinks, truncated and corrupt inputs (always runs;
+# reports skipped, 77, when the glTF validator or a read-only mount is not available here).
 add_test(NAME fault_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/product/fault_test.sh $<TARGET_FILE:moodflow>
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-set_tests_properties(fault_test PROPERTIES LABELS product TIMEOUT 600)
+set_tests_properties(fault_test PROPERTIES LABELS product SKIP_RETURN_CODE 77 TIMEOUT 600)

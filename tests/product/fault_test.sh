@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Faults on the product path (issue #8): SIGINT and SIGTERM at random points of a replay, a sink that cannot write
 # (/dev/full, a read-only directory), a truncated video, a corrupt bundle, a wrong sample rate, NaN in a landmark
-# file, a bundle from another performer (a GRID speaker from ../shared/data, skipped without it). Each must end with
+# file, a bundle from another performer (a GRID speaker, tests/fixtures/grid). Each must end with
 # the documented exit code (1 error, 2 invalid graph, 128+signal interrupted) and a message naming the file or node,
 # and every output written so far must be valid and complete up to the last processed frame: the CSV parses with one
 # row per frame (frames 0..n-1), the preview MP4 plays (ffprobe) with as many frames, the BVH's header counts its
-# rows, the glTF validates (where the Khronos validator is installed).
+# rows, the glTF validates (Khronos validator). A check that cannot run here (no validator, no permission to mount)
+# is said, and the test then reports skipped (exit 77) instead of passing; a failure still fails.
 # Usage: fault_test.sh MOODFLOW [SEED]
 set -uo pipefail
 mf=$(realpath "$1"); seed=${2:-$RANDOM}
@@ -16,6 +17,8 @@ cleanup() { mountpoint -q "$tmp/ro" 2>/dev/null && umount "$tmp/ro"; rm -rf "$tm
 trap cleanup EXIT
 fails=0
 fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+skipped=()
+skip() { echo "SKIP: $*"; skipped+=("$*"); }
 fx=tests/fixtures/performer
 source tests/product/checks.sh
 bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > "$tmp/train.log" 2>&1 ||
@@ -25,7 +28,10 @@ p=$tmp/t/performer
 face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
 perf=("${face_perf[@]}" --set "motion.performer=$p")
 validator=tools/gltf-validator/validate.mjs
-[ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
+if [ ! -d tools/gltf-validator/node_modules/gltf-validator ] || ! command -v node > /dev/null; then
+  validator=""
+  skip "glTF validation: the Khronos validator is not installed (node and tools/gltf-validator: bash scripts/setup-tools.sh); the other output checks run"
+fi
 
 # Checks the outputs of one replay in $1 (prefix): CSV rows = frames 0..n-1 with a constant field count, the preview
 # MP4 with n frames, the BVH consistent, the glTF valid. Sets $frames to n.
@@ -46,28 +52,38 @@ check_outputs() {
   frames=$n
 }
 
-run_replay() {  # run_replay PREFIX [extra --set ...]: a 6 s looped take at its own pace (paced mode); execs
+run_replay() {  # run_replay PREFIX [extra --set ...]: a 6 s looped take at its own pace (paced mode; later --set win); execs
   local o=$1; shift
   exec "$mf" run graphs/replay_file.toml --set mode=paced --set "video.path=$fx/crema1001_hap.mp4" --set video.loop=true --set video.duration=6 \
     --set "speech.path=$tmp/t/clips/happy.wav" "${perf[@]}" --set "csv.path=$o.csv" --set "gltf.path=$o.glb" --set "bvh.path=$o.bvh" \
     --set "mp4.path=$o.mp4" "$@"
 }
 
-# 1. Signals at random points.
+# 1. Signals at random points: 0-3.5 s (from the seed) after the CSV's first rows are on disk (its first flush), so at
+#    least one frame has been processed however slowly the machine starts the run (a fixed delay from the launch was
+#    0.3-0.7 s from an empty CSV on a loaded machine). The paced run is 10 s of media here: measured, the first rows
+#    appear about 1.7 s of media in (a burst: the source's clock starts while the tracker loads), so it is still going
+#    at the signal even if a slow start puts the first rows 6 s in.
 for i in 1 2 3 4; do
   sig=INT; want=130
   [ $((i % 2)) = 0 ] && sig=TERM && want=143
-  delay=$(awk -v r=$RANDOM 'BEGIN { printf "%.2f", 0.8 + 4.0 * r / 32768 }')
+  delay=$(awk -v r=$RANDOM 'BEGIN { printf "%.2f", 3.5 * r / 32768 }')
   o=$tmp/sig$i
-  run_replay "$o" > "$o.log" 2>&1 &
+  run_replay "$o" --set video.duration=10 > "$o.log" 2>&1 &
   pid=$!
+  for _ in $(seq 600); do
+    [ -f "$o.csv" ] && [ "$(wc -l < "$o.csv")" -gt 1 ] && break
+    kill -0 $pid 2>/dev/null || break
+    sleep 0.05
+  done
   sleep "$delay"
   kill -s $sig $pid
   wait $pid; rc=$?
-  [ "$rc" = "$want" ] || { tail -5 "$o.log"; fail "SIG$sig after $delay s: exit $rc, expected $want"; continue; }
+  what="SIG$sig $delay s after the first CSV rows"
+  [ "$rc" = "$want" ] || { tail -5 "$o.log"; fail "$what: exit $rc, expected $want"; continue; }
   before=$fails
-  check_outputs "$o" "SIG$sig after $delay s"
-  [ "$fails" = "$before" ] && echo "SIG$sig after $delay s: exit $rc, $frames frames, every output valid"
+  check_outputs "$o" "$what"
+  [ "$fails" = "$before" ] && echo "$what: exit $rc, $frames frames, every output valid"
 done
 
 # 2. A sink that cannot write: /dev/full. The run fails (exit 1) naming the file; the other outputs stay valid.
@@ -89,7 +105,7 @@ if mount --bind -o ro "$tmp/ro" "$tmp/ro" 2>/dev/null || { mount --bind "$tmp/ro
   [ "$rc" = 1 ] && echo "read-only directory: exit 1, '$(grep -m1 -o "head.bvh: cannot write" "$o.log")'"
   umount "$tmp/ro"
 else
-  echo "read-only directory: skipped (no permission to mount)"
+  skip "read-only directory: no permission to make a read-only bind mount here (run as root)"
 fi
 
 # 4. A video truncated mid-stream (an MP4 with its index first, cut at 60%): the replay ends with a message and the
@@ -151,7 +167,7 @@ if [ -f "$tmp/lm_out.csv" ] && grep -qi nan "$tmp/lm_out.csv"; then fail "a NaN 
 #    this performer's bundle. By default the tracker withholds y (the message names the node, the frame and the
 #    bundle), so no expression or rig value is made from the wrong face: the CSV has the tracked landmarks and no α.
 #    With mismatch = "error" the run stops: exit 1, naming the node and the frame.
-other=../shared/data/grid/bbaf2n.mpg
+other=tests/fixtures/grid/grid_bbaf2n.mp4
 if [ -f "$other" ]; then
   "$mf" run graphs/soak_replay.toml --set "video.path=$other" --set video.loop=false --set video.duration=0 "${face_perf[@]}" \
     --set "csv.path=$tmp/other.csv" > "$tmp/other.log" 2>&1; rc=$?
@@ -167,8 +183,13 @@ if [ -f "$other" ]; then
     { cat "$tmp/other2.log"; fail "another performer, mismatch = error: exit $rc"; }
   [ "$rc" = 1 ] && echo "another performer (error): exit 1, '$(grep -m1 -o "node 'track'.*0.000 s)" "$tmp/other2.log")'"
 else
-  echo "another performer: $other not here (the shared data is not in a user's clone): skipped"
+  fail "another performer: $other missing (a shipped fixture)"
 fi
 
-[ "$fails" = 0 ] && echo "faults: all checks passed"
-[ "$fails" = 0 ]
+[ "$fails" = 0 ] || exit 1
+if [ ${#skipped[@]} -gt 0 ]; then
+  echo "faults: every check that ran passed; not run here (so reported as skipped):"
+  printf '  %s\n' "${skipped[@]}"
+  exit 77
+fi
+echo "faults: all checks passed"
