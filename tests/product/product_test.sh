@@ -2,10 +2,12 @@
 # The product end to end (issue #9): train a performer on neutral/happy/angry takes, replay each take through
 # graphs/replay_file.toml, and check every output: the CSV has one row per input frame (ffprobe's count), the preview
 # MP4 has one frame per input frame, the BVH parses with its header's frame count, the glTF validates (Khronos
-# validator, where installed), and α averaged over the clip peaks on the clip's expression. Then graphs/webcam_puppet.toml
+# validator), and α averaged over the clip peaks on the clip's expression. Then graphs/webcam_puppet.toml
 # with its camera and microphone swapped for a recording (--set cam.type=video_file ...) sends VMC to a real OSC
 # receiver (liblo's oscdump) that must get one Blend/Apply and one Head bone message per tracked frame, and
 # graphs/webcam_puppet_voice.toml (head from the voice, face + head + voice delayed 5.5 s) one Head per frame.
+# A check whose tool is missing here (the glTF validator, oscdump) is said, the other checks run, and the test then
+# reports skipped (exit 77) instead of passing; a failure still fails.
 # Usage: product_test.sh MOODFLOW shipped|crema|mead   (crema and mead read ../shared/data and skip (77) without it)
 set -uo pipefail
 mf=$(realpath "$1"); set_=$2
@@ -16,6 +18,8 @@ port=$((40000 + $$ % 20000))
 fails=0
 source tests/product/checks.sh
 fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+skipped=()
+skip() { echo "SKIP: $*"; skipped+=("$*"); }
 case $set_ in
   shipped)
     fx=tests/fixtures/performer
@@ -46,7 +50,10 @@ p=$tmp/performer
 face_perf=(--set "track.performer=$p" --set "factor.performer=$p" --set "retarget.performer=$p" --set "blend.performer=$p")
 perf=("${face_perf[@]}" --set "motion.performer=$p")
 validator=tools/gltf-validator/validate.mjs
-[ -d tools/gltf-validator/node_modules/gltf-validator ] && command -v node > /dev/null || validator=""
+if [ ! -d tools/gltf-validator/node_modules/gltf-validator ] || ! command -v node > /dev/null; then
+  validator=""
+  skip "glTF validation: the Khronos validator is not installed (node and tools/gltf-validator: bash scripts/setup-tools.sh); the other replay checks run"
+fi
 for e in neutral happy angry; do
   v=${video[$e]}
   speech=$tmp/clips/$e.wav
@@ -180,7 +187,7 @@ PY
     ALSA_CONFIG_PATH=$alsa "$mf" run graphs/webcam_puppet_voice.toml "${swapped[@]}" --set "csv.path=$tmp/voice_int.csv" > "$tmp/voice_int.log" 2>&1 &
     pid=$!
     # Interrupt once the CSV's first 30 rows are on disk (its first flush): those frames are held for 5.5 s by then.
-    for _ in $(seq 100); do [ "$(wc -l < "$tmp/voice_int.csv" 2>/dev/null || echo 0)" -gt 30 ] && break; sleep 0.1; done
+    for _ in $(seq 100); do [ -f "$tmp/voice_int.csv" ] && [ "$(wc -l < "$tmp/voice_int.csv")" -gt 30 ] && break; sleep 0.1; done
     t0=$(date +%s.%N); kill -INT $pid; wait $pid; rc=$?; t1=$(date +%s.%N)
     sleep 0.5
     rows=$(($(wc -l < "$tmp/voice_int.csv") - 1))
@@ -193,9 +200,16 @@ PY
     # Every frame vmc_sender had taken was sent, the held ones at the stop (frames still upstream at the stop, waiting
     # in pose_select for their head, are not: the CSV, which is not delayed, may have a few more).
     [ "${sent:-0}" -gt 0 ] && [ "$applies" = "$sent" ] || fail "voice graph SIGINT: $applies Blend/Apply received for ${sent:-no} frames taken"
+  else
+    echo "webcam_puppet_voice: not run on the $set_ takes (they have no speech of their own to delay and play)"
   fi
 else
-  echo "oscdump not installed: the VMC check skipped"
+  skip "the live graphs over VMC (webcam_puppet, webcam_puppet_voice, its Ctrl-C): oscdump is not installed (Debian liblo-tools)"
 fi
-[ "$fails" = 0 ] && echo "product end to end ($set_): all checks passed"
-[ "$fails" = 0 ]
+[ "$fails" = 0 ] || exit 1
+if [ ${#skipped[@]} -gt 0 ]; then
+  echo "product end to end ($set_): every check that ran passed; not run here (so reported as skipped):"
+  printf '  %s\n' "${skipped[@]}"
+  exit 77
+fi
+echo "product end to end ($set_): all checks passed"
