@@ -4,7 +4,8 @@
 # happy clip replays through tracking → factoring → retargeting → blending and speech → pitch → head motion with
 # one rig frame per video frame and one pose per 1/30 s. The training report has every section with its images
 # (and, trained again without [[headmotion]], says the database is missing). A broken training file is an error
-# naming file:line.
+# naming file:line. A check that cannot run here (the read-only mount) is said, and the test then reports skipped
+# (exit 77) instead of passing.
 set -euo pipefail
 mf=$1
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -15,6 +16,7 @@ if [ ! -d "$data/crema-d/actor1001" ] || [ ! -d "$data/hdtf" ]; then
 fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+skipped=()
 "$mf" train "$root/tests/train/crema1001.toml" --out "$tmp/bundle" | tee "$tmp/train.log"
 for table in face bilinear keyshapes headmotion; do
   grep -q "^\[$table\]" "$tmp/bundle/performer.toml" || { echo "FAIL: no [$table] in performer.toml"; exit 1; }
@@ -97,9 +99,17 @@ if unshare -m mount --bind -o ro "$tmp/empty" "$tmp/probe" 2> /dev/null; then
   [ -s "$tmp/ro/performer.toml" ] && [ -s "$tmp/ro/keymorphs.toml" ] || { echo "FAIL: bundle incomplete"; exit 1; }
   echo "report: unwritable -> $(cat "$tmp/ro.err")"
 else
-  echo "report: no read-only mount here, the unwritable-report check skipped"
+  echo "SKIP: the unwritable-report check: no permission to make a read-only bind mount here (run as root)"
+  skipped+=("the unwritable-report check (no read-only mount)")
 fi
-"$mf" keymorphs check "$tmp/bundle" > /dev/null || { rc=$?; [ $rc -eq 3 ] || { echo "FAIL: keymorphs check rc $rc"; exit 1; }; }
+# The keymorphs training wrote are suggestions from the keyshapes' geometry, so `keymorphs check` (a linear map from
+# that geometry fitted over all sets; exit 0 consistent, 3 disagreements listed, 1 the bundle does not load) must
+# find them consistent: exit 0 only (measured: 0, every value within the 0.3 threshold). A 3 here would mean suggest
+# and check disagree about the same geometry.
+rc=0
+"$mf" keymorphs check "$tmp/bundle" > "$tmp/check.txt" 2>&1 || rc=$?
+echo "keymorphs check: exit $rc, $(head -1 "$tmp/check.txt")"
+[ $rc -eq 0 ] || { cat "$tmp/check.txt"; echo "FAIL: keymorphs check exit $rc on the suggested keymorphs (want 0)"; exit 1; }
 "$mf" run "$root/tests/train/replay_retarget.toml" --stats \
   --set "video.path=$data/crema-d/actor1001/video/1001_DFA_HAP_XX.flv" \
   --set "speech.path=$data/crema-d/actor1001/wav16k/1001_DFA_HAP_XX.wav" \
@@ -110,7 +120,12 @@ rig=$(awk '$1 == "rig_sink" {print $3}' "$tmp/stats.txt")
 poses=$(awk '$1 == "pose_sink" {print $3}' "$tmp/stats.txt")
 echo "replay: $frames video frames -> $rig rig frames; $poses head poses"
 [ "$rig" -eq "$frames" ] || { cat "$tmp/stats.txt"; echo "FAIL: $rig rig frames for $frames video frames"; exit 1; }
-[ "$poses" -ge 50 ] || { echo "FAIL: only $poses poses"; exit 1; }
+# One pose per 1/30 s of the speech: the count from the WAV's duration (ffprobe), within 2 (the pitch frames cover the
+# audio less half a window at each end).
+speech_s=$(ffprobe -v error -show_entries format=duration -of csv=p=0 "$data/crema-d/actor1001/wav16k/1001_DFA_HAP_XX.wav")
+want_poses=$(awk -v d="$speech_s" 'BEGIN { printf "%d", d * 30 + 0.5 }')
+echo "head poses: $poses for $speech_s s of speech ($want_poses at one per 1/30 s)"
+[ "$poses" -ge $((want_poses - 2)) ] && [ "$poses" -le $((want_poses + 2)) ] || { echo "FAIL: $poses poses, expected $want_poses ± 2"; exit 1; }
 # The CSV: a header and one row per video frame, every row as wide as the header, the named columns present,
 # alpha on the simplex, rig values in [0, 1], no non-finite values.
 /usr/bin/python3 - "$tmp/out.csv" "$frames" <<'PY'
@@ -142,4 +157,8 @@ rc=$?
 set -e
 [ $rc -eq 2 ] || { echo "FAIL: broken training file rc $rc"; exit 1; }
 grep -q "bad.toml" "$tmp/err.txt" || { cat "$tmp/err.txt"; echo "FAIL: message does not name the file"; exit 1; }
+if [ ${#skipped[@]} -gt 0 ]; then
+  echo "train_test: every check that ran passed; not run here (so reported as skipped): ${skipped[*]}"
+  exit 77
+fi
 echo "train_test: ok"
