@@ -149,7 +149,8 @@ int main(int argc, char** argv) {
     print("burst", chain, packets, nan, nan, nan, nan, pps);
   } else if (mode == "allocs") {
     // Steady-state allocations per packet: the difference between a long and a short run of the same graph,
-    // divided by the difference in packets (set-up allocations cancel out).
+    // divided by the difference in packets (set-up allocations cancel out). The short run is made twice: how much
+    // two identical runs differ is the set-up's own run-to-run variation, the noise the difference is read against.
     if (packets < 0) packets = 100000;
     for (bool inl : {true, false}) {
       auto count = [&](long n) {
@@ -159,11 +160,12 @@ int main(int argc, char** argv) {
         (void)r;
         return g_allocs.load() - before;
       };
-      const std::uint64_t a1 = count(packets / 10), a2 = count(packets);
+      const std::uint64_t a1 = count(packets / 10), a2 = count(packets), a1b = count(packets / 10);
       const double per = static_cast<double>(static_cast<std::int64_t>(a2) - static_cast<std::int64_t>(a1)) /
                          static_cast<double>(packets - packets / 10);
       print(inl ? "allocs_inline" : "allocs_threaded", chain, packets, nan, nan, nan, nan, nan,
-            fmt::format(",\"allocs_per_packet\":{:.4f},\"allocs_short\":{},\"allocs_long\":{}", per, a1, a2));
+            fmt::format(",\"allocs_per_packet\":{:.6f},\"allocs_short\":{},\"allocs_long\":{},\"allocs_short_again\":{}", per, a1,
+                        a2, a1b));
     }
   } else if (mode == "stats") {
     // Always-on statistics: on vs off, alternated five times, medians.

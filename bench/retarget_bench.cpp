@@ -1,5 +1,10 @@
 // Retargeting on real clips (paper §4): incremental (warm-started) vs cold NNLS vs SciPy's scipy.optimize.nnls on
-// identical problems, side by side in one run, and the whole per-frame retarget + blend.
+// identical problems, side by side in one run, and the whole per-frame retarget + blend. What each clock includes:
+// moodflow's Gram-form rows solve from G = BᵀB and the right-hand side Bᵀx formed before the clock (as nnls_retarget
+// has G at open and forms its right-hand side from precomputed projections); moodflow's "from (A, y)" row forms
+// AᵀA and Aᵀy inside the clock, builds the solver and solves from zero: the same work as one SciPy call, which gets
+// (A, y) and pays its Python call and argument checks inside its clock (a no-op Python call on the same (A, y),
+// timed the same way, is reported beside it).
 //
 //   bench_retarget OUT_DIR
 //
@@ -75,6 +80,8 @@ int main(int argc, char** argv) {
     for (int s = 0; s < 3; ++s) shapes[static_cast<std::size_t>(s)].push_back((*r)->shape(s));
   }
   double warm_iter = 0, cold_iter = 0;
+  std::vector<double> from_ay;
+  volatile double sink = 0;
   for (int s = 0; s < 3; ++s) {
     const Eigen::MatrixXd b = p.keyshapes[static_cast<std::size_t>(s)].basis();
     Nnls nnls(b.transpose() * b);
@@ -90,6 +97,17 @@ int main(int argc, char** argv) {
         t0 = Clock::now();
         cold_iter += nnls.solve(q, z).iterations;
         cold_nnls.push_back(us_since(t0));
+      }
+      // From (A, y), as SciPy is given it: the Gram matrix, the right-hand side, the solver, a cold solve.
+      for (const auto& x : shapes[static_cast<std::size_t>(s)]) {
+        const auto t0 = Clock::now();
+        const Eigen::MatrixXd g = b.transpose() * b;
+        Nnls solver(g);
+        const Eigen::VectorXd q = b.transpose() * x;
+        Eigen::VectorXd z = Eigen::VectorXd::Zero(b.cols());
+        solver.solve(q, z);
+        from_ay.push_back(us_since(t0));
+        sink = sink + z.sum();
       }
     }
   }
@@ -125,35 +143,43 @@ for _ in range(count):
     a = data[at:at + m * n].reshape(m, n); at += m * n
     y = data[at:at + m]; at += m
     probs.append((a, y))
-times = []
+def noop(a, y):
+    return None
+times, floor = [], []
 for rep in range(5):
     for a, y in probs:
         t0 = time.perf_counter(); nnls(a, y); times.append((time.perf_counter() - t0) * 1e6)
-times.sort()
-print(times[len(times) // 2], times[int(len(times) * 0.99)])
+        t0 = time.perf_counter(); noop(a, y); floor.append((time.perf_counter() - t0) * 1e6)
+times.sort(); floor.sort()
+print(times[len(times) // 2], times[int(len(times) * 0.99)], floor[len(floor) // 2])
 )";
   const fs::path script = fs::temp_directory_path() / ("moodflow_bench_nnls_" + std::to_string(::getpid()) + ".py");
   std::ofstream(script) << py;
-  double sp50 = 0, sp99 = 0;
+  double sp50 = 0, sp99 = 0, sp_floor = 0;
   if (FILE* pipe = ::popen(("/usr/bin/python3 " + script.string() + " " + in.string()).c_str(), "r")) {
-    if (std::fscanf(pipe, "%lf %lf", &sp50, &sp99) != 2) sp50 = sp99 = 0;
+    if (std::fscanf(pipe, "%lf %lf %lf", &sp50, &sp99, &sp_floor) != 3) sp50 = sp99 = sp_floor = 0;
     ::pclose(pipe);
   }
   fs::remove(in);
   fs::remove(script);
-  const double w50 = quantile(warm_nnls, 0.5), c50 = quantile(cold_nnls, 0.5);
+  const double w50 = quantile(warm_nnls, 0.5), c50 = quantile(cold_nnls, 0.5), a50 = quantile(from_ay, 0.5);
   std::string md = fmt::format(
       "Problems: CREMA-D 1001, neutral/happy/angry, {} frames × 3 expressions, 136 × 20 keyshape bases (the shapes "
       "nnls_retarget solves per frame).\n\n"
-      "| NNLS | p50 µs | p99 µs | set changes per solve | vs incremental |\n|---|---|---|---|---|\n"
-      "| incremental (warm start, Gram form) | {:.2f} | {:.2f} | {:.2f} | 1× |\n"
-      "| cold (same solver, from zero) | {:.2f} | {:.2f} | {:.2f} | {:.1f}× slower |\n"
-      "| SciPy `scipy.optimize.nnls` (A, y) | {:.2f} | {:.2f} | — | {:.1f}× slower |\n\n"
+      "| NNLS | inside the clock | p50 µs | p99 µs | set changes per solve | vs incremental | SciPy vs this |\n"
+      "|---|---|---|---|---|---|---|\n"
+      "| incremental (warm start, Gram form) | the solve from G = BᵀB and Bᵀx, both formed before | {:.2f} | {:.2f} | {:.2f} | 1× | {:.1f}× |\n"
+      "| cold (same solver, from zero) | as above, from zero | {:.2f} | {:.2f} | {:.2f} | {:.1f}× slower | {:.1f}× |\n"
+      "| moodflow from (A, y), cold | AᵀA, Aᵀy, the solver's set-up, the solve from zero: one SciPy call's work | {:.2f} | {:.2f} | — | {:.1f}× slower | {:.1f}× |\n"
+      "| SciPy `scipy.optimize.nnls` (A, y) | the call from Python (with its argument checks) | {:.2f} | {:.2f} | — | {:.1f}× slower | 1× |\n\n"
+      "A no-op Python function called on the same (A, y), timed the same way: p50 {:.2f} µs (the interpreter's share "
+      "of SciPy's clock).\n\n"
       "Whole retarget + blend per frame (3 expressions × 20 keyshapes × 52 ARKit channels: synthesis of each "
       "expression's shape, 3 NNLS, Eq. 9), {} calls: p50 {:.2f} µs, p99 {:.2f} µs.\n",
-      cs.size(), w50, quantile(warm_nnls, 0.99), warm_iter / static_cast<double>(warm_nnls.size()), c50,
-      quantile(cold_nnls, 0.99), cold_iter / static_cast<double>(cold_nnls.size()), c50 / w50, sp50, sp99, sp50 / w50,
-      whole.size(), quantile(whole, 0.5), quantile(whole, 0.99));
+      cs.size(), w50, quantile(warm_nnls, 0.99), warm_iter / static_cast<double>(warm_nnls.size()), sp50 / w50, c50,
+      quantile(cold_nnls, 0.99), cold_iter / static_cast<double>(cold_nnls.size()), c50 / w50, sp50 / c50, a50,
+      quantile(from_ay, 0.99), a50 / w50, sp50 / a50, sp50, sp99, sp50 / w50, sp_floor, whole.size(), quantile(whole, 0.5),
+      quantile(whole, 0.99));
   std::ofstream(out / "retarget.md") << md;
   std::fputs(md.c_str(), stdout);
   return 0;

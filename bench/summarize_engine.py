@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Turns bench/run_engine_bench.sh's JSON lines into the markdown table quoted in the README."""
 import json
+import math
 import platform
 import statistics
 import sys
@@ -60,11 +61,36 @@ for c in (1, 4, 16):
     print(f"| {c} | " + " | ".join(fmt(v[s], 0) for s in systems) + f" | {ratio(v['moodflow'], v['tbb'])} | "
           f"{ratio(v['moodflow'], v['gstreamer'])} |")
 print()
+def allocs_line(r):
+    """The allocation sentence, its conclusion derived from the numbers.
+
+    diff = long run's allocations - short run's, over (packets - packets / 10) more packets. The noise is the set-up's
+    run-to-run variation: |short - short_again| where the bench made the short run twice (older result lines have
+    one short run: noise 0, so any difference is reported as a rate). Within the noise (or negative: the longer run
+    cannot have allocated less per packet), nothing is attributed to the steady state."""
+    short, long_, n = r["allocs_short"], r["allocs_long"], r["packets"]
+    extra = n - n // 10
+    diff = long_ - short
+    again = r.get("allocs_short_again")
+    noise = abs(short - again) if again is not None else 0
+    counts = f"{short} allocations for {n // 10} packets, {long_} for {n}"
+    if again is not None:
+        counts += f"; the short run again: {again}"
+    head = f"- Heap allocations per packet in steady state ({r['mode'].split('_')[1]} chain of {r['chain']}): "
+    if diff <= noise:
+        why = (f"the long run made {-diff} fewer, noise in the set-up" if diff < 0 else
+               "the same count" if diff == 0 else
+               f"{diff} more, within the set-up's run-to-run variation of {noise}")
+        return head + f"**0** within noise ({counts}: {why}: all of them set-up)."
+    per = diff / extra
+    digits = max(4, 1 - math.floor(math.log10(per)))  # two significant figures below 0.001
+    return head + (f"**{per:.{digits}f}** ({counts}: {diff} more for {extra} more packets, "
+                   f"≈ 1 per {extra / diff:,.0f} packets after set-up).")
+
+
 for r in rows:
     if r["mode"].startswith("allocs"):
-        print(f"- Heap allocations per packet in steady state ({r['mode'].split('_')[1]} chain of {r['chain']}): "
-              f"**{r['allocs_per_packet']:.4f}** ({r['allocs_short']} allocations for {r['packets'] // 10} packets, "
-              f"{r['allocs_long']} for {r['packets']}: all of them set-up).")
+        print(allocs_line(r))
     if r["mode"] == "stats_overhead":
         print(f"- Always-on statistics, on vs off (chain of {r['chain']}, medians of 5 alternated runs): inline hop "
               f"{r['inline_ns_on']:.1f} vs {r['inline_ns_off']:.1f} ns (**{r['inline_overhead_pct']:+.1f}%**), burst "
