@@ -285,11 +285,11 @@ in = { video = "in.frames", audio = "in.audio" }
       }
     }
   }
-  // The files are valid for other tools too.
-  if (have_ffprobe()) {
-    EXPECT_EQ(ffprobe_video_pts(dir / "video.mkv").size(), orig->output("frames").size());
-    EXPECT_EQ(sh("ffprobe -v error -show_entries stream=codec_name -of csv=p=0 '" + (dir / "video.mkv").string() + "'"), "ffv1\n");
-  }
+  // The files are valid for other tools too (without ffprobe that check cannot run: said, and the test skipped after
+  // the round trip above, not passed).
+  if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian ffmpeg) not installed: the recording's check by another tool not run";
+  EXPECT_EQ(ffprobe_video_pts(dir / "video.mkv").size(), orig->output("frames").size());
+  EXPECT_EQ(sh("ffprobe -v error -show_entries stream=codec_name -of csv=p=0 '" + (dir / "video.mkv").string() + "'"), "ffv1\n");
 }
 
 struct BadCase {
