@@ -1,9 +1,9 @@
 // The expression model on real clips: CREMA-D actor 1001 (6 emotions, one sentence) and MEAD M030 (8 emotions,
 // one sentence). Train on the first 60% of each clip's frames; the held-out 40% of each clip is factored frame
 // by frame, e averaged, and the clip's expression is the nearest training vector. Labels come from the file names
-// (independent of the model). Held: MEAD M030 ≥ 90% of the clips with neutral/happy/angry and with all eight;
-// CREMA-D 1001 5 of 6 (below the 90% target: held at what is reached). The temporal prior's jitter on these real
-// clips is printed only (the prior's effect is asserted on synthetic truth in bilinear_math_test.cpp). Also the
+// (independent of the model). Held: ≥ 90% of the clips with neutral/happy/angry (CREMA-D 1001 and MEAD M030) and
+// with MEAD's eight; CREMA-D's six at 5 of 6 (below the 90% target: held at what is reached). The prior's jitter on
+// these real clips is printed only (the prior's effect is asserted on synthetic truth in bilinear_math_test.cpp). Also the
 // expression shader, by a self-consistency check: its output is re-tracked and re-factored by the model's own
 // tracker and factoring (the same bundle that drove the shader, no independent judge), and the shaded neutral
 // clip must factor as the target expression; amount = 0 must give back the input frames (PSNR > 100 dB).
