@@ -1,10 +1,10 @@
 // The Chrome trace JSON writer (see chrome_trace.hpp).
 #include "chrome_trace.hpp"
 
+#include <fmt/format.h>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fmt/format.h>
 
 namespace moodflow::detail {
 

@@ -14,7 +14,7 @@
 namespace moodflow::detail {
 
 struct TraceEvent {
-  std::int32_t node;  // negative: -(node + 1), the node's finish() call
+  std::int32_t node;   // negative: -(node + 1), the node's finish() call
   std::int64_t start;  // ticks
   std::int64_t duration;
   Timestamp ts;

@@ -1,8 +1,8 @@
 // The node contexts' engine-side parts: emitting a packet (timestamp order checked, the packet stamped and handed
 // to the runtime's edges or the harness), ports missing from a node's spec, node messages, and the text of a
 // node's error.
-#include <cstdio>
 #include <fmt/format.h>
+#include <cstdio>
 #include <stdexcept>
 
 #include "moodflow/node.hpp"
@@ -16,11 +16,11 @@ void ProcessContext::emit_packet(int output, Packet&& p) noexcept {
   const Timestamp t = p.timestamp();
   if (t == ts::kUnset || t < o.bound || t > ts::kMax) {
     if (error_.is_ok()) {
-      error_ = internal_error(fmt::format(
-          "output '{}': packet timestamp {} is not after the stream's previous one (bound {}); timestamps "
-          "must increase on every stream",
-          spec_.outputs[static_cast<std::size_t>(output)].name, t == ts::kUnset ? std::string("unset") : std::to_string(t),
-          o.bound));
+      error_ = internal_error(
+          fmt::format("output '{}': packet timestamp {} is not after the stream's previous one (bound {}); timestamps "
+                      "must increase on every stream",
+                      spec_.outputs[static_cast<std::size_t>(output)].name,
+                      t == ts::kUnset ? std::string("unset") : std::to_string(t), o.bound));
     }
     return;
   }

@@ -4,9 +4,9 @@
 // timestamp that goes back) stands behind the call's own status. Internal to engine/.
 #pragma once
 
+#include <fmt/format.h>
 #include <atomic>
 #include <exception>
-#include <fmt/format.h>
 #include <utility>
 #include <vector>
 

@@ -4,8 +4,8 @@
 #include <filesystem>
 
 #include "context_access.hpp"
-#include "scheduler.hpp"
 #include "moodflow/clock.hpp"
+#include "scheduler.hpp"
 
 namespace moodflow {
 namespace detail {
@@ -84,7 +84,8 @@ RunReport Runtime::run() {
   close_all();
   const std::int64_t end_ticks = now();
   rep.stats.wall_ns = monotonic_now_ns() - t_start_ns_;
-  unit_ns_ = end_ticks > t_start_ ? static_cast<double>(rep.stats.wall_ns) / static_cast<double>(end_ticks - t_start_) : 1.0;
+  unit_ns_ =
+      end_ticks > t_start_ ? static_cast<double>(rep.stats.wall_ns) / static_cast<double>(end_ticks - t_start_) : 1.0;
   {
     std::lock_guard lk(done_mu_);
     rep.stats.active_ns =

@@ -1,12 +1,12 @@
 // The scheduler core (see scheduler.hpp for the design): scheduling a node at most once at a time, running it over
 // every input set that is ready, handing packets to consumers (straight into an idle consumer's input set, else its
 // queue), publishing bounds after packets, and the worker loop. The hot path of every packet lives in this file.
-#include <algorithm>
 #include <spdlog/spdlog.h>
+#include <algorithm>
 
 #include "context_access.hpp"
-#include "scheduler.hpp"
 #include "moodflow/clock.hpp"
+#include "scheduler.hpp"
 
 namespace moodflow::detail {
 namespace {
@@ -202,7 +202,8 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
     if (opt_.stats && t1 != 0) c->stats.compute_ns.record(t1 - t0);
     if (t1 != 0) c->cheap_calls = t1 - t0 < kCheapTicks;
   }
-  if (tracing_ && tls_trace != nullptr && t1 != 0) tls_trace->add({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
+  if (tracing_ && tls_trace != nullptr && t1 != 0)
+    tls_trace->add({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
 }
 
 void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {

@@ -14,9 +14,9 @@
 // throttling would deadlock (every node idle, every source waiting) the full queues grow, counted.
 #pragma once
 
-#include <atomic>
 #include <concurrentqueue/blockingconcurrentqueue.h>
 #include <concurrentqueue/concurrentqueue.h>
+#include <atomic>
 #include <condition_variable>
 #include <memory>
 #include <mutex>
@@ -26,8 +26,8 @@
 
 #include "chrome_trace.hpp"
 #include "input_sync.hpp"
-#include "ticks.hpp"
 #include "moodflow/runtime.hpp"
+#include "ticks.hpp"
 
 namespace moodflow::detail {
 
@@ -88,7 +88,7 @@ struct NodeRt final : EmitSink {
   std::vector<SyncInput> sync;
   std::vector<Packet> set;
   std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
-  bool drained = false;  // acquired by its producer, which drained it already (skip once)
+  bool drained = false;                  // acquired by its producer, which drained it already (skip once)
 
   // Outputs and their consumers.
   std::vector<OutputState> outs;
@@ -103,9 +103,9 @@ struct NodeRt final : EmitSink {
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
   // Sources.
-  std::vector<Stream*> reachable;  // every queue downstream of this source
-  std::vector<NodeRt*> region;     // every node downstream of this source
-  std::vector<NodeRt*> related;    // the sources (this one included) that feed a node of its region
+  std::vector<Stream*> reachable;                 // every queue downstream of this source
+  std::vector<NodeRt*> region;                    // every node downstream of this source
+  std::vector<NodeRt*> related;                   // the sources (this one included) that feed a node of its region
   std::atomic<bool> waiting{false}, done{false};  // in wait_for_space; the source has finished
   bool paced = false;
   std::int64_t slept_ticks = 0;  // paced: time this call spent waiting for its packets' due time

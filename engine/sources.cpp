@@ -5,8 +5,8 @@
 #include <algorithm>
 
 #include "context_access.hpp"
-#include "scheduler.hpp"
 #include "moodflow/clock.hpp"
+#include "scheduler.hpp"
 
 namespace moodflow::detail {
 

@@ -23,8 +23,8 @@ void Runtime::build() {
     c->stats.type = gn.spec->type;
     c->stats.is_source = gn.spec->is_source();
     c->stats.is_sink = gn.spec->outputs.empty();
-    c->paced = gn.spec->is_source() &&
-               (g_.mode == RunMode::kPaced || (g_.mode == RunMode::kLive && gn.spec->traits.clock == SourceClock::kMedia));
+    c->paced = gn.spec->is_source() && (g_.mode == RunMode::kPaced ||
+                                        (g_.mode == RunMode::kLive && gn.spec->traits.clock == SourceClock::kMedia));
     nodes_.push_back(std::move(c));
   }
   for (const Edge& e : g_.edges) {

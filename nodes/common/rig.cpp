@@ -24,16 +24,24 @@ std::string channel_key(const std::string& name) {
 
 const Rig& Rig::arkit() {
   static const Rig rig = [] {
-    const char* names[] = {
-        "eyeBlinkLeft", "eyeLookDownLeft", "eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeSquintLeft",
-        "eyeWideLeft", "eyeBlinkRight", "eyeLookDownRight", "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight",
-        "eyeSquintRight", "eyeWideRight", "jawForward", "jawLeft", "jawRight", "jawOpen", "mouthClose",
-        "mouthFunnel", "mouthPucker", "mouthLeft", "mouthRight", "mouthSmileLeft", "mouthSmileRight",
-        "mouthFrownLeft", "mouthFrownRight", "mouthDimpleLeft", "mouthDimpleRight", "mouthStretchLeft",
-        "mouthStretchRight", "mouthRollLower", "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper",
-        "mouthPressLeft", "mouthPressRight", "mouthLowerDownLeft", "mouthLowerDownRight", "mouthUpperUpLeft",
-        "mouthUpperUpRight", "browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight",
-        "cheekPuff", "cheekSquintLeft", "cheekSquintRight", "noseSneerLeft", "noseSneerRight", "tongueOut"};
+    const char* names[] = {"eyeBlinkLeft",      "eyeLookDownLeft",    "eyeLookInLeft",
+                           "eyeLookOutLeft",    "eyeLookUpLeft",      "eyeSquintLeft",
+                           "eyeWideLeft",       "eyeBlinkRight",      "eyeLookDownRight",
+                           "eyeLookInRight",    "eyeLookOutRight",    "eyeLookUpRight",
+                           "eyeSquintRight",    "eyeWideRight",       "jawForward",
+                           "jawLeft",           "jawRight",           "jawOpen",
+                           "mouthClose",        "mouthFunnel",        "mouthPucker",
+                           "mouthLeft",         "mouthRight",         "mouthSmileLeft",
+                           "mouthSmileRight",   "mouthFrownLeft",     "mouthFrownRight",
+                           "mouthDimpleLeft",   "mouthDimpleRight",   "mouthStretchLeft",
+                           "mouthStretchRight", "mouthRollLower",     "mouthRollUpper",
+                           "mouthShrugLower",   "mouthShrugUpper",    "mouthPressLeft",
+                           "mouthPressRight",   "mouthLowerDownLeft", "mouthLowerDownRight",
+                           "mouthUpperUpLeft",  "mouthUpperUpRight",  "browDownLeft",
+                           "browDownRight",     "browInnerUp",        "browOuterUpLeft",
+                           "browOuterUpRight",  "cheekPuff",          "cheekSquintLeft",
+                           "cheekSquintRight",  "noseSneerLeft",      "noseSneerRight",
+                           "tongueOut"};
     std::vector<Channel> ch;
     for (const char* n : names) ch.push_back({n, 0.0f, 1.0f});
     return Rig("arkit", std::move(ch));

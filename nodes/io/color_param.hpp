@@ -7,7 +7,8 @@
 namespace moodflow::io {
 
 inline constexpr ChoiceParam kColorParam{
-    "color", PixelFormat::kBgr8,
+    "color",
+    PixelFormat::kBgr8,
     {{"bgr", PixelFormat::kBgr8}, {"rgb", PixelFormat::kRgb8}, {"gray", PixelFormat::kGray8}},
     "pixel format of the frames"};
 

@@ -29,46 +29,66 @@ class FaceTracker final : public Node {
       "bundle also b_s, b_g and y (paper Eq. 1-3).";
   static constexpr In<VideoFrame> kFrames{"frames", "video frames"};
   static constexpr Out<FaceObservation> kFace{"face", "landmarks, box, success, confidence and head pose per frame"};
-  static constexpr Out<HeadPose> kPose{"pose", "head pose (pitch/yaw/roll in degrees, translation in mm); valid = false without a face"};
-  static constexpr Out<VideoFrame> kPatch{"patch", "the shape-free texture patch (gray, 128 + 42 x normalised gray; black without a face); silent without a performer"};
+  static constexpr Out<HeadPose> kPose{
+      "pose", "head pose (pitch/yaw/roll in degrees, translation in mm); valid = false without a face"};
+  static constexpr Out<VideoFrame> kPatch{"patch",
+                                          "the shape-free texture patch (gray, 128 + 42 x normalised gray; black "
+                                          "without a face); silent without a performer"};
 
   // Detection and landmarks.
   enum class Backend { kDlib };
-  static constexpr ChoiceParam kBackend{"landmarks", Backend::kDlib, {{"dlib", Backend::kDlib}},
+  static constexpr ChoiceParam kBackend{"landmarks",
+                                        Backend::kDlib,
+                                        {{"dlib", Backend::kDlib}},
                                         "landmark backend (one today: dlib's shape predictor, `model`)"};
   static constexpr Param<Path> kModel{"model", "/usr/share/dlib/shape_predictor_68_face_landmarks.dat",
                                       "dlib 68-point shape predictor (iBUG 300-W training data: non-commercial use)"};
-  static constexpr ChoiceParam kDetector{"detector", face::Detector::kHog,
+  static constexpr ChoiceParam kDetector{"detector",
+                                         face::Detector::kHog,
                                          {{"hog", face::Detector::kHog}, {"haar", face::Detector::kHaar}},
                                          "face detector: dlib HOG or OpenCV Haar cascade"};
-  static constexpr Param<double> kScale{"detect_scale", 0.5, Range{0.1, 1.0}, "the detector runs on the frame scaled by this"};
-  static constexpr Param<std::int64_t> kRedetect{"redetect_every", 0, Range{0, 100000}, "also re-detect every N frames (0: only when lost)"};
-  static constexpr Param<double> kLost{"lost_below", 0.25, Range{0, 1}, "confidence below which a track counts as lost"};
-  static constexpr Param<std::int64_t> kVerify{"verify_every", 5, Range{0, 100000},
-                                               "look for the face again around the track every N frames (re-anchors, notices loss)"};
+  static constexpr Param<double> kScale{"detect_scale", 0.5, Range{0.1, 1.0},
+                                        "the detector runs on the frame scaled by this"};
+  static constexpr Param<std::int64_t> kRedetect{"redetect_every", 0, Range{0, 100000},
+                                                 "also re-detect every N frames (0: only when lost)"};
+  static constexpr Param<double> kLost{"lost_below", 0.25, Range{0, 1},
+                                       "confidence below which a track counts as lost"};
+  static constexpr Param<std::int64_t> kVerify{
+      "verify_every", 5, Range{0, 100000},
+      "look for the face again around the track every N frames (re-anchors, notices loss)"};
   enum class VerifyMode { kAuto, kBackground, kInline };
   static constexpr ChoiceParam kVerifyMode{
-      "verify", VerifyMode::kAuto,
+      "verify",
+      VerifyMode::kAuto,
       {{"auto", VerifyMode::kAuto}, {"background", VerifyMode::kBackground}, {"inline", VerifyMode::kInline}},
       "background: the verify search overlaps tracking and re-anchors the next frame (low latency); inline: the same "
       "frame; auto: background in live mode, inline otherwise"};
-  static constexpr Param<std::int64_t> kCascade{"cascade_levels", 0, Range{0, 100},
-                                                "use only the first N levels of the landmark cascade (0: all); fewer = faster live, coarser"};
-  static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128}, "gray std-dev below which a tracked region is not a face"};
+  static constexpr Param<std::int64_t> kCascade{
+      "cascade_levels", 0, Range{0, 100},
+      "use only the first N levels of the landmark cascade (0: all); fewer = faster live, coarser"};
+  static constexpr Param<double> kTexture{"min_texture", 6.0, Range{0, 128},
+                                          "gray std-dev below which a tracked region is not a face"};
 
   // Smoothing and head pose.
   static constexpr Param<bool> kFilter{"filter", true, "smooth the landmarks with a One Euro filter"};
-  static constexpr Param<double> kMinCutoff{"min_cutoff", 3.0, Range{0.01, 100},
-                                            "One Euro cutoff at rest (Hz): lag at rest = 1 / (2 pi min_cutoff), 53 ms at 3 Hz"};
-  static constexpr Param<double> kBeta{"beta", 0.05, Range{0, 100}, "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
-  static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100}, "One Euro cutoff of the speed estimate (Hz)"};
-  static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6}, "camera focal length in pixels for the head pose (0: the frame width)"};
+  static constexpr Param<double> kMinCutoff{
+      "min_cutoff", 3.0, Range{0.01, 100},
+      "One Euro cutoff at rest (Hz): lag at rest = 1 / (2 pi min_cutoff), 53 ms at 3 Hz"};
+  static constexpr Param<double> kBeta{"beta", 0.05, Range{0, 100},
+                                       "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
+  static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100},
+                                          "One Euro cutoff of the speed estimate (Hz)"};
+  static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6},
+                                        "camera focal length in pixels for the head pose (0: the frame width)"};
 
   // The performer model (optional).
-  static constexpr Param<Path> kPerformer{"performer", "", "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
+  static constexpr Param<Path> kPerformer{"performer", "",
+                                          "performer bundle directory: adds b_s, b_g and y (paper Eq. 1-3) to face"};
   enum class Mismatch { kHold, kError, kOff };
   static constexpr ChoiceParam kMismatch{
-      "mismatch", Mismatch::kHold, {{"hold", Mismatch::kHold}, {"error", Mismatch::kError}, {"off", Mismatch::kOff}},
+      "mismatch",
+      Mismatch::kHold,
+      {{"hold", Mismatch::kHold}, {"error", Mismatch::kError}, {"off", Mismatch::kOff}},
       "a face the performer's texture model does not explain (another person, a bundle from another performer): hold "
       "(y withheld, so no expression and the rig holds, said when it starts and ends), error (the run stops), off"};
   static constexpr Param<double> kMismatchResidual{
@@ -189,7 +209,12 @@ class FaceTracker final : public Node {
       pts_(i, 1) = w.landmarks[static_cast<std::size_t>(2 * i + 1)];
     }
     if (auto p = pose_.estimate(pts_)) {
-      w.pose = HeadPose{true, p->pitch_deg, p->yaw_deg, p->roll_deg, p->translation_mm.x(), p->translation_mm.y(),
+      w.pose = HeadPose{true,
+                        p->pitch_deg,
+                        p->yaw_deg,
+                        p->roll_deg,
+                        p->translation_mm.x(),
+                        p->translation_mm.y(),
                         p->translation_mm.z()};
     }
   }
@@ -209,8 +234,10 @@ class FaceTracker final : public Node {
         ctx.log().warn(fmt::format("frame {} ({:.3f} s): {} y is withheld until it matches again", w.frame_index, t,
                                    mismatch_message()));
       } else if (v.changed) {
-        ctx.log().info(fmt::format("frame {} ({:.3f} s): the face matches the performer again (median texture "
-                                   "residual {:.2f})", w.frame_index, t, check_.median()));
+        ctx.log().info(
+            fmt::format("frame {} ({:.3f} s): the face matches the performer again (median texture "
+                        "residual {:.2f})",
+                        w.frame_index, t, check_.median()));
       }
     }
     if (!w.not_performer) {
@@ -248,9 +275,10 @@ class FaceTracker final : public Node {
   }
 
   std::string mismatch_message() const {
-    return fmt::format("the face does not match the performer in '{}' (median texture residual {:.2f} over the last {} "
-                       "tracked frames, above mismatch_residual {:.2f}): somebody else, or a bundle from another performer?",
-                       bundle_, check_.median(), check_.frames(), check_.threshold());
+    return fmt::format(
+        "the face does not match the performer in '{}' (median texture residual {:.2f} over the last {} "
+        "tracked frames, above mismatch_residual {:.2f}): somebody else, or a bundle from another performer?",
+        bundle_, check_.median(), check_.frames(), check_.threshold());
   }
 
   std::unique_ptr<face::LandmarkDetector> detector_;

@@ -2,7 +2,12 @@
 # (or tests/tracking/CMakeLists.txt, or tests/standalone) after GoogleTest is found and the library exists.
 # MOODFLOW_TESTS_DIR: tests/.
 add_executable(face_math_tests
-  ${MOODFLOW_TESTS_DIR}/tracking/face_math_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/head_pose_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/one_euro_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/pca_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/procrustes_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/shape_model_test.cpp
+  ${MOODFLOW_TESTS_DIR}/tracking/warp_test.cpp
   ${MOODFLOW_TESTS_DIR}/tracking/performer_test.cpp
   ${MOODFLOW_TESTS_DIR}/tracking/alloc_counter.cpp
 )

@@ -4,10 +4,13 @@
 include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 moodflow_model_library(moodflow_headmotion
-  ${CMAKE_CURRENT_LIST_DIR}/motion.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/blend.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/database.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/trellis.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pitch.cpp
   ${CMAKE_CURRENT_LIST_DIR}/prosody.cpp
   ${CMAKE_CURRENT_LIST_DIR}/sources.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/synthesizer.cpp
 )
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HM_SNDFILE REQUIRED IMPORTED_TARGET sndfile)

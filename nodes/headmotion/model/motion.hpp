@@ -23,6 +23,9 @@
 // to the chosen segment's own end (drift correction); seams can be smoothed over ±`smooth` frames (off by default:
 // on HDTF the smoothing raised the largest seam step 2-5×). Offline (blend_motion) and streaming (head_motion) use
 // the same segment_motion and the same join.
+//
+// Implemented in database.cpp (the database, its statistics, costs and bundle files), trellis.cpp (matching, Viterbi,
+// StreamingDecoder) and blend.cpp.
 #pragma once
 
 #include <Eigen/Core>
@@ -88,6 +91,7 @@ class MotionDatabase {
   Eigen::VectorXd phrase_mean_, phrase_std_, geo_std_;
   double contour_scale_ = 1, wp_ = 1, wv_ = 1, wa_ = 1;
   void finish_statistics();
+  const DbSegment& segment(int i) const { return segments_[static_cast<std::size_t>(i)]; }
 };
 
 // One stage of the trellis: the K candidate database segments of a test segment and their node costs.
@@ -130,6 +134,8 @@ class StreamingDecoder {
     int back;  // index into the previous stage's states (−1 at the first)
   };
   std::vector<int> commit_upto(int stage_excl, int from_state);
+  // The cheapest state of a stage (the first of equal ones).
+  static int best_state(const std::vector<State>& stage);
   const MotionDatabase& db_;
   MatchOptions o_;
   int beam_, lag_;

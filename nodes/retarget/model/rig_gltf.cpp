@@ -9,8 +9,10 @@ Result<Rig> rig_from_gltf(const std::string& path) {
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;
   std::string err, warn;
-  const bool binary = path.size() >= 4 && (path.substr(path.size() - 4) == ".glb" || path.substr(path.size() - 4) == ".vrm");
-  const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path) : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+  const bool binary =
+      path.size() >= 4 && (path.substr(path.size() - 4) == ".glb" || path.substr(path.size() - 4) == ".vrm");
+  const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
+                         : loader.LoadASCIIFromFile(&model, &err, &warn, path);
   if (!ok) return invalid_argument(path + ": not a readable glTF/VRM file: " + (err.empty() ? warn : err));
   std::vector<Channel> ch;
   auto add = [&](const std::string& n) {
@@ -29,11 +31,14 @@ Result<Rig> rig_from_gltf(const std::string& path) {
     const auto& groups = it->second.Get("blendShapeMaster").Get("blendShapeGroups");
     for (std::size_t i = 0; i < groups.ArrayLen(); ++i) {
       const auto& g = groups.Get(static_cast<int>(i));
-      add(g.Has("presetName") && g.Get("presetName").Get<std::string>() != "unknown" ? g.Get("presetName").Get<std::string>()
-                                                                                    : g.Get("name").Get<std::string>());
+      add(g.Has("presetName") && g.Get("presetName").Get<std::string>() != "unknown"
+              ? g.Get("presetName").Get<std::string>()
+              : g.Get("name").Get<std::string>());
     }
   }
-  if (ch.empty()) return invalid_argument(path + ": the model has no named morph targets (mesh extras.targetNames) or VRM blend shapes");
+  if (ch.empty())
+    return invalid_argument(path +
+                            ": the model has no named morph targets (mesh extras.targetNames) or VRM blend shapes");
   std::string name = path.substr(path.find_last_of('/') + 1);
   return Rig(name, std::move(ch));
 }

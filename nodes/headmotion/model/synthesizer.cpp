@@ -1,0 +1,106 @@
+// The streaming head-motion synthesis (see synthesizer.hpp).
+#include "headmotion/model/synthesizer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "headmotion/model/prosody.hpp"
+
+namespace moodflow::headmotion {
+
+StreamingSynthesizer::StreamingSynthesizer(const MotionDatabase& db, const SynthesisOptions& o)
+    : db_(db), o_(o), so_(db.segment_options()) {
+  new_phrase();
+}
+
+void StreamingSynthesizer::push(double f0, std::vector<PoseRow>& out) {
+  f0_.push_back(f0);
+  ++frames_;
+  // Segmentation only changes at a voiced onset (a segment is complete once the onset after it is max_gap + 2 frames
+  // old, when cleaning around it has settled) and when a pause grows into a breath; re-segment then only.
+  const bool voiced = f0 >= so_.min_f0 && f0 <= so_.max_f0;
+  if (voiced && !last_voiced_) due_.push_back(frames_ - 1 + so_.max_gap + 2);
+  trailing_ = voiced ? 0 : trailing_ + 1;
+  last_voiced_ = voiced;
+  bool due = trailing_ == so_.breath;
+  while (!due_.empty() && due_.front() <= frames_) {
+    due_.pop_front();
+    due = true;
+  }
+  if (due) step(false, out);
+}
+
+void StreamingSynthesizer::finish(std::vector<PoseRow>& out) { step(true, out); }
+
+void StreamingSynthesizer::new_phrase() {
+  phrase_start_ = frames_;
+  f0_.clear();
+  trailing_ = 0;
+  last_voiced_ = false;
+  pushed_ = 0;
+  pending_.clear();
+  decoder_.emplace(db_, o_.match, o_.beam, o_.lag);
+}
+
+// Re-segments the current phrase's pitch; matches newly completed segments; blends committed ones; emits poses.
+void StreamingSynthesizer::step(bool end, std::vector<PoseRow>& out) {
+  const auto cleaned = clean_pitch(f0_, so_);
+  const auto seg = segment_pitch(cleaned, 100.0, so_);
+  const int n = static_cast<int>(f0_.size());
+  // The phrase ends at a breath (the trailing unvoiced run) or at the end of the stream.
+  int trailing = 0;
+  while (trailing < n && cleaned[static_cast<std::size_t>(n - 1 - trailing)] <= 0) ++trailing;
+  const bool phrase_end = end || (trailing >= so_.breath && !seg.segments.empty());
+  const int complete =
+      phrase_end ? static_cast<int>(seg.segments.size()) : std::max(0, static_cast<int>(seg.segments.size()) - 1);
+  for (int k = pushed_; k < complete; ++k) {
+    const Segment& s = seg.segments[static_cast<std::size_t>(k)];
+    if (!phrase_end && s.end > n - so_.max_gap - 2) break;  // cleaning may still change around its end
+    // Stage: candidates from the top M phrases of the phrase so far.
+    const Stage stage = match_segment(db_, s, seg.phrases.back().features, o_.match);
+    if (stage.db.empty()) break;
+    pending_.push_back({phrase_start_ + s.begin, s.length()});
+    append(decoder_->push(stage));
+    pushed_ = k + 1;
+  }
+  if (phrase_end && pushed_ == complete) {
+    append(decoder_->finish());
+    // Frames of the breath (no segment) hold the last pose.
+    const std::int64_t phrase_end_frame = phrase_start_ + n;
+    while (static_cast<std::int64_t>(track_.size()) < phrase_end_frame) {
+      track_.push_back(track_.empty() ? PoseRow::Zero() : track_.back());
+    }
+    new_phrase();
+  }
+  emit(end, out);
+}
+
+void StreamingSynthesizer::append(const std::vector<int>& committed) {
+  for (int dbi : committed) {
+    const auto [begin, len] = pending_.front();
+    pending_.pop_front();
+    const Eigen::MatrixXd& m = db_.segments()[static_cast<std::size_t>(dbi)].motion;
+    while (static_cast<std::int64_t>(track_.size()) < begin)
+      track_.push_back(track_.empty() ? PoseRow(m.row(0)) : track_.back());
+    Eigen::MatrixXd r = segment_motion(db_, dbi, len, o_.blend);
+    if (!track_.empty()) join_to(track_.back(), r, o_.blend);
+    for (int i = 0; i < len; ++i) track_.push_back(r.row(i));
+  }
+}
+
+void StreamingSynthesizer::emit(bool end, std::vector<PoseRow>& out) {
+  // Output pose k is at k / fps from the first pitch frame; it needs the track at 100 k / fps.
+  for (;;) {
+    const double x = 100.0 * static_cast<double>(next_out_) / o_.fps;
+    const std::int64_t need = static_cast<std::int64_t>(std::floor(x)) + 1;
+    if (need >= static_cast<std::int64_t>(track_.size()) && !(end && need <= frames_ && !track_.empty())) break;
+    if (need > frames_) break;
+    const std::size_t a = std::min(track_.size() - 1, static_cast<std::size_t>(std::floor(x)));
+    const std::size_t b = std::min(track_.size() - 1, a + 1);
+    const double u = x - std::floor(x);
+    out.push_back(track_[a] + u * (track_[b] - track_[a]));
+    ++next_out_;
+  }
+}
+
+}  // namespace moodflow::headmotion

@@ -1,0 +1,65 @@
+// The streaming head-motion synthesis of the head_motion node (paper §5), engine-free: pitch frames (10 ms) in, head
+// poses at `fps` out, as soon as the motion under them is decided. A segment is matched once the next voiced onset has
+// been seen (and max_gap + 2 frames more, so the pitch cleaning around it has settled); the StreamingDecoder commits a
+// prefix as soon as all its survivors agree, at the latest `lag` segments later. Committed motion is fitted to its
+// segment's length (segment_motion) and joined to what came before with the decaying offset (join_to). A pause of
+// `breath` frames or more ends a phrase: the decoder is flushed there, and the breath holds the last pose.
+// One thread; per frame it re-segments the current phrase only when a segment may have completed.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "headmotion/model/motion.hpp"
+
+namespace moodflow::headmotion {
+
+struct SynthesisOptions {
+  MatchOptions match;
+  BlendOptions blend;
+  int beam = 10;                 // B
+  int lag = kDefaultDecoderLag;  // L
+  double fps = 30;               // output pose rate
+};
+
+using PoseRow = Eigen::Matrix<double, 1, 6>;  // pitch, yaw, roll (degrees), translation (the database's units)
+
+class StreamingSynthesizer {
+ public:
+  // `db` must outlive the synthesizer.
+  StreamingSynthesizer(const MotionDatabase& db, const SynthesisOptions& o);
+
+  // One pitch frame (f0 in Hz; 0 or out of range: unvoiced). The poses it made ready are appended to `out`; pose k
+  // is at k / fps s from the first frame.
+  void push(double f0, std::vector<PoseRow>& out);
+  // The stream has ended: the rest of the poses.
+  void finish(std::vector<PoseRow>& out);
+  // The index of the next pose to come (every pose before it has been given out).
+  std::int64_t next_pose() const noexcept { return next_out_; }
+
+ private:
+  void new_phrase();
+  void step(bool end, std::vector<PoseRow>& out);
+  void append(const std::vector<int>& committed);
+  void emit(bool end, std::vector<PoseRow>& out);
+
+  const MotionDatabase& db_;
+  SynthesisOptions o_;
+  SegmentOptions so_;
+  std::optional<StreamingDecoder> decoder_;
+  std::vector<double> f0_;
+  bool last_voiced_ = false;      // the previous frame's f0 within the human range
+  int trailing_ = 0;              // unvoiced frames at the end of the phrase so far
+  std::deque<std::int64_t> due_;  // frame counts at which a voiced onset's segment may complete
+  std::int64_t frames_ = 0, phrase_start_ = 0;
+  int pushed_ = 0;
+  std::deque<std::pair<std::int64_t, int>> pending_;  // pushed, not yet committed: (first frame, length)
+  std::vector<PoseRow> track_;                        // committed motion per pitch frame (100 Hz)
+  std::int64_t next_out_ = 0;
+};
+
+}  // namespace moodflow::headmotion
