@@ -23,6 +23,7 @@
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/pitch.hpp"
 #include "headmotion/model/sources.hpp"
+#include "headmotion/model/synthesizer.hpp"
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
@@ -508,6 +509,64 @@ TEST(HeadMotionSources, BvhAndCsvGiveTheSamePoses) {
   ASSERT_FALSE(c);
   EXPECT_NE(c.status().message().find("short.bvh"), std::string::npos) << c.status().message();
   fs::remove_all(dir);
+}
+
+// The streaming synthesis (engine-free) against known truth: a database of one synthetic clip and, as the test speech,
+// the same clip's own pitch. Its own segments match at node cost 0 and follow each other at transition cost 0, so the
+// best path is the clip itself, and the poses retrace its motion up to what blending adds at the seams (the decaying
+// join offsets, a segment cut or continued at its own speed): measured |error| mean 0.24°, max 1.13° on a motion of
+// ±9°; the test requires mean < 0.5° and max < 2°. The motion
+// moves while voiced and holds when unvoiced (breaths hold the last pose by design).
+TEST(HeadMotionSynthesizer, RetracesTheClipWhoseOwnPitchItHears) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> voiced_len(15, 40), gap_len(8, 15), base_hz(120, 220);
+  MotionClip clip;
+  clip.name = "synthetic";
+  std::vector<bool> moving;
+  for (int syllable = 0; clip.f0.size() < 1400; ++syllable) {
+    const int n = voiced_len(rng);
+    const double base = base_hz(rng), bend = (syllable % 3 - 1) * 15.0;
+    for (int i = 0; i < n; ++i) clip.f0.push_back(base + bend * std::sin(3.14159 * i / n));
+    moving.insert(moving.end(), static_cast<std::size_t>(n), true);
+    const int gap = syllable % 5 == 4 ? 45 : gap_len(rng);  // every fifth pause a breath (a new phrase)
+    clip.f0.insert(clip.f0.end(), static_cast<std::size_t>(gap), 0.0);
+    moving.insert(moving.end(), static_cast<std::size_t>(gap), false);
+  }
+  const int frames = static_cast<int>(clip.f0.size());
+  clip.pose = Eigen::MatrixXd::Zero(frames, 6);
+  double t_moving = 0;
+  for (int i = 1; i < frames; ++i) {
+    if (moving[static_cast<std::size_t>(i)]) t_moving += 0.01;
+    clip.pose(i, 0) = 6 * std::sin(2 * 3.14159 * 0.35 * t_moving);
+    clip.pose(i, 1) = 9 * std::sin(2 * 3.14159 * 0.21 * t_moving + 1);
+    clip.pose(i, 2) = 3 * std::sin(2 * 3.14159 * 0.5 * t_moving + 2);
+  }
+  auto db = MotionDatabase::build({clip}, {}, false);
+  ASSERT_TRUE(db) << db.status().message();
+  SynthesisOptions o;
+  StreamingSynthesizer synth(*db, o);
+  std::vector<PoseRow> poses;
+  for (double f : clip.f0) synth.push(f, poses);
+  synth.finish(poses);
+  // One pose per 1/30 s of the speech.
+  const int expected = static_cast<int>(std::floor((frames - 1) * o.fps / 100.0)) + 1;
+  EXPECT_NEAR(static_cast<int>(poses.size()), expected, 1);
+  EXPECT_EQ(synth.next_pose(), static_cast<std::int64_t>(poses.size()));
+  double worst = 0, sum = 0;
+  int compared = 0;
+  for (std::size_t k = 0; k < poses.size(); ++k) {
+    const double x = 100.0 * static_cast<double>(k) / o.fps;
+    const int a = std::min(frames - 1, static_cast<int>(x)), b = std::min(frames - 1, a + 1);
+    const Eigen::RowVectorXd truth = clip.pose.row(a) + (x - a) * (clip.pose.row(b) - clip.pose.row(a));
+    const double err = (poses[k].head(3) - truth.head(3)).cwiseAbs().maxCoeff();
+    worst = std::max(worst, err);
+    sum += err;
+    ++compared;
+  }
+  std::printf("streaming synthesis of its own clip: %zu poses, |error| mean %.4f, max %.4f deg (motion range +-9 deg)\n",
+              poses.size(), sum / compared, worst);
+  EXPECT_LT(worst, 2.0);
+  EXPECT_LT(sum / compared, 0.5);
 }
 
 }  // namespace
