@@ -36,16 +36,8 @@ std::string undeclared_text(std::string_view what, std::string_view name, std::s
 }
 }  // namespace
 
-int ProcessContext::input_of(const void* key, std::string_view name) const noexcept {
-  const int i = spec_.input_index(key);
-  if (i < 0 && error_.is_ok()) error_ = internal_error(undeclared_text("input", name, spec_.type));
-  return i;
-}
-
-int ProcessContext::output_of(const void* key, std::string_view name) const noexcept {
-  const int i = spec_.output_index(key);
-  if (i < 0 && error_.is_ok()) error_ = internal_error(undeclared_text("output", name, spec_.type));
-  return i;
+void ProcessContext::set_undeclared(std::string_view what, std::string_view name) const noexcept {
+  if (error_.is_ok()) error_ = internal_error(undeclared_text(what, name, spec_.type));
 }
 
 void undeclared(std::string_view what, std::string_view name, std::string_view type) {

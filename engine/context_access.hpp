@@ -40,10 +40,14 @@ Status guarded(F&& f) noexcept {
 }
 
 // One process() or finish() call: the call's own status, else the error its context recorded.
+// (The recorded error is looked at only when there is one: this runs once per input set.)
 inline Status call_node(Node& node, ProcessContext& ctx, bool finish_call) noexcept {
   Status st = guarded([&] { return finish_call ? node.finish(ctx) : node.process(ctx); });
-  Status recorded = ContextAccess::take_error(ctx);
-  return st.is_ok() ? recorded : st;
+  if (ContextAccess::has_error(ctx)) [[unlikely]] {
+    Status recorded = ContextAccess::take_error(ctx);
+    if (st.is_ok()) st = std::move(recorded);
+  }
+  return st;  // one named result: returned in place
 }
 
 }  // namespace moodflow::detail

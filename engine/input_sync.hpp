@@ -82,7 +82,7 @@ inline bool inputs_finished(const std::vector<SyncInput>& in, SyncPolicy policy)
 // Forms the next ready input set into `set` (one Packet per input; empty = absent at this timestamp).
 // on_pop(input, entry) is called for every entry taken off a queue. Returns false when no set is ready.
 template <class OnPop>
-bool next_input_set(std::vector<SyncInput>& in, SyncPolicy policy, bool live, Packet* set, Timestamp& t_out,
+[[gnu::always_inline]] inline bool next_input_set(std::vector<SyncInput>& in, SyncPolicy policy, bool live, Packet* set, Timestamp& t_out,
                     std::int64_t& entry_out, OnPop&& on_pop) {
   const int primary = primary_input(in);
   if (primary < 0) return false;

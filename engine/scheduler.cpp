@@ -178,11 +178,11 @@ void Runtime::work(NodeRt* c) {
   if (c->finished) return;
   Timestamp t = ts::kUnset;
   std::int64_t entry = 0;
-  auto on_pop = [&](int i, const QEntry& e) {
+  auto on_pop = [&](int i, const QEntry& e) __attribute__((always_inline)) {
     Stream* s = c->streams[static_cast<std::size_t>(i)].get();
     const std::int64_t before = s->depth.fetch_sub(1, std::memory_order_acq_rel);
     if (before - 1 == s->capacity.load(std::memory_order_relaxed) / 2) space_available();
-    if (e.enq_ns != 0 && c->popped_enq.size() < c->popped_enq.capacity()) c->popped_enq.push_back(e.enq_ns);
+    if (e.enq_ns != 0 && c->popped < c->popped_enq.size()) c->popped_enq[c->popped++] = e.enq_ns;
   };
   while (!c->finished && next_input_set(c->sync, c->gn.sync, live_, c->set.data(), t, entry, on_pop)) {
     // A consumer parked in this worker's next slot must not wait behind a backlog here: hand it over.
@@ -211,9 +211,9 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   const bool timed = timed_call(c);
   const std::int64_t t0 = timed ? now() : 0;
   if (timed && opt_.stats) {
-    for (std::int64_t enq : c->popped_enq) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - enq));
+    for (std::size_t i = 0; i < c->popped; ++i) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - c->popped_enq[i]));
   }
-  c->popped_enq.clear();
+  c->popped = 0;
   Status st = call_node(*c->node, c->ctx, false);
   const std::int64_t t1 = timed ? now() : 0;
   record(c, t0, t1, t);

@@ -4,6 +4,7 @@
 //   sources.cpp       source threads: pacing, replay back-pressure (and its deadlock rule), the in-flight limit
 //   topology.cpp      building the run's nodes and queues from a validated graph
 //   runtime.cpp       open, run, close, and the report
+//   context.cpp       the node contexts' engine side: emitting, undeclared ports, node messages, error text
 //   chrome_trace.cpp  the trace buffers and the Chrome trace JSON
 // How it works: each source runs on a thread of its own (it may block on a device); every other node runs on a
 // small worker pool, or inline on its producer's thread when it is cheap. Threads meet only at moodycamel
@@ -87,7 +88,8 @@ struct NodeRt final : EmitSink {
   std::vector<std::unique_ptr<Stream>> streams;
   std::vector<SyncInput> sync;
   std::vector<Packet> set;
-  std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took
+  std::vector<std::int64_t> popped_enq;  // enqueue times of the entries the current input set took (sized once)
+  std::size_t popped = 0;                // ... how many of them
   bool drained = false;                  // acquired by its producer, which drained it already (skip once)
 
   // Outputs and their consumers.
@@ -122,7 +124,7 @@ class Runtime {
   void notify(NodeRt* c);
   // Called while emitting: takes ownership of an idle consumer so the packet can go straight into its input set
   // (no queue); it is dispatched when the producer publishes. Anything already queued for it is drained first.
-  bool try_hold(NodeRt* producer, NodeRt* c);
+  [[gnu::always_inline]] inline bool try_hold(NodeRt* producer, NodeRt* c);  // deliver()'s, in scheduler.cpp
   void publish(NodeRt* c);
   void record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call = true);
   void handle_error(NodeRt* c, Status st, Timestamp t, const char* phase);

@@ -46,7 +46,7 @@ void Runtime::build() {
     }
     c->publish_batch = static_cast<int>(std::clamp<std::int64_t>(min_cap / 4, 1, kMaxPublishBatch));
     c->held.reserve(consumers + 1);
-    c->popped_enq.reserve(c->sync.size() * 4 + 4);
+    c->popped_enq.assign(c->sync.size() * 4 + 4, 0);
     if (!c->gn.spec->is_source()) continue;
     // Every queue downstream of the source (back-pressure and in-flight limits look at these).
     std::vector<NodeRt*> frontier{c.get()};

@@ -45,7 +45,7 @@ class V4l2Camera final : public Node {
   MOODFLOW_NODE_SPEC(kFrames, kDevice, kFormat, kWidth, kHeight, kFps, kBuffers, kTimeout, kCorrupt);
 
   Status open(OpenContext& ctx) override {
-    id_ = ctx.node_id();
+    log_ = ctx.log();
     timeout_ns_ = ctx.param(kTimeout) * 1'000'000;
     skip_corrupt_ = ctx.param(kCorrupt) == Corrupt::kSkip;
     auto dev = io::V4l2Device::open(ctx.param(kDevice));
@@ -64,9 +64,7 @@ class V4l2Camera final : public Node {
     }
     const io::V4l2Format& f = dev_->format();
     mjpeg_ = f.fourcc != io::kFourccYuyv;
-    std::fprintf(
-        stderr, "%s\n",
-        fmt::format("v4l2_camera '{}': {} ({}): {}", id_, dev_->path(), dev_->info().card, f.describe()).c_str());
+    log_.info(fmt::format("{} ({}): {}", dev_->path(), dev_->info().card, f.describe()));
     last_frame_ns_ = monotonic_now_ns();
     return Status::ok();
   }
@@ -124,18 +122,15 @@ class V4l2Camera final : public Node {
 
   Status close() override {
     if (dev_ == nullptr) return Status::ok();
-    std::fprintf(
-        stderr, "%s\n",
-        fmt::format("v4l2_camera '{}': {}: {} frames, {} dropped (sequence gaps), {} corrupt{}", id_, dev_->path(),
-                    emitted_, dev_->dropped(), corrupt_, skip_corrupt_ && corrupt_ > 0 ? " (skipped)" : "")
-            .c_str());
+    log_.info(fmt::format("{}: {} frames, {} dropped (sequence gaps), {} corrupt{}", dev_->path(), emitted_,
+                          dev_->dropped(), corrupt_, skip_corrupt_ && corrupt_ > 0 ? " (skipped)" : ""));
     dev_.reset();  // STREAMOFF, munmap, close
     return Status::ok();
   }
 
  private:
+  NodeLog log_;
   static constexpr std::int64_t kPollMs = 20;
-  std::string id_;
   std::unique_ptr<io::V4l2Device> dev_;
   io::MjpegDecoder jpeg_;
   PacketPool<VideoFrame> pool_;
