@@ -324,8 +324,17 @@ class ProcessContext {
   friend struct detail::ContextAccess;
   void emit_packet(int output, Packet&& p) noexcept;
   // The index of a port, or -1 with the node's error set (a port missing from MOODFLOW_NODE_SPEC).
-  int input_of(const void* key, std::string_view name) const noexcept;
-  int output_of(const void* key, std::string_view name) const noexcept;
+  int input_of(const void* key, std::string_view name) const noexcept {
+    const int i = spec_.input_index(key);
+    if (i < 0) [[unlikely]] set_undeclared("input", name);
+    return i;
+  }
+  int output_of(const void* key, std::string_view name) const noexcept {
+    const int i = spec_.output_index(key);
+    if (i < 0) [[unlikely]] set_undeclared("output", name);
+    return i;
+  }
+  void set_undeclared(std::string_view what, std::string_view name) const noexcept;
   void begin(Timestamp t, Packet* inputs, std::int64_t entry_ns) noexcept {
     ts_ = t;
     inputs_ = inputs;
