@@ -108,6 +108,17 @@ TEST(Registry, AnUndeclaredParameterOrPortIsTheNodesError) {
   }
 }
 
+// The harness calls a node by the runtime's own rule: an exception escaping it is its error, not the test's crash.
+TEST(Registry, TheHarnessTurnsAnExceptionIntoTheNodesError) {
+  auto h = testing::NodeHarness::create("test_fail", "how = \"throw\"\nkey = \"harness_throw\"");
+  ASSERT_TRUE(h) << h.status().to_string();
+  ASSERT_TRUE((*h)->open().is_ok());
+  (*h)->push<Blob>("in", 10, Blob{});
+  const Status st = (*h)->run();
+  EXPECT_NE(st.to_string().find("exception: library exploded"), std::string::npos) << st.to_string();
+  EXPECT_TRUE((*h)->close().is_ok());
+}
+
 // Choice parameters: the words of the node's table, its default, and a word outside it refused by the validator.
 TEST(Registry, ChoiceParametersListTheirWords) {
   const NodeSpec* s = Registry::instance().find("busy");
