@@ -10,6 +10,7 @@ libs=("$@")
                                moodflow_retarget moodflow_headmotion moodflow_output moodflow_media)
 # The trees compile the same sources with the same flags as the main build: let ccache reuse them across folders.
 export CCACHE_NOHASHDIR=1
+mkdir -p build/standalone
 failed=()
 for lib in "${libs[@]}"; do
   dir=build/standalone/$lib
@@ -19,7 +20,7 @@ for lib in "${libs[@]}"; do
     tests=$(grep -oE '[0-9]+ tests? failed out of [0-9]+' "$dir.log" | tail -1 || true)
     echo "$lib: configured, built and linked alone${tests:+; its unit tests: $tests}"
   else
-    echo "$lib: FAILED (log: $dir.log)"; tail -20 "$dir.log"; failed+=("$lib")
+    echo "$lib: FAILED (log: $dir.log)"; tail -20 "$dir.log" || true; failed+=("$lib")
   fi
 done
 echo "model libraries alone: $((${#libs[@]} - ${#failed[@]})) passed, ${#failed[@]} failed"
