@@ -242,9 +242,8 @@ class Loader {
                                                  "boolean, not {}", ga.name, toml_type_name(*def)));
           continue;
         }
-        ga.given = true;  // has a value (the default); --arg replaces it
       }
-      args_.push_back({std::move(ga), def != nullptr, false});
+      args_.push_back({std::move(ga), def != nullptr});
     }
   }
 
@@ -280,9 +279,8 @@ class Loader {
                                       name, suggestion(name, names)));
         return std::nullopt;
       }
-      it->used = true;
-      if (!it->arg.given && it->reported) return std::nullopt;
-      if (!it->arg.given) {
+      if (!it->has_value && it->reported) return std::nullopt;
+      if (!it->has_value) {
         diags_.error(pos, fmt::format("graph argument '{}' (declared at line {}) has no default and is not given: "
                                       "add --arg {}=VALUE", name, it->arg.pos.line, name));
         it->reported = true;
@@ -467,7 +465,7 @@ class Loader {
     }
     it->arg.value = o.value;
     it->arg.given = true;
-    it->from_command_line = true;
+    it->has_value = true;
   }
 
   template <class Int>
@@ -689,12 +687,11 @@ class Loader {
     order_and_check_types(g);
     // An argument without a default must be given, used or not (a batch's `input`, say).
     for (auto& a : args_) {
-      if (!a.arg.given && !a.reported) {
+      if (!a.has_value && !a.reported) {
         diags_.error(a.arg.pos, fmt::format("graph argument '{}' has no default and is not given: add --arg {}=VALUE",
                                             a.arg.name, a.arg.name));
       }
       g.args.push_back(a.arg);
-      g.args.back().given = a.from_command_line;
     }
     return g;
   }
@@ -937,11 +934,9 @@ class Loader {
   std::vector<NodeDecl> decls_;
   std::map<long, std::set<std::string>> attempted_;  // per node: inputs named in `in` (resolved or not)
   struct ArgState {
-    GraphArg arg;  // arg.given: it has a value (a default or --arg)
-    bool has_default = false;
-    bool from_command_line = false;
-    bool used = false;
-    bool reported = false;
+    GraphArg arg;
+    bool has_value = false;  // a default, or --arg
+    bool reported = false;   // unset, and said so at its first use
   };
   std::vector<ArgState> args_;
 };

@@ -12,7 +12,18 @@ Registry& Registry::instance() {
   return r;
 }
 
+namespace {
+// A node file from its "nodes/" folder on ("nodes/io/video_file.cpp"), however the compiler spelt __FILE__ (absolute,
+// or relative where a compiler launcher rewrote the path); other files (tests) as they are.
+std::string node_file(std::string f) {
+  const auto p = f.rfind("/nodes/");
+  if (p != std::string::npos) return f.substr(p + 1);
+  return f;
+}
+}  // namespace
+
 void Registry::add(NodeSpec spec) {
+  spec.file = node_file(std::move(spec.file));
   if (find(spec.type) != nullptr) {
     std::fprintf(stderr, "moodflow: node type '%s' registered twice (%s)\n", spec.type.c_str(), spec.file.c_str());
     std::abort();

@@ -64,11 +64,6 @@ std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
   return g;
 }
 
-std::string short_file(const std::string& f) {
-  const auto p = f.rfind("/nodes/");
-  return p == std::string::npos ? f : f.substr(p + 1);
-}
-
 }  // namespace
 
 int cmd_run(const RunArgs& a) {
@@ -158,7 +153,7 @@ int cmd_nodes(const std::string& type, bool markdown) {
                  dym.empty() ? "" : fmt::format(" (did you mean '{}'?)", dym).c_str());
     return 2;
   }
-  std::string out = fmt::format("{}\n  {}\n\n  file:   {}\n", s->type, s->doc, short_file(s->file));
+  std::string out = fmt::format("{}\n  {}\n\n  file:   {}\n", s->type, s->doc, s->file);
   std::string kind = s->is_source() ? (s->traits.clock == SourceClock::kDevice ? "source (device clock)"
                                                                                : "source (media clock; paced in live mode)")
                                     : (s->outputs.empty() ? "sink" : "filter");

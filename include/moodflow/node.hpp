@@ -83,7 +83,7 @@ struct ParamSpec {
 struct NodeSpec {
   std::string type;
   std::string_view doc;
-  std::string file;  // the node's source file (for the every-file-registered test)
+  std::string file;  // the node's source file from nodes/ on ("nodes/io/video_file.cpp"); tests' files as compiled
   std::vector<PortSpec> inputs;
   std::vector<PortSpec> outputs;
   std::vector<ParamSpec> params;

@@ -119,10 +119,7 @@ G
 out=$("$mf" validate "$tmp/noperf.toml" 2>&1); check no_performer 2 $? "$out" "noperf.toml:5:1: error: node 'factor' (bilinear_factor): missing required parameter 'performer'"
 
 # The README's node catalogue is the registry's: `moodflow nodes --markdown` between its markers.
-readme_nodes=$(sed -n '/^<!-- nodes:begin/,/^<!-- nodes:end -->/p' README.md | sed '1d;$d')
-if [ "$readme_nodes" = "$("$mf" nodes --markdown)" ]; then passes=$((passes+1)); else
-  echo "FAIL readme_catalogue: the README's node catalogue is not \`moodflow nodes --markdown\` (regenerate it: scripts/update-readme-nodes.sh)"
-  diff <(echo "$readme_nodes") <("$mf" nodes --markdown) | head -20; fails=$((fails+1)); fi
+if bash scripts/update-readme-nodes.sh --check "$mf"; then passes=$((passes+1)); else echo "FAIL readme_catalogue"; fails=$((fails+1)); fi
 
 # SIGINT: the endless source stops, in-flight packets drain, the sink's CSV is written and complete.
 printf '[[node]]\nid = "src"\ntype = "synthetic_source"\ncount = 0\nrate = 1000\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "%s"\nin = { in = "src.out" }\n' "$tmp/int.csv" > "$tmp/int.toml"

@@ -19,18 +19,11 @@ const char* const kNodeFiles[] = {
 #include "node_files.inc"
 };
 
-// A node's file as its registration names it (__FILE__: absolute, or relative where the compiler launcher rewrote
-// the path) and as the build lists it, from "nodes/" on.
-std::string from_nodes(std::string_view f) {
-  const auto p = f.rfind("nodes/");
-  return std::string(p == std::string_view::npos ? f : f.substr(p));
-}
-
 TEST(Registry, EveryNodeFileRegistersAType) {
   std::multiset<std::string> files;
-  for (const auto* s : Registry::instance().all()) files.insert(from_nodes(s->file));
+  for (const auto* s : Registry::instance().all()) files.insert(s->file);
   ASSERT_GT(std::size(kNodeFiles), 0u);
-  for (const char* f : kNodeFiles) EXPECT_EQ(files.count(from_nodes(f)), 1u) << f << " registers no node type (or several)";
+  for (const char* f : kNodeFiles) EXPECT_EQ(files.count(f), 1u) << f << " registers no node type (or several)";
 }
 
 TEST(Registry, TypeNamesAreFileNames) {
@@ -40,7 +33,7 @@ TEST(Registry, TypeNamesAreFileNames) {
     stem = stem.substr(0, stem.rfind('.'));
     const NodeSpec* s = Registry::instance().find(stem);
     ASSERT_NE(s, nullptr) << f << " should register the type '" << stem << "'";
-    EXPECT_EQ(from_nodes(s->file), from_nodes(f));
+    EXPECT_EQ(s->file, f);
   }
 }
 
@@ -68,7 +61,7 @@ TEST(Registry, EveryDeclaredPortAndParameterIsInTheSpec) {
   const std::regex decl(R"(static\s+constexpr\s+(?:const\s+auto&\s+|(?:In|Out|Param|ChoiceParam)\b[^{=]*?\s)(k\w+)\s*[{=])");
   const std::regex spec(R"(MOODFLOW_NODE_SPEC\(([^)]*)\))");
   for (const char* f : kNodeFiles) {
-    std::ifstream in(f);
+    std::ifstream in(std::string(MOODFLOW_SOURCE_DIR) + "/" + f);
     ASSERT_TRUE(in) << f;
     std::stringstream ss;
     ss << in.rdbuf();

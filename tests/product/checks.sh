@@ -1,4 +1,21 @@
-# Shared by product_test.sh and fault_test.sh (sourced): independent readings of the product's outputs.
+# Shared by product_test.sh and fault_test.sh (sourced): their pass/fail/skip bookkeeping, and independent readings
+# of the product's outputs.
+# fail MESSAGE / skip MESSAGE: a failed check, or a check that cannot run here (its tool or mount is missing).
+fails=0
+skipped=()
+fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+skip() { echo "SKIP: $*"; skipped+=("$*"); }
+# finish_checks WHAT: exit 1 on any failure; 77 (CTest's skip) when every check that ran passed but some could not
+# run, naming them; else says all passed. Never a pass with a check left out.
+finish_checks() {
+  [ "$fails" = 0 ] || exit 1
+  if [ ${#skipped[@]} -gt 0 ]; then
+    echo "$1: every check that ran passed; not run here (so reported as skipped):"
+    printf '  %s\n' "${skipped[@]}"
+    exit 77
+  fi
+  echo "$1: all checks passed"
+}
 # frames_of FILE: the video frames ffprobe decodes (empty when it cannot read the file).
 frames_of() { ffprobe -v error -count_frames -select_streams v -show_entries stream=nb_read_frames -of csv=p=0 "$1" 2>/dev/null; }
 # bvh_frames FILE: the frame count when the header's 'Frames:' equals the motion rows (and is > 0), else a message.

@@ -15,10 +15,6 @@ echo "seed $seed (rerun with: $0 $1 $seed)"
 tmp=$(mktemp -d)
 cleanup() { mountpoint -q "$tmp/ro" 2>/dev/null && umount "$tmp/ro"; rm -rf "$tmp"; }
 trap cleanup EXIT
-fails=0
-fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
-skipped=()
-skip() { echo "SKIP: $*"; skipped+=("$*"); }
 fx=tests/fixtures/performer
 source tests/product/checks.sh
 bash scripts/train-performer.sh "$mf" "$tmp/t" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > "$tmp/train.log" 2>&1 ||
@@ -185,10 +181,4 @@ else
   fail "another performer: $other missing (a shipped fixture)"
 fi
 
-[ "$fails" = 0 ] || exit 1
-if [ ${#skipped[@]} -gt 0 ]; then
-  echo "faults: every check that ran passed; not run here (so reported as skipped):"
-  printf '  %s\n' "${skipped[@]}"
-  exit 77
-fi
-echo "faults: all checks passed"
+finish_checks faults

@@ -15,11 +15,7 @@ data=../shared/data
 tmp=$(mktemp -d)
 trap 'pkill -f "oscdump -L $port" 2>/dev/null; rm -rf "$tmp"' EXIT
 port=$((40000 + $$ % 20000))
-fails=0
 source tests/product/checks.sh
-fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
-skipped=()
-skip() { echo "SKIP: $*"; skipped+=("$*"); }
 case $set_ in
   shipped)
     fx=tests/fixtures/performer
@@ -205,10 +201,4 @@ PY
 else
   skip "the live graphs over VMC (webcam_puppet, webcam_puppet_voice, its Ctrl-C): oscdump is not installed (Debian liblo-tools)"
 fi
-[ "$fails" = 0 ] || exit 1
-if [ ${#skipped[@]} -gt 0 ]; then
-  echo "product end to end ($set_): every check that ran passed; not run here (so reported as skipped):"
-  printf '  %s\n' "${skipped[@]}"
-  exit 77
-fi
-echo "product end to end ($set_): all checks passed"
+finish_checks "product end to end ($set_)"

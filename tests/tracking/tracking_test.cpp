@@ -81,14 +81,11 @@ ClipScore score(const std::vector<Packet>& faces, const face::LandmarkFile& ref)
   return s;
 }
 
-// Checks every clip: coverage >= 99% always; mean error <= `per_clip` for every clip, and the median clip
-// <= 5%.
-void check_clips(const std::string& video_dir, const std::string& ref_dir, const std::string& ext, double per_clip,
-                 const std::string& params = std::getenv("MOODFLOW_TRACKER_PARAMS") ? std::getenv("MOODFLOW_TRACKER_PARAMS")
-                                                                                      : "filter = false") {
-  std::vector<double> errors;
+// Calls f(clip path, its decoded frames, its reference landmarks) for every clip of `ext` in `video_dir` (under
+// ../shared/data); a clip without its reference CSV in `ref_dir` is a failure.
+template <class F>
+void for_each_clip(const std::string& video_dir, const std::string& ref_dir, const std::string& ext, F&& f) {
   const fs::path vd = test::shared_data_dir() / video_dir, rd = test::shared_data_dir() / ref_dir;
-  int clips = 0;
   for (const auto& e : fs::directory_iterator(vd)) {
     if (e.path().extension() != ext) continue;
     const fs::path ref = rd / (e.path().stem().string() + ".csv");
@@ -98,17 +95,28 @@ void check_clips(const std::string& video_dir, const std::string& ref_dir, const
     }
     auto r = face::read_landmark_csv(ref.string());
     ASSERT_TRUE(r) << r.status().message();
-    const auto frames = decode(e.path());
+    f(e.path(), decode(e.path()), *r);
+  }
+}
+
+// Checks every clip: coverage >= 99% always; mean error <= `per_clip` for every clip, and the median clip
+// <= 5%.
+void check_clips(const std::string& video_dir, const std::string& ref_dir, const std::string& ext, double per_clip,
+                 const std::string& params = std::getenv("MOODFLOW_TRACKER_PARAMS") ? std::getenv("MOODFLOW_TRACKER_PARAMS")
+                                                                                      : "filter = false") {
+  std::vector<double> errors;
+  int clips = 0;
+  for_each_clip(video_dir, ref_dir, ext, [&](const fs::path& clip, const auto& frames, const auto& ref) {
     const auto faces = track(frames, params);
     ASSERT_EQ(faces.size(), frames.size());
-    const ClipScore s = score(faces, *r);
+    const ClipScore s = score(faces, ref);
     std::printf("landmarks vs face-api: %-40s %3d frames, mean error %.2f%% of the eye distance, coverage %.1f%%\n",
-                e.path().filename().c_str(), s.frames, 100 * s.mean_error, 100 * s.coverage);
-    EXPECT_LE(s.mean_error, per_clip) << e.path();
-    EXPECT_GE(s.coverage, 0.99) << e.path();
+                clip.filename().c_str(), s.frames, 100 * s.mean_error, 100 * s.coverage);
+    EXPECT_LE(s.mean_error, per_clip) << clip;
+    EXPECT_GE(s.coverage, 0.99) << clip;
     errors.push_back(s.mean_error);
     clips++;
-  }
+  });
   ASSERT_GT(clips, 0);
   std::printf("%d clips checked\n", clips);
   std::sort(errors.begin(), errors.end());
@@ -134,27 +142,19 @@ TEST(FaceTracker, SevenCascadeLevelsKeepTheAccuracy) {
   int clips = 0;
   for (const Set& set : {Set{"crema-d/actor1001/video", "crema-d/actor1001/landmarks_faceapi68", ".flv", 0.05},
                          Set{"mead/M030/video", "mead/M030/landmarks_faceapi68", ".mp4", 0.15}}) {
-    const fs::path vd = test::shared_data_dir() / set.video, rd = test::shared_data_dir() / set.ref;
-    if (!fs::exists(vd)) {
+    if (!fs::exists(test::shared_data_dir() / set.video)) {
       std::printf("../shared/data/%s not here: not checked\n", set.video);
       continue;
     }
-    for (const auto& e : fs::directory_iterator(vd)) {
-      if (e.path().extension() != set.ext) continue;
-      const fs::path ref = rd / (e.path().stem().string() + ".csv");
-      if (!fs::exists(ref)) {
-        ADD_FAILURE() << e.path() << ": no reference landmarks " << ref;
-        continue;
-      }
-      auto r = face::read_landmark_csv(ref.string());
-      ASSERT_TRUE(r) << r.status().message();
-      const auto frames = decode(e.path());
-      const double a = score(track(frames, "filter = false"), *r).mean_error;
-      const double b = score(track(frames, "filter = false\ncascade_levels = 7"), *r).mean_error;
-      std::printf("%-40s 15 levels %.2f%%, 7 levels %.2f%%\n", e.path().filename().c_str(), 100 * a, 100 * b);
-      EXPECT_LE(b, set.per_clip) << e.path();
-      full += a, cut += b, ++clips;
-    }
+    for_each_clip(set.video, set.ref, set.ext, [&](const fs::path& clip, const auto& frames, const auto& ref) {
+      const double a = score(track(frames, "filter = false"), ref).mean_error;
+      const double b = score(track(frames, "filter = false\ncascade_levels = 7"), ref).mean_error;
+      std::printf("%-40s 15 levels %.2f%%, 7 levels %.2f%%\n", clip.filename().c_str(), 100 * a, 100 * b);
+      EXPECT_LE(b, set.per_clip) << clip;
+      full += a;
+      cut += b;
+      ++clips;
+    });
   }
   ASSERT_GT(clips, 0);
   std::printf("mean over %d clips: 15 levels %.2f%%, 7 levels %.2f%%\n", clips, 100 * full / clips, 100 * cut / clips);
