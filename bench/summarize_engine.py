@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Turns bench/run_engine_bench.sh's JSON lines into the markdown table quoted in the README."""
+"""Turns bench/run_engine_bench.sh's JSON lines into bench/results/engine.md (quoted in docs/benchmarks.md)."""
 import json
 import math
 import platform
