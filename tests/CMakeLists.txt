@@ -33,6 +33,7 @@ add_subdirectory(tracking)
 add_subdirectory(bilinear)
 add_subdirectory(retarget)
 add_subdirectory(headmotion)
+add_subdirectory(retime)
 add_subdirectory(output)
 add_subdirectory(train)
 

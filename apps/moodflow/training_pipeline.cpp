@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include "common/frame_mat.hpp"
+#include "common/mfcc.hpp"
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
@@ -118,7 +119,7 @@ Result<Bilinear> fit_bilinear(const std::vector<TrackedClip>& clips, const Confi
       if (used(use, c, i)) rows.push_back(static_cast<Eigen::Index>(i)), times.push_back(t.times[i] + t.audio_offset);
     s.y.resize(static_cast<Eigen::Index>(rows.size()), configured.y[c].cols());
     for (std::size_t r = 0; r < rows.size(); ++r) s.y.row(static_cast<Eigen::Index>(r)) = configured.y[c].row(rows[r]);
-    if (t.audio.rate > 0) s.audio = bilinear::mfcc_at(t.audio.samples, t.audio.rate, times);
+    if (t.audio.rate > 0) s.audio = mfcc_at(t.audio.samples, t.audio.rate, times);
     seqs.push_back(std::move(s));
   }
   bilinear::AlignOptions ao;

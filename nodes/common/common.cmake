@@ -23,6 +23,7 @@ if(NOT TARGET moodflow_common)
     ${CMAKE_CURRENT_LIST_DIR}/binary_file.cpp
     ${CMAKE_CURRENT_LIST_DIR}/matrix_file.cpp
     ${CMAKE_CURRENT_LIST_DIR}/bundle_manifest.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/mfcc.cpp
     ${CMAKE_CURRENT_LIST_DIR}/nnls.cpp
     ${CMAKE_CURRENT_LIST_DIR}/rig.cpp
   )

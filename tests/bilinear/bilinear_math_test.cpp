@@ -395,23 +395,6 @@ TEST(Training, AlignsClipsSpokenAtDifferentSpeedsOntoTheReference) {
   EXPECT_FALSE(align_sequences(seqs, bad));
 }
 
-TEST(Training, MfccOfPureTonesPeakInTheirMelBand) {
-  // Two tones far apart give clearly different cepstra; the same tone at another level differs only in c0,
-  // which is dropped: identical c1..c12.
-  const int rate = 16000;
-  auto tone = [&](double f, double amp) {
-    std::vector<float> s(rate);
-    for (int i = 0; i < rate; ++i) s[i] = static_cast<float>(amp * std::sin(2 * std::numbers::pi * f * i / rate));
-    return s;
-  };
-  const std::vector<double> times = {0.3, 0.5, 0.7};
-  const Eigen::MatrixXd a = mfcc_at(tone(300, 0.5), rate, times), b = mfcc_at(tone(300, 0.05), rate, times);
-  const Eigen::MatrixXd c = mfcc_at(tone(3000, 0.5), rate, times);
-  EXPECT_LT((a - b).norm() / a.norm(), 1e-6);
-  EXPECT_GT((a - c).norm() / a.norm(), 0.3);
-  EXPECT_EQ(a.cols(), 12);
-}
-
 // --------------------------------------------------------------------------------------- the bundle
 
 TEST(BilinearBundle, RoundTripAndDamage) {

@@ -4,7 +4,7 @@
 // Alignment: every clip is warped onto a reference clip's timeline by DTW (dtw.hpp: slope within [1/2, 2],
 // Sakoe–Chiba band). The frame cost is the Euclidean distance between the clips' y vectors after removing each
 // clip's own mean (the expression's steady part, which is not what should be matched), divided by its mean
-// over the cost matrix; where both clips have audio features (e.g. mfcc_at() below), their distance, likewise
+// over the cost matrix; where both clips have audio features (e.g. mfcc_at() of common/mfcc.hpp), their distance, likewise
 // normalised and weighted by `audio_weight`, is added. Content sample c is reference frame c; the values of
 // another clip at c are the mean of the clip's frames that the path pairs with c.
 #pragma once
@@ -41,11 +41,5 @@ struct AlignedTable {
 // Needs ≥ 2 sequences with distinct expression names, equal K, finite values, and audio either of matching
 // length or empty.
 Result<AlignedTable> align_sequences(const std::vector<Sequence>& sequences, const AlignOptions& options = {});
-
-// Mel-frequency cepstral coefficients (c1..c_n, c0 dropped: loudness is not speech content) of mono `samples`
-// at `rate` Hz, one row per time in `times_s`: a 25 ms Hamming window centred there (zero-padded at the ends),
-// 512-point DFT power spectrum, 26 triangular mel bands over 80 Hz .. min(7600, rate/2) Hz, log, DCT-II.
-Eigen::MatrixXd mfcc_at(const std::vector<float>& samples, int rate, const std::vector<double>& times_s,
-                        int coefficients = 12);
 
 }  // namespace moodflow::bilinear

@@ -327,4 +327,30 @@ Result<AvReader::Kind> AvReader::next(VideoFrame& vf, Timestamp& video_ts, std::
   }
 }
 
+Result<DecodedAudio> decode_audio_track(const std::string& path, int rate) {
+  AvOptions o;
+  o.video = false;
+  o.audio_rate = rate;
+  o.audio_channels = 1;
+  auto r = AvReader::open(path, o);
+  if (!r) return r.status();
+  DecodedAudio out;
+  out.rate = rate > 0 ? rate : (*r)->info().audio_rate;
+  VideoFrame frame;
+  Timestamp vt = 0, at = 0;
+  std::vector<float> chunk;
+  std::int64_t first = 0;
+  bool started = false;
+  for (;;) {
+    auto k = (*r)->next(frame, vt, chunk, first, at);
+    if (!k) return k.status();
+    if (*k == AvReader::Kind::kEnd) break;
+    if (*k != AvReader::Kind::kAudio) continue;
+    if (!started) out.start_s = ts::to_seconds(at) - static_cast<double>(first) / out.rate, started = true;
+    out.samples.insert(out.samples.end(), chunk.begin(), chunk.end());
+  }
+  if (out.samples.empty()) return invalid_argument(path + ": no audio decoded");
+  return out;
+}
+
 }  // namespace moodflow::media

@@ -71,4 +71,14 @@ class AvReader {
   std::unique_ptr<Impl> impl_;
 };
 
+// The whole audio track of a media file (any container FFmpeg reads, or a plain WAV/FLAC), mixed to mono at `rate`
+// Hz (0: the file's rate), and the time of its first sample in the container's time base (what video frames of the
+// same file are stamped against). Errors name the file; a file without audio is one.
+struct DecodedAudio {
+  std::vector<float> samples;
+  int rate = 0;
+  double start_s = 0;
+};
+Result<DecodedAudio> decode_audio_track(const std::string& path, int rate = 0);
+
 }  // namespace moodflow::media
