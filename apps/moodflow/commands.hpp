@@ -35,6 +35,12 @@ int cmd_keymorphs_check(const std::string& bundle, double threshold);
 int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
+// retime: the time map of a take onto new speech of the same text (retime.cpp).
+struct RetimeArgs {
+  std::string source, target, out;
+  double band = 0.25;
+};
+int cmd_retime(const RetimeArgs& a);
 int cmd_dot(const std::string& graph, const GraphOptions& opts, const std::string& out);
 
 }  // namespace moodflow::app

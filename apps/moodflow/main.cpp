@@ -70,6 +70,13 @@ int main(int argc, char** argv) {
   hb->add_option("pairs", hpairs, "AUDIO:POSE pairs (POSE: CSV frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz, or .bvh)")->required();
   hb->add_flag("--no-mirror", hno_mirror, "do not add mirrored copies (yaw and roll negated)");
 
+  moodflow::app::RetimeArgs rt;
+  auto* rtc = app.add_subcommand("retime", "Align a take's speech with the same text spoken again: the time map t_source(t_new), 10 ms");
+  rtc->add_option("source", rt.source, "the take's audio (or a video with its audio track)")->required();
+  rtc->add_option("new", rt.target, "the new speech (audio or video)")->required();
+  rtc->add_option("-o,--output", rt.out, "the map CSV to write (t_new_s,t_source_s)")->required();
+  rtc->add_option("--band", rt.band, "DTW band on normalised time (default 0.25)")->check(CLI::Range(0.01, 1.0));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -84,6 +91,7 @@ int main(int argc, char** argv) {
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
   if (*tr) return moodflow::app::cmd_train(tfile, tout);
+  if (*rtc) return moodflow::app::cmd_retime(rt);
   if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);
   return 2;
 }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -134,12 +135,12 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
     width[static_cast<std::size_t>(i)] = std::max(0, b - a + 1);
     offset[static_cast<std::size_t>(i) + 1] = offset[static_cast<std::size_t>(i)] + width[static_cast<std::size_t>(i)];
   }
-  enum : std::uint8_t { kNone, kDiag, kSkipSource, kSkipNew, kHold, kJump };
+  enum : std::uint8_t { kNone, kDiag, kSkipSource, kSkipNew, kSkipSource2, kSkipNew2, kHold, kJump };
   std::vector<std::uint8_t> step(static_cast<std::size_t>(offset.back()), kNone);
   const double inf = std::numeric_limits<double>::infinity();
-  // Rolling rows: acc and d of rows i, i − 1, i − 2 (indexed by j − lo of that row).
-  std::vector<double> acc[3], dist[3];
-  auto row_of = [](int i) { return static_cast<std::size_t>(((i % 3) + 3) % 3); };
+  // Rolling rows: acc and d of rows i .. i − 3 (indexed by j − lo of that row).
+  std::vector<double> acc[4], dist[4];
+  auto row_of = [](int i) { return static_cast<std::size_t>(i & 3); };
   auto get = [&](const std::vector<double>* rows, int i, int j) {
     if (i < 0 || j < 0) return inf;
     const std::size_t r = row_of(i);
@@ -147,6 +148,7 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
     return j >= l && j < l + width[static_cast<std::size_t>(i)] ? rows[r][static_cast<std::size_t>(j - l)] : inf;
   };
   Eigen::VectorXf dots;
+  double background = 0, cells = 0;  // the mean distance of all frame pairs in the band
   auto pause_new = [&](int i) { return tgt.pause[static_cast<std::size_t>(tb + i)] != 0; };
   auto pause_src = [&](int j) { return src.pause[static_cast<std::size_t>(sb + j)] != 0; };
   for (int i = 0; i < n; ++i) {
@@ -158,7 +160,9 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
     dots.noalias() = B.middleRows(l, w) * A.row(i).transpose();
     for (int q = 0; q < w; ++q) {
       dist[r][static_cast<std::size_t>(q)] = std::sqrt(std::max(0.0f, na[i] + nb[l + q] - 2 * dots[q]));
+      background += dist[r][static_cast<std::size_t>(q)];
     }
+    cells += w;
     std::uint8_t* st = step.data() + offset[static_cast<std::size_t>(i)];
     for (int q = 0; q < w; ++q) {
       const int j = l + q;
@@ -177,6 +181,14 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
       if (i >= 2) {
         const double c = get(acc, i - 2, j - 1) + 2 * get(dist, i - 1, j) + d;
         if (c < best) best = c, how = kSkipNew;
+      }
+      if (j >= 3) {
+        const double c = get(acc, i - 1, j - 3) + 2 * get(dist, i, j - 2) + get(dist, i, j - 1) + d;
+        if (c < best) best = c, how = kSkipSource2;
+      }
+      if (i >= 3) {
+        const double c = get(acc, i - 3, j - 1) + 2 * get(dist, i - 2, j) + get(dist, i - 1, j) + d;
+        if (c < best) best = c, how = kSkipNew2;
       }
       if (pause_src(j) && pause_new(i)) {
         if (i >= 1 && pause_new(i - 1)) {
@@ -208,6 +220,8 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
       case kDiag: --i, --j; break;
       case kSkipSource: visit(i, j - 1), --i, j -= 2; break;
       case kSkipNew: visit(i - 1, j), i -= 2, --j; break;
+      case kSkipSource2: visit(i, j - 1), visit(i, j - 2), --i, j -= 3; break;
+      case kSkipNew2: visit(i - 1, j), visit(i - 2, j), i -= 3, --j; break;
       case kHold: --i; break;
       case kJump: --j; break;
       default: return internal_error("retime: broken path");
@@ -215,7 +229,7 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
     visit(i, j);
   }
   Alignment out;
-  out.cost = total / (n + m);
+  out.cost = total / (n + m) / std::max(1e-9, background / std::max(1.0, cells));
   out.longest_hold_s = longest * kStepS;
   // The speech part of the map, smoothed.
   std::vector<double> raw(static_cast<std::size_t>(n)), sm(static_cast<std::size_t>(n));

@@ -9,12 +9,14 @@
 // energies); leading and trailing silence are trimmed (first and last run of 3 speech frames in 5, 30 ms kept
 // outside), and a *pause* is a frame below floor + 20% of that range.
 //
-// Alignment: dynamic time warping of the two speech parts with the symmetric Sakoe–Chiba P = 1/2 step pattern
-// (local slope within [1/2, 2]: one take is locally at most twice as fast as the other) inside a band on
-// normalised time (|i/n − j/m| ≤ band). Where both takes pause, the path may also run horizontally or vertically,
+// Alignment: dynamic time warping of the two speech parts with symmetric steps (1,1), (1,2), (2,1), (1,3), (3,1)
+// (local slope within [1/3, 3]: emotional speech draws a stressed vowel out to more than twice its neutral length,
+// which the Sakoe–Chiba P = 1/2 pattern's [1/2, 2] cannot follow) inside a band on normalised time
+// (|i/n − j/m| ≤ band). Where both takes pause, the path may also run horizontally or vertically,
 // so a pause that is longer in one take than in the other is held (the face waits) or skipped; outside a pause
 // it can never stall. Every step pays the distance of each frame it enters (the symmetric weights), and the
-// path's cost per frame of both takes is the alignment cost. Time O(n × band × m), memory O(n × band × m) bytes
+// path's mean distance per frame of both takes, over the mean distance of all the frame pairs in the band, is the
+// alignment cost: 0 for identical recordings, near 1 for a path no better than chance. Time O(n × band × m), memory O(n × band × m) bytes
 // for the path's steps plus a few rows.
 //
 // The map: for every 10 ms frame of the new recording (its whole length), the source time, the mean of the
@@ -62,15 +64,15 @@ struct AlignOptions {
 
 struct Alignment {
   TimeMap map;
-  double cost = 0;                 // mean distance per frame along the path (see retime_threshold)
+  double cost = 0;                 // the path's mean distance per frame over the band's mean distance (see above)
   double linear_deviation_ms = 0;  // mean |map − a linear stretch of the speech onto the speech|, over the speech
   double rate_p5 = 1, rate_p95 = 1;  // the source's local rate against the new speech (d t_source / d t_new) over 100 ms
   double longest_hold_s = 0;       // the longest time the source stands still (in pauses only)
   double source_speech_s[2] = {0, 0}, new_speech_s[2] = {0, 0};  // where each take's speech begins and ends
 };
 
-// Above this cost, the two recordings are most likely not the same text (measured: docs/retime.md).
-constexpr double kDifferentTextCost = 0.0;
+// Above this cost, the two recordings are most likely not the same text (measured on real speech: docs/retime.md).
+constexpr double kDifferentTextCost = 0.83;
 
 Result<Alignment> align(const SpeechFeatures& source, const SpeechFeatures& target, const AlignOptions& options = {});
 Result<Alignment> align_audio(const std::vector<float>& source, int source_rate, const std::vector<float>& target,
