@@ -27,6 +27,10 @@ add_executable(bench_headmotion headmotion_bench.cpp)
 target_compile_definitions(bench_headmotion PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(bench_headmotion PRIVATE moodflow_headmotion fmt::fmt)
 
+add_executable(bench_retime retime_bench.cpp)
+target_include_directories(bench_retime PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(bench_retime PRIVATE moodflow_retime moodflow_media fmt::fmt)
+
 add_executable(bench_micro micro_bench.cpp)
 target_include_directories(bench_micro PRIVATE ${PROJECT_SOURCE_DIR}/engine)
 target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_main)

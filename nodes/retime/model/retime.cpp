@@ -138,71 +138,65 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
   enum : std::uint8_t { kNone, kDiag, kSkipSource, kSkipNew, kSkipSource2, kSkipNew2, kHold, kJump };
   std::vector<std::uint8_t> step(static_cast<std::size_t>(offset.back()), kNone);
   const double inf = std::numeric_limits<double>::infinity();
-  // Rolling rows: acc and d of rows i .. i − 3 (indexed by j − lo of that row).
-  std::vector<double> acc[4], dist[4];
-  auto row_of = [](int i) { return static_cast<std::size_t>(i & 3); };
-  auto get = [&](const std::vector<double>* rows, int i, int j) {
-    if (i < 0 || j < 0) return inf;
-    const std::size_t r = row_of(i);
-    const int l = lo[static_cast<std::size_t>(i)];
-    return j >= l && j < l + width[static_cast<std::size_t>(i)] ? rows[r][static_cast<std::size_t>(j - l)] : inf;
-  };
+  // Rolling rows i .. i − 3 of acc and d, each over every j (+ 3 in front, so that j − 3 needs no test), inf outside
+  // the row's band: a reused row is reset over its old band only, so the rows cost O(band), not O(m).
+  // float: the sums of a few thousand distances of ~1 keep 7 digits, and twice as many cells fit the cache.
+  constexpr int kPad = 3;
+  constexpr float finf = std::numeric_limits<float>::infinity();
+  std::vector<float> acc[4], dist[4];
+  for (int r = 0; r < 4; ++r) acc[r].assign(static_cast<std::size_t>(m + kPad), finf), dist[r].assign(static_cast<std::size_t>(m + kPad), finf);
+  const std::vector<float> none(static_cast<std::size_t>(m + kPad), finf);  // rows before the first
+  auto row = [&](std::vector<float>* rows, int i) -> const float* { return i >= 0 ? rows[i & 3].data() + kPad : none.data() + kPad; };
   Eigen::VectorXf dots;
   double background = 0, cells = 0;  // the mean distance of all frame pairs in the band
-  auto pause_new = [&](int i) { return tgt.pause[static_cast<std::size_t>(tb + i)] != 0; };
-  auto pause_src = [&](int j) { return src.pause[static_cast<std::size_t>(sb + j)] != 0; };
+  const std::uint8_t* pause_new = tgt.pause.data() + tb;
+  const std::uint8_t* pause_src = src.pause.data() + sb;
   for (int i = 0; i < n; ++i) {
-    const std::size_t r = row_of(i);
     const int l = lo[static_cast<std::size_t>(i)], w = width[static_cast<std::size_t>(i)];
-    acc[r].assign(static_cast<std::size_t>(w), inf);
-    dist[r].resize(static_cast<std::size_t>(w));
+    float* a0 = acc[i & 3].data() + kPad;
+    float* d0 = dist[i & 3].data() + kPad;
+    if (i >= 4) {
+      const int ol = lo[static_cast<std::size_t>(i - 4)], ow = width[static_cast<std::size_t>(i - 4)];
+      std::fill(a0 + ol, a0 + ol + ow, finf);
+      std::fill(d0 + ol, d0 + ol + ow, finf);
+    }
     if (w == 0) continue;
     dots.noalias() = B.middleRows(l, w) * A.row(i).transpose();
     for (int q = 0; q < w; ++q) {
-      dist[r][static_cast<std::size_t>(q)] = std::sqrt(std::max(0.0f, na[i] + nb[l + q] - 2 * dots[q]));
-      background += dist[r][static_cast<std::size_t>(q)];
+      d0[l + q] = std::sqrt(std::max(0.0f, na[i] + nb[l + q] - 2 * dots[q]));
+      background += d0[l + q];
     }
     cells += w;
-    std::uint8_t* st = step.data() + offset[static_cast<std::size_t>(i)];
-    for (int q = 0; q < w; ++q) {
-      const int j = l + q;
-      const double d = dist[r][static_cast<std::size_t>(q)];
+    const float *a1 = row(acc, i - 1), *a2 = row(acc, i - 2), *a3 = row(acc, i - 3);
+    const float *d1 = row(dist, i - 1), *d2 = row(dist, i - 2);
+    std::uint8_t* st = step.data() + offset[static_cast<std::size_t>(i)] - l;
+    const bool pn = pause_new[i] != 0, pn1 = i >= 1 && pause_new[i - 1] != 0;
+    for (int j = l; j < l + w; ++j) {
+      const float d = d0[j];
       if (i == 0 && j == 0) {
-        acc[r][0] = d;  // lo[0] is 0
+        a0[0] = d;  // lo[0] is 0
         continue;
       }
-      double best = inf;
-      std::uint8_t how = kNone;
-      if (const double c = get(acc, i - 1, j - 1) + 2 * d; c < best) best = c, how = kDiag;
-      if (j >= 2) {
-        const double c = get(acc, i - 1, j - 2) + 2 * get(dist, i, j - 1) + d;
-        if (c < best) best = c, how = kSkipSource;
-      }
-      if (i >= 2) {
-        const double c = get(acc, i - 2, j - 1) + 2 * get(dist, i - 1, j) + d;
-        if (c < best) best = c, how = kSkipNew;
-      }
-      if (j >= 3) {
-        const double c = get(acc, i - 1, j - 3) + 2 * get(dist, i, j - 2) + get(dist, i, j - 1) + d;
-        if (c < best) best = c, how = kSkipSource2;
-      }
-      if (i >= 3) {
-        const double c = get(acc, i - 3, j - 1) + 2 * get(dist, i - 2, j) + get(dist, i - 1, j) + d;
-        if (c < best) best = c, how = kSkipNew2;
-      }
-      if (pause_src(j) && pause_new(i)) {
-        if (i >= 1 && pause_new(i - 1)) {
-          if (const double c = get(acc, i - 1, j) + d; c < best) best = c, how = kHold;
+      // d0[j − 1], d0[j − 2] left of the band are inf, and so are the steps through them.
+      float best = a1[j - 1] + 2 * d;
+      std::uint8_t how = kDiag;
+      if (const float c = a1[j - 2] + 2 * d0[j - 1] + d; c < best) best = c, how = kSkipSource;
+      if (const float c = a2[j - 1] + 2 * d1[j] + d; c < best) best = c, how = kSkipNew;
+      if (const float c = a1[j - 3] + 2 * d0[j - 2] + d0[j - 1] + d; c < best) best = c, how = kSkipSource2;
+      if (const float c = a3[j - 1] + 2 * d2[j] + d1[j] + d; c < best) best = c, how = kSkipNew2;
+      if (pn && pause_src[j]) {
+        if (pn1) {
+          if (const float c = a1[j] + d; c < best) best = c, how = kHold;
         }
-        if (j >= 1 && pause_src(j - 1)) {
-          if (const double c = get(acc, i, j - 1) + d; c < best) best = c, how = kJump;
+        if (j >= 1 && pause_src[j - 1]) {
+          if (const float c = a0[j - 1] + d; c < best) best = c, how = kJump;
         }
       }
-      acc[r][static_cast<std::size_t>(q)] = best;
-      st[q] = how;
+      a0[j] = best;
+      st[j] = best < finf ? how : kNone;
     }
   }
-  const double total = get(acc, n - 1, m - 1);
+  const double total = row(acc, n - 1)[m - 1];  // inf when no path reached the end
   if (!(total < inf)) {
     return invalid_argument("retime: no alignment within the band (speech of " + seconds(m * kStepS) + " and " +
                             seconds(n * kStepS) + ": the timing differs too much, or they are not the same text)");
