@@ -11,7 +11,8 @@ target_include_directories(moodflow_training PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/
 target_link_libraries(moodflow_training PUBLIC moodflow_nodes moodflow_engine fmt::fmt)
 
 add_executable(moodflow moodflow/main.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
-               moodflow/report.cpp moodflow/retime.cpp)
+               moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp)
+target_compile_definitions(moodflow PRIVATE MOODFLOW_GRAPHS_DIR="${PROJECT_SOURCE_DIR}/graphs")
 find_package(tomlplusplus REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_include_directories(moodflow PRIVATE ${PROJECT_SOURCE_DIR}/nodes)

@@ -16,15 +16,18 @@
 #include "moodflow/runtime.hpp"
 
 namespace moodflow::app {
-namespace {
 
 std::atomic<bool> g_interrupt{false};
 std::atomic<int> g_signal{0};
+
+namespace {
 
 void on_signal(int sig) {
   if (g_interrupt.exchange(true)) _exit(128 + sig);  // second signal: leave now
   g_signal.store(sig);
 }
+
+}  // namespace
 
 void install_signal_handlers() {
   struct sigaction sa {};
@@ -37,6 +40,8 @@ void install_signal_handlers() {
   std::signal(SIGXFSZ, SIG_IGN);
   std::signal(SIGPIPE, SIG_IGN);
 }
+
+namespace {
 
 std::optional<std::vector<Override>> parse_overrides(const GraphOptions& opts) {
   std::vector<Override> out;

@@ -2,10 +2,16 @@
 // 2 invalid graph or usage, 128 + signal when a run was interrupted (after draining and closing).
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <vector>
 
 namespace moodflow::app {
+
+// SIGINT/SIGTERM set g_interrupt (the runtime drains and closes); a second one exits at once. g_signal: which.
+extern std::atomic<bool> g_interrupt;
+extern std::atomic<int> g_signal;
+void install_signal_handlers();
 
 // What every command that loads a graph takes: `--set node.param=value` and `--arg name=value`.
 struct GraphOptions {
@@ -41,6 +47,13 @@ struct RetimeArgs {
   double band = 0.25;
 };
 int cmd_retime(const RetimeArgs& a);
+// animate: the paper's experiment (§6) — a take retimed onto new speech, re-expressed, with head motion from the
+// new speech — through graphs/animate.toml into a folder (animate.cpp).
+struct AnimateArgs {
+  std::string performer, take, take_audio, speech, expression, schedule, rig = "arkit", out, graph;
+  double band = 0.25;
+};
+int cmd_animate(const AnimateArgs& a);
 int cmd_dot(const std::string& graph, const GraphOptions& opts, const std::string& out);
 
 }  // namespace moodflow::app

@@ -77,6 +77,19 @@ int main(int argc, char** argv) {
   rtc->add_option("-o,--output", rt.out, "the map CSV to write (t_new_s,t_source_s)")->required();
   rtc->add_option("--band", rt.band, "DTW band on normalised time (default 0.25)")->check(CLI::Range(0.01, 1.0));
 
+  moodflow::app::AnimateArgs an;
+  auto* anc = app.add_subcommand("animate", "A take retimed onto new speech of the same text, re-expressed, with head motion from that speech (paper §6)");
+  anc->add_option("--performer", an.performer, "the performer bundle (moodflow train)")->required();
+  anc->add_option("--take", an.take, "the take: a video of the performer")->required();
+  anc->add_option("--take-audio", an.take_audio, "the take's speech, when not in its video");
+  anc->add_option("--speech", an.speech, "the new speech: the same text spoken again (audio or video)")->required();
+  auto* ex = anc->add_option("--expression", an.expression, "the expression applied: NAME[:AMOUNT] or a mix \"happy:0.5, neutral:0.5\"");
+  anc->add_option("--schedule", an.schedule, "or a schedule over the new speech's time: \"0: neutral; 2.5: happy\"")->excludes(ex);
+  anc->add_option("--rig", an.rig, "the character (.glb/.gltf/.vrm); default: ARKit on the reference head");
+  anc->add_option("--out", an.out, "the output folder (replaced when the run succeeds)")->required();
+  anc->add_option("--graph", an.graph, "a changed copy of graphs/animate.toml");
+  anc->add_option("--band", an.band, "DTW band on normalised time (default 0.25)")->check(CLI::Range(0.01, 1.0));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -91,6 +104,7 @@ int main(int argc, char** argv) {
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
   if (*tr) return moodflow::app::cmd_train(tfile, tout);
+  if (*anc) return moodflow::app::cmd_animate(an);
   if (*rtc) return moodflow::app::cmd_retime(rt);
   if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);
   return 2;

@@ -22,13 +22,14 @@ class GltfExport final : public Node {
   static constexpr In<RigFrame> kRig{"channels", "expression_blend's channels (one keyframe each)"};
   static constexpr In<HeadPose> kPose{"pose", "head pose (face_tracker or head_motion) for the head node", PortFlags::kOptional};
   static constexpr Param<Path> kPath{"path", Required{}, "output .glb (binary) or .gltf (embedded buffer)"};
-  static constexpr Param<Path> kCharacter{"rig", "", "the character to animate (.glb/.gltf/.vrm); empty: the generated reference head"};
+  static constexpr Param<std::string> kCharacter{"rig", "", "the character to animate (.glb/.gltf/.vrm); \"\" or \"arkit\": the generated reference head (ARKit targets)"};
   MOODFLOW_NODE_SPEC(kRig, kPose, kPath, kCharacter);
 
   Status open(OpenContext& ctx) override {
     log_ = ctx.log();
     path_ = ctx.param(kPath);
     rig_ = ctx.param(kCharacter);
+    if (rig_ == "arkit") rig_.clear();  // as expression_blend names the ARKit rig
     with_pose_ = ctx.connected(kPose);
     id_ = ctx.node_id();
     return Status::ok();

@@ -138,9 +138,9 @@ class Retime final : public Node {
   static constexpr Out<RigFrame> kRigOut{"channels", "the rig channels on the new timing"};
   static constexpr Out<HeadPose> kPoseOut{"pose", "the head pose on the new timing"};
   static constexpr Out<VideoFrame> kFramesOut{"frames", "the take's frames on the new timing"};
-  static constexpr Param<Path> kMap{"map", "", "a time map CSV (moodflow retime); else computed from source_audio and new_audio"};
-  static constexpr Param<Path> kSourceAudio{"source_audio", "", "the take's speech (any audio or video file; its audio track)"};
-  static constexpr Param<Path> kNewAudio{"new_audio", "", "the new speech the take is retimed to"};
+  static constexpr Param<std::string> kMap{"map", "", "a time map CSV (moodflow retime); else computed from source_audio and new_audio"};
+  static constexpr Param<std::string> kSourceAudio{"source_audio", "", "the take's speech (any audio or video file; its audio track)"};
+  static constexpr Param<std::string> kNewAudio{"new_audio", "", "the new speech the take is retimed to"};
   static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "output frame rate on the new time base"};
   static constexpr Param<double> kBand{"band", 0.25, Range{0.01, 1}, "DTW band on normalised time"};
   static constexpr Param<double> kWarnCost{"warn_cost", retime::kDifferentTextCost, Range{0, 1e6},
@@ -167,6 +167,7 @@ class Retime final : public Node {
       auto r = retime::align_audio(a->samples, a->rate, b->samples, b->rate, {.band = ctx.param(kBand)});
       if (!r) return Status(r.status().code(), fmt::format("{}: {}", id_, r.status().message()));
       source_offset_ = ts::from_seconds(a->start_s);
+      new_offset_ = ts::from_seconds(b->start_s);
       map_ = std::move(r->map);
       log_.info(fmt::format("aligned {:.2f} s of take to {:.2f} s of new speech: cost {:.3f}, {:.0f} ms from a linear stretch, local rate {:.2f}..{:.2f}",
                             map_.source_duration_s, map_.new_duration_s(), r->cost, r->linear_deviation_ms, r->rate_p5, r->rate_p95));
@@ -204,7 +205,8 @@ class Retime final : public Node {
   Timestamp source_time(std::int64_t k) const {
     return source_offset_ + ts::from_seconds(map_.at(static_cast<double>(k) / fps_));
   }
-  Timestamp new_time(std::int64_t k) const { return ts::from_seconds(static_cast<double>(k) / fps_); }
+  // On the new speech's own time base (its container's, as media_file stamps its audio).
+  Timestamp new_time(std::int64_t k) const { return new_offset_ + ts::from_seconds(static_cast<double>(k) / fps_); }
 
   template <class T>
   void take(ProcessContext& ctx, const In<T>& port, int i) {
@@ -244,7 +246,7 @@ class Retime final : public Node {
   std::string id_;
   retime::TimeMap map_;
   double fps_ = 30;
-  Timestamp source_offset_ = 0;
+  Timestamp source_offset_ = 0, new_offset_ = 0;  // the first audio sample's time in each file's time base
   std::int64_t frames_ = 0, next_ = 0;
   Track tracks_[6];
 };
