@@ -201,4 +201,44 @@ PY
 else
   skip "the live graphs over VMC (webcam_puppet, webcam_puppet_voice, its Ctrl-C): oscdump is not installed (Debian liblo-tools)"
 fi
+# moodflow animate (paper §6): the neutral take retimed onto the angry take's speech, made happy. Every output is on
+# the new speech's time base: one CSV row and one preview frame per 1/30 s of it, the BVH as many frames, the glTF
+# valid; a missing file or a bundle without a model is refused (exit 2) and a run that fails inside the graph (a
+# corrupt rig) leaves no output folder and no partial one.
+if [ "$set_" != mead ]; then
+  a=$tmp/animate
+  speech_new=${video[angry]}
+  if "$mf" animate --performer "$p" --take "${video[neutral]}" --speech "$speech_new" --expression happy --out "$a" > "$tmp/animate.log" 2>&1; then
+    dur=$(ffprobe -v error -select_streams a:0 -show_entries stream=duration -of csv=p=0 "$speech_new")
+    want=$(awk -v d="$dur" 'BEGIN { printf "%d", d * 30 + 1e-6 }')
+    rows=$(($(wc -l < "$a/animation.csv") - 1))
+    pframes=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 "$a/preview.mp4")
+    bframes=$(awk '/^Frames:/ { print $2 }' "$a/head.bvh")
+    echo "animate: ${dur} s of new speech -> $rows CSV rows (want $want), $pframes preview frames, $bframes BVH frames; $(grep 'alignment cost' "$a/summary.txt")"
+    [ "$rows" = "$want" ] || fail "animate: $rows CSV rows for $dur s at 30 fps (want $want)"
+    [ "$pframes" = "$rows" ] || fail "animate: $pframes preview frames for $rows rows"
+    [ "${bframes:-0}" -ge $((want - 2)) ] && [ "${bframes:-0}" -le $((want + 2)) ] || fail "animate: $bframes BVH frames for $want"
+    for f in animation.glb timing.csv summary.txt; do [ -s "$a/$f" ] || fail "animate: no $f"; done
+    if [ -n "$validator" ]; then node "$validator" "$a/animation.glb" > "$tmp/animate_gltf.log" 2>&1 || { cat "$tmp/animate_gltf.log"; fail "animate: animation.glb does not validate"; }; fi
+  else
+    cat "$tmp/animate.log"; fail "moodflow animate"
+  fi
+  "$mf" animate --performer "$p" --take "${video[neutral]}" --speech "$tmp/no_such.wav" --expression happy --out "$tmp/anim_missing" > "$tmp/anim_missing.log" 2>&1
+  rc=$?
+  [ "$rc" = 2 ] && grep -q "no_such.wav: no such file" "$tmp/anim_missing.log" && [ ! -e "$tmp/anim_missing" ] || { cat "$tmp/anim_missing.log"; fail "animate with a missing speech file: exit $rc"; }
+  mkdir -p "$tmp/facebundle" && cp -r "$p"/. "$tmp/facebundle" && awk '/^\[/ { skip = ($0 == "[headmotion]") } !skip' "$p/performer.toml" > "$tmp/facebundle/performer.toml"
+  "$mf" animate --performer "$tmp/facebundle" --take "${video[neutral]}" --speech "$speech_new" --out "$tmp/anim_nohm" > "$tmp/anim_nohm.log" 2>&1
+  rc=$?
+  [ "$rc" = 2 ] && grep -q "has no \[headmotion\] (" "$tmp/anim_nohm.log" && [ ! -e "$tmp/anim_nohm" ] || { cat "$tmp/anim_nohm.log"; fail "animate with a bundle without [headmotion]: exit $rc"; }
+  head -c 2000 /dev/urandom > "$tmp/broken.glb"
+  "$mf" animate --performer "$p" --take "${video[neutral]}" --speech "$speech_new" --rig "$tmp/broken.glb" --out "$tmp/anim_broken" > "$tmp/anim_broken.log" 2>&1
+  rc=$?
+  left=$(ls -d "$tmp"/anim_broken "$tmp"/anim_broken.partial-* 2>/dev/null | wc -l)
+  echo "animate refusals: missing speech exit 2, bundle without [headmotion] exit 2, corrupt rig exit $rc with $left folders left"
+  [ "$rc" = 1 ] && [ "$left" = 0 ] || { tail -3 "$tmp/anim_broken.log"; fail "animate with a corrupt rig: exit $rc, $left output folders left"; }
+  if [ -d "$data/grid" ]; then
+    "$mf" animate --performer "$p" --take "${video[neutral]}" --speech "$data/grid/bbaf2n.mpg" --out "$tmp/anim_other" > "$tmp/anim_other.log" 2>&1
+    grep -q "most likely not the take's text" "$tmp/anim_other.log" || { cat "$tmp/anim_other.log"; fail "animate onto another text: no warning"; }
+  fi
+fi
 finish_checks "product end to end ($set_)"
