@@ -146,8 +146,22 @@ TEST(RetimeRealSpeech, AnotherTextIsFlagged) {
     ++aligned;
     best_other = std::min(best_other, a->cost);
   }
-  std::printf("same text: cost ≤ %.3f; another text: ≥ %.3f (%d GRID clips aligned); threshold %.2f\n", worst_same, best_other, aligned,
-              retime::kDifferentTextCost);
+  // The same reader, another text: five LibriVox passages of one book, each pair.
+  double best_reader = 1e9;
+  std::vector<std::filesystem::path> passages;
+  if (const auto lv = ::moodflow::test::shared_data_dir() / "speech/librivox-pocketsphinx"; std::filesystem::exists(lv)) {
+    for (const auto& e : std::filesystem::directory_iterator(lv))
+      if (e.path().extension() == ".wav") passages.push_back(e.path());
+  }
+  for (std::size_t i = 0; i < passages.size(); ++i) {
+    for (std::size_t j = i + 1; j < passages.size(); ++j) {
+      auto a = retime::align_audio(read(passages[i]), 16000, read(passages[j]), 16000);
+      if (a) best_reader = std::min(best_reader, a->cost);
+    }
+  }
+  std::printf("same text: cost ≤ %.3f; another text: ≥ %.3f (%d GRID clips aligned), same reader ≥ %.3f; threshold %.2f\n", worst_same,
+              best_other, aligned, best_reader, retime::kDifferentTextCost);
+  EXPECT_GT(best_reader, retime::kDifferentTextCost);
   EXPECT_LT(worst_same, retime::kDifferentTextCost);
   ASSERT_GT(aligned, 0);
   EXPECT_GT(best_other, retime::kDifferentTextCost);

@@ -72,7 +72,7 @@ struct Alignment {
 };
 
 // Above this cost, the two recordings are most likely not the same text (measured on real speech: docs/retime.md).
-constexpr double kDifferentTextCost = 0.83;
+constexpr double kDifferentTextCost = 0.78;
 
 Result<Alignment> align(const SpeechFeatures& source, const SpeechFeatures& target, const AlignOptions& options = {});
 Result<Alignment> align_audio(const std::vector<float>& source, int source_rate, const std::vector<float>& target,
