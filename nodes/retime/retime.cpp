@@ -1,6 +1,6 @@
 // retime: plays per-frame streams of a take on another recording's timing (paper §6). The time map t_source(t_new)
 // comes from a map file (`moodflow retime`) or is computed at open from the take's audio and the new speech
-// (retime/model/retime.hpp); the node then emits every stream it is given at t_new = k / fps for the whole length of
+// (retime/model/retime.hpp); the node then emits every stream it is given (inputs take_X, outputs X) at t_new = k / fps for the whole length of
 // the new speech, each value interpolated between the two source packets around t_source(t_new): landmarks, y,
 // α, keyshape weights, rig channels and translation linearly, head rotation by quaternion slerp, video frames by
 // the nearer one (shared, not copied). Output frame indices count the new frames. Replay only in spirit: it
@@ -126,20 +126,20 @@ class Retime final : public Node {
  public:
   static constexpr std::string_view kDoc =
       "Re-emits per-frame streams of a take on new speech's timing (paper §6): t_source(t_new) from the two recordings (DTW) or a map file.";
-  static constexpr In<FaceObservation> kFaceIn{"face", "face observations of the take", PortFlags::kOptional};
-  static constexpr In<ExpressionEstimate> kExprIn{"expression", "expression estimates of the take", PortFlags::kOptional};
-  static constexpr In<KeyshapeWeights> kWeightsIn{"weights", "keyshape weights of the take", PortFlags::kOptional};
-  static constexpr In<RigFrame> kRigIn{"channels", "rig channels of the take", PortFlags::kOptional};
-  static constexpr In<HeadPose> kPoseIn{"pose", "head pose of the take", PortFlags::kOptional};
-  static constexpr In<VideoFrame> kFramesIn{"frames", "video frames of the take (the nearer one is re-emitted)", PortFlags::kOptional};
+  static constexpr In<FaceObservation> kFaceIn{"take_face", "face observations of the take", PortFlags::kOptional};
+  static constexpr In<ExpressionEstimate> kExprIn{"take_expression", "expression estimates of the take", PortFlags::kOptional};
+  static constexpr In<KeyshapeWeights> kWeightsIn{"take_weights", "keyshape weights of the take", PortFlags::kOptional};
+  static constexpr In<RigFrame> kRigIn{"take_channels", "rig channels of the take", PortFlags::kOptional};
+  static constexpr In<HeadPose> kPoseIn{"take_pose", "head pose of the take", PortFlags::kOptional};
+  static constexpr In<VideoFrame> kFramesIn{"take_frames", "video frames of the take (the nearer one is re-emitted)", PortFlags::kOptional};
   static constexpr Out<FaceObservation> kFaceOut{"face", "the face on the new timing"};
   static constexpr Out<ExpressionEstimate> kExprOut{"expression", "the expression on the new timing"};
   static constexpr Out<KeyshapeWeights> kWeightsOut{"weights", "the keyshape weights on the new timing"};
   static constexpr Out<RigFrame> kRigOut{"channels", "the rig channels on the new timing"};
   static constexpr Out<HeadPose> kPoseOut{"pose", "the head pose on the new timing"};
   static constexpr Out<VideoFrame> kFramesOut{"frames", "the take's frames on the new timing"};
-  static constexpr Param<std::string> kMap{"map", "", "a time map CSV (moodflow retime); else computed from source_audio and new_audio"};
-  static constexpr Param<std::string> kSourceAudio{"source_audio", "", "the take's speech (any audio or video file; its audio track)"};
+  static constexpr Param<std::string> kMap{"map", "", "a time map CSV (moodflow retime); else computed from take_audio and new_audio"};
+  static constexpr Param<std::string> kSourceAudio{"take_audio", "", "the take's speech (any audio or video file; its audio track)"};
   static constexpr Param<std::string> kNewAudio{"new_audio", "", "the new speech the take is retimed to"};
   static constexpr Param<double> kFps{"fps", 30.0, Range{1, 1000}, "output frame rate on the new time base"};
   static constexpr Param<double> kBand{"band", 0.25, Range{0.01, 1}, "DTW band on normalised time"};
@@ -159,7 +159,7 @@ class Retime final : public Node {
       if (!m) return Status(m.status().code(), fmt::format("{}: {}", id_, m.status().message()));
       map_ = std::move(*m);
     } else {
-      if (src.empty() || tgt.empty()) return invalid_argument(fmt::format("{}: set 'map', or both 'source_audio' and 'new_audio'", id_));
+      if (src.empty() || tgt.empty()) return invalid_argument(fmt::format("{}: set 'map', or both 'take_audio' and 'new_audio'", id_));
       auto a = media::decode_audio_track(src, 16000);
       if (!a) return Status(a.status().code(), fmt::format("{}: the take's audio: {}", id_, a.status().message()));
       auto b = media::decode_audio_track(tgt, 16000);
