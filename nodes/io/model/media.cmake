@@ -1,4 +1,5 @@
 # moodflow_media: the engine-free media library (paper-independent I/O): FFmpeg (libav*) containers and audio tracks,
+# read and written (av_mux: a video file's sound track, encoded and muxed beside its copied packets),
 # libsndfile + libsamplerate for audio files and resampling, WAV writing; V4L2 cameras (ioctl + mmap streaming,
 # listing for `moodflow devices`) with the MJPEG (libjpeg-turbo) / YUYV decoders; PortAudio (ALSA) sessions,
 # device lookup and streams. ALSA is linked for its per-thread error handler, which keeps PortAudio's probe messages
@@ -21,6 +22,7 @@ endif()
 
 moodflow_model_library(moodflow_media
   ${CMAKE_CURRENT_LIST_DIR}/audio_reader.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/av_mux.cpp
   ${CMAKE_CURRENT_LIST_DIR}/av_reader.cpp
   ${CMAKE_CURRENT_LIST_DIR}/frame_decode.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pa_stream.cpp
