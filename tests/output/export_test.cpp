@@ -2,13 +2,15 @@
 // the weights of named targets, the head rotation against Eigen's composition of the same angles, a user's
 // character with aliased target names and a rest rotation), bvh_export through the head-motion BVH reader that
 // `moodflow headmotion build` uses (and which is tested against the same motion as CSV), jsonl_writer through
-// nlohmann::json, video_writer through ffprobe (codec, frame count, gap filling), preview by the pixels it draws.
+// nlohmann::json, video_writer through ffprobe and ffmpeg (codec, frame count, gap filling; the sound muxed in, in sync
+// with the frames to a frame, found by decoding both), preview by the pixels it draws.
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -377,7 +379,7 @@ VideoFrame solid(int w, int h, std::uint8_t v, std::int64_t index) {
 TEST(VideoWriter, H264Mp4WithEveryFrameAndGapsFilled) {
   if (run("command -v ffprobe").empty()) GTEST_SKIP() << "ffprobe not installed";
   const auto path = temp("v.mp4");
-  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()), RunMode::kReplay, {"audio"});
   ASSERT_TRUE(h) << h.status().message();
   ASSERT_TRUE((*h)->open().is_ok());
   // 30 frames 40 ms apart, with frames 10..14 missing (a 200 ms gap): 35 frames in the file, at 25 fps.
@@ -538,14 +540,14 @@ TEST(CsvWriter, ExpressionColumnsFromTheFirstValidEstimate) {
 TEST(VideoWriter, UnwritablePathAndARepeatedFirstTimestamp) {
   if (run("command -v ffprobe").empty()) GTEST_SKIP() << "ffprobe not installed";
   if (fs::exists("/dev/full")) {
-    auto h = testing::NodeHarness::create("video_writer", "path = \"/dev/full\"\ncodec = \"mjpeg\"");
+    auto h = testing::NodeHarness::create("video_writer", "path = \"/dev/full\"\ncodec = \"mjpeg\"", RunMode::kReplay, {"audio"});
     ASSERT_TRUE(h) << h.status().message();
     const Status st = (*h)->open();
     EXPECT_FALSE(st.is_ok());
     EXPECT_NE(st.message().find("/dev/full"), std::string::npos) << st.message();
   }
   const auto path = temp("rep.avi");
-  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()), RunMode::kReplay, {"audio"});
   ASSERT_TRUE(h) << h.status().message();
   ASSERT_TRUE((*h)->open().is_ok());
   const Timestamp ts[] = {0, 1, 33'334, 66'667, 100'000};
@@ -567,7 +569,7 @@ TEST(VideoWriter, UnwritablePathAndARepeatedFirstTimestamp) {
 TEST(VideoWriter, RgbFramesKeepTheirColours) {
   if (run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffmpeg not installed";
   const auto path = temp("red.avi");
-  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"\ntiming = \"frames\"", path.string()));
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"\ntiming = \"frames\"", path.string()), RunMode::kReplay, {"audio"});
   ASSERT_TRUE(h) << h.status().message();
   ASSERT_TRUE((*h)->open().is_ok());
   for (int i = 0; i < 3; ++i) {
@@ -585,6 +587,299 @@ TEST(VideoWriter, RgbFramesKeepTheirColours) {
   EXPECT_GT(r, 180) << rgb;
   EXPECT_LT(b, 40) << rgb;
   fs::remove(path);
+}
+
+// ---- video_writer with sound: the file read back by ffprobe and ffmpeg ----
+
+// A take's sound: silence with bursts (20 ms of 1 kHz at 0.8, in channel 0 only) starting at the given times, in
+// blocks of `block` frames stamped by sample count from `from` to `to` (µs), those starting in [gap_from, gap_to)
+// left out.
+struct Sound {
+  int rate = 48000, channels = 1, block = 960;
+  Timestamp from = 0, to = 0, gap_from = 0, gap_to = 0;
+  std::vector<Timestamp> bursts;
+};
+constexpr Timestamp kBurstUs = 20000;
+
+std::vector<Packet> sound_blocks(const Sound& s) {
+  std::vector<Packet> out;
+  for (std::int64_t first = 0;; first += s.block) {
+    const Timestamp t = s.from + static_cast<Timestamp>(std::llround(static_cast<double>(first) * 1e6 / s.rate));
+    if (t >= s.to) break;
+    if (t >= s.gap_from && t < s.gap_to) continue;
+    AudioBlock b;
+    b.sample_rate = s.rate, b.channels = s.channels, b.first_sample = first;
+    b.samples.assign(static_cast<std::size_t>(s.block * s.channels), 0.0f);
+    for (int i = 0; i < s.block; ++i) {
+      const double at = static_cast<double>(t) + i * 1e6 / s.rate;
+      for (const Timestamp burst : s.bursts)
+        if (at >= static_cast<double>(burst) && at < static_cast<double>(burst + kBurstUs))
+          b.samples[static_cast<std::size_t>(i * s.channels)] = static_cast<float>(0.8 * std::sin(2 * std::numbers::pi * 1000 * (at - static_cast<double>(burst)) * 1e-6));
+    }
+    out.push_back(Packet::make<AudioBlock>(t, std::move(b)));
+  }
+  return out;
+}
+
+std::vector<char> read_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// What an independent reader finds in a file with sound: ffprobe's streams, the video decoded to one mean grey
+// level per frame, the audio decoded to float samples.
+struct AvFile {
+  std::string video_codec, audio_codec;
+  int sample_rate = 0, channels = 0;
+  double video_start = 0, audio_start = 0;
+  double video_duration = 0, audio_duration = 0;  // ffprobe's, where the container has them (MP4); else 0
+  std::vector<double> frame_means;
+  std::vector<float> samples;  // interleaved
+  double audio_seconds() const { return static_cast<double>(samples.size()) / channels / sample_rate; }
+  // The time of the first sample of `channel` above 0.3 in magnitude (a burst's onset), or -1.
+  double onset(int channel, double after = -1) const {
+    for (std::size_t i = static_cast<std::size_t>(channel); i < samples.size(); i += static_cast<std::size_t>(channels)) {
+      const double t = audio_start + static_cast<double>(i / static_cast<std::size_t>(channels)) / sample_rate;
+      if (t > after && std::abs(samples[i]) > 0.3f) return t;
+    }
+    return -1;
+  }
+  // The largest magnitude of `channel` from `t0` to `t1` (seconds of the file).
+  float peak(int channel, double t0, double t1) const {
+    float m = 0;
+    for (std::size_t i = static_cast<std::size_t>(channel); i < samples.size(); i += static_cast<std::size_t>(channels)) {
+      const double t = audio_start + static_cast<double>(i / static_cast<std::size_t>(channels)) / sample_rate;
+      if (t >= t0 && t < t1) m = std::max(m, std::abs(samples[i]));
+    }
+    return m;
+  }
+  int first_bright_frame() const {
+    for (std::size_t i = 0; i < frame_means.size(); ++i)
+      if (frame_means[i] > 128) return static_cast<int>(i);
+    return -1;
+  }
+};
+
+AvFile read_av(const fs::path& path) {
+  AvFile f;
+  const auto probe = nlohmann::json::parse(run(fmt::format("ffprobe -v error -show_streams -of json '{}'", path.string())), nullptr, false);
+  if (probe.is_discarded() || !probe.contains("streams")) return f;
+  auto seconds = [](const nlohmann::json& s, const char* key) { return s.contains(key) ? std::atof(s[key].get<std::string>().c_str()) : 0.0; };
+  for (const auto& s : probe["streams"]) {
+    if (s["codec_type"] == "video") {
+      f.video_codec = s["codec_name"].get<std::string>();
+      f.video_start = seconds(s, "start_time");
+      f.video_duration = seconds(s, "duration");
+    }
+    if (s["codec_type"] == "audio") {
+      f.audio_codec = s["codec_name"].get<std::string>();
+      f.audio_start = seconds(s, "start_time");
+      f.audio_duration = seconds(s, "duration");
+      f.sample_rate = std::atoi(s["sample_rate"].get<std::string>().c_str());
+      f.channels = s["channels"].get<int>();
+    }
+  }
+  const fs::path raw = path.string() + ".raw";
+  run(fmt::format("ffmpeg -v error -y -i '{}' -map 0:v:0 -fps_mode passthrough -vf scale=8:8 -pix_fmt gray -f rawvideo '{}'", path.string(), raw.string()));
+  const std::vector<char> grey = read_bytes(raw);
+  for (std::size_t i = 0; i + 64 <= grey.size(); i += 64) {
+    double sum = 0;
+    for (std::size_t k = 0; k < 64; ++k) sum += static_cast<unsigned char>(grey[i + k]);
+    f.frame_means.push_back(sum / 64);
+  }
+  if (!f.audio_codec.empty()) {
+    run(fmt::format("ffmpeg -v error -y -i '{}' -map 0:a:0 -f f32le '{}'", path.string(), raw.string()));
+    const std::vector<char> pcm = read_bytes(raw);
+    f.samples.resize(pcm.size() / sizeof(float));
+    std::memcpy(f.samples.data(), pcm.data(), f.samples.size() * sizeof(float));
+  }
+  fs::remove(raw);
+  return f;
+}
+
+// Frames of `w`x`h`, dark but for the `bright` one, at `t0 + i * period` for i in [from, to).
+void push_frames(testing::NodeHarness& h, Timestamp t0, Timestamp period, int from, int to, int bright) {
+  for (int i = from; i < to; ++i) h.push("frames", Packet::make<VideoFrame>(t0 + i * period, solid(64, 48, i == bright ? 250 : 16, i)));
+}
+void push_sound(testing::NodeHarness& h, const Sound& s) {
+  for (Packet& p : sound_blocks(s)) h.push("audio", std::move(p));
+}
+
+// AAC in MP4. The sound starts 200 ms before the first frame (cut: its burst there must not play), has 200 ms
+// missing (filled: without the silence everything after would play early) and a burst at the bright frame's time,
+// and goes on 500 ms past the last frame (cut at the video's end). The burst must start within one frame of the
+// bright frame; the two streams start together and end within a frame of each other.
+TEST(VideoWriter, AacInMp4PlaysInSyncWithTheFrames) {
+  if (run("command -v ffprobe").empty() || run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffprobe/ffmpeg not installed";
+  const auto path = temp("sound.mp4");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp t0 = 500'000, period = 33'333;  // 30 fps from 0.5 s: 60 frames, 2 s
+  const Timestamp flash = t0 + 40 * period;
+  push_frames(**h, t0, period, 0, 60, 40);
+  push_sound(**h, {.rate = 48000, .channels = 1, .block = 960, .from = 300'000, .to = 3'000'000, .gap_from = 900'000, .gap_to = 1'100'000,
+                   .bursts = {350'000, flash}});
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const Status st = (*h)->close();
+  ASSERT_TRUE(st.is_ok()) << st.message();
+  EXPECT_FALSE(fs::exists(path.string() + ".video.mp4"));
+
+  const AvFile f = read_av(path);
+  EXPECT_EQ(f.video_codec, "h264");
+  EXPECT_EQ(f.audio_codec, "aac");
+  EXPECT_EQ(f.sample_rate, 48000);
+  EXPECT_EQ(f.channels, 1);
+  ASSERT_EQ(f.frame_means.size(), 60u);
+  ASSERT_EQ(f.first_bright_frame(), 40);
+  const double frame = 1.0 / 30;
+  EXPECT_NEAR(f.audio_start, f.video_start, frame);
+  EXPECT_NEAR(f.video_duration, 60 * frame, frame);
+  EXPECT_NEAR(f.audio_duration, f.video_duration, frame);
+  EXPECT_NEAR(f.audio_seconds(), 60 * frame, frame);
+  const double flash_s = f.video_start + 40 * frame;
+  const double onset = f.onset(0);
+  EXPECT_NEAR(onset, flash_s, frame) << "the burst plays at " << onset << " s, the bright frame shows at " << flash_s << " s";
+  EXPECT_LT(f.peak(0, 0, flash_s - 0.05), 0.05f) << "sound before the burst: the part before the first frame was not cut";
+  std::printf("[ skew     ] AAC/MP4: burst onset %.2f ms from the bright frame; start times video %.4f s, audio %.4f s; durations video %.4f s, "
+              "audio %.4f s (%.4f s decoded)\n", 1e3 * (onset - flash_s), f.video_start, f.audio_start, f.video_duration, f.audio_duration, f.audio_seconds());
+  remove_unless_kept(path);
+}
+
+// FLAC in Matroska, stereo at 16 kHz: the sound starts 400 ms after the first frame (padded) and stops 400 ms before
+// the last (padded to the end). FLAC is lossless, so the burst is where it was put to the sample, in the left
+// channel only, at its level.
+TEST(VideoWriter, FlacInMkvStartingLateIsPaddedToTheSample) {
+  if (run("command -v ffprobe").empty() || run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffprobe/ffmpeg not installed";
+  const auto path = temp("sound.mkv");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp period = 40'000;  // 25 fps: 50 frames, 2 s
+  push_frames(**h, 0, period, 0, 50, 30);
+  push_sound(**h, {.rate = 16000, .channels = 2, .block = 320, .from = 400'000, .to = 1'600'000, .bursts = {30 * period}});
+  ASSERT_TRUE((*h)->finish().is_ok());
+  const Status st = (*h)->close();
+  ASSERT_TRUE(st.is_ok()) << st.message();
+
+  const AvFile f = read_av(path);
+  EXPECT_EQ(f.video_codec, "ffv1");
+  EXPECT_EQ(f.audio_codec, "flac");
+  EXPECT_EQ(f.sample_rate, 16000);
+  ASSERT_EQ(f.channels, 2);
+  ASSERT_EQ(f.frame_means.size(), 50u);
+  ASSERT_EQ(f.first_bright_frame(), 30);
+  EXPECT_NEAR(f.audio_start, f.video_start, 1e-3);
+  EXPECT_EQ(f.samples.size(), 2u * 32000u);  // 2 s at 16 kHz, to the sample
+  const double flash_s = f.video_start + 30 * 0.04;
+  const double onset = f.onset(0);
+  EXPECT_NEAR(onset, flash_s, 1.0 / 16000 + 1e-9) << onset;
+  EXPECT_NEAR(f.peak(0, 0, 2), 0.8f, 1e-3f);
+  EXPECT_LT(f.peak(1, 0, 2), 1e-4f);
+  std::printf("[ skew     ] FLAC/MKV: burst onset %.3f ms from the bright frame (%zu samples for 32000)\n", 1e3 * (onset - flash_s),
+              f.samples.size() / 2);
+  remove_unless_kept(path);
+}
+
+// A jump in the frames' time longer than is filled (11 s): the video goes on from the next frame, and so must the
+// sound. Its burst in the skipped time must not play; the one at the bright frame after the jump plays with it.
+TEST(VideoWriter, AJumpInTheFramesTimeCutsTheSoundWithIt) {
+  if (run("command -v ffprobe").empty() || run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffprobe/ffmpeg not installed";
+  const auto path = temp("jump.mkv");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  const Timestamp period = 33'333;
+  for (int i = 0; i < 30; ++i) (*h)->push("frames", Packet::make<VideoFrame>(i * period, solid(64, 48, 16, i)));
+  const Timestamp after = 12'000'000, flash = after + 15 * period;
+  push_frames(**h, after, period, 0, 30, 15);
+  push_sound(**h, {.rate = 16000, .channels = 1, .block = 320, .from = 0, .to = 13'000'000, .bursts = {5'000'000, flash}});
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+
+  const AvFile f = read_av(path);
+  ASSERT_EQ(f.frame_means.size(), 60u);
+  ASSERT_EQ(f.first_bright_frame(), 45);  // 1 s before the jump, 0.5 s after it
+  const double frame = 1.0 / 30, flash_s = f.video_start + 45 * frame;
+  EXPECT_NEAR(f.audio_seconds(), 2.0, frame);
+  const double onset = f.onset(0);
+  EXPECT_NEAR(onset, flash_s, frame) << onset;
+  EXPECT_LT(f.peak(0, 0, flash_s - 0.05), 0.05f) << "the burst of the skipped time plays";
+  std::printf("[ skew     ] after a jump: burst onset %.3f ms from the bright frame\n", 1e3 * (onset - flash_s));
+  remove_unless_kept(path);
+}
+
+// A change of rate mid-stream is an error naming the node and the time; the file closed after it still holds
+// every frame and the sound before the error (16-bit PCM in AVI), the sound as long as the video.
+TEST(VideoWriter, ARateChangeIsAnErrorAndTheFileKeepsWhatCameBefore) {
+  if (run("command -v ffprobe").empty() || run("command -v ffmpeg").empty()) GTEST_SKIP() << "ffprobe/ffmpeg not installed";
+  const auto path = temp("rate.avi");
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  push_frames(**h, 0, 40'000, 0, 15, 3);  // 25 fps
+  std::vector<Packet> blocks = sound_blocks({.rate = 48000, .channels = 1, .block = 960, .from = 0, .to = 600'000, .bursts = {120'000}});
+  for (Packet& p : blocks) {
+    if (p.timestamp() == 200'000) {
+      AudioBlock b = p.get<AudioBlock>();
+      b.sample_rate = 44100;
+      p = Packet::make<AudioBlock>(p.timestamp(), std::move(b));
+    }
+    (*h)->push("audio", std::move(p));
+  }
+  const Status bad = (*h)->finish();
+  EXPECT_FALSE(bad.is_ok());
+  EXPECT_NE(bad.message().find("0.200 s"), std::string::npos) << bad.message();
+  EXPECT_NE(bad.message().find("44100 Hz x1, the sound track is 48000 Hz x1"), std::string::npos) << bad.message();
+  const Status st = (*h)->close();
+  ASSERT_TRUE(st.is_ok()) << st.message();
+
+  const AvFile f = read_av(path);
+  EXPECT_EQ(f.video_codec, "mjpeg");
+  EXPECT_EQ(f.audio_codec, "pcm_s16le");
+  EXPECT_EQ(f.sample_rate, 48000);
+  ASSERT_EQ(f.frame_means.size(), 5u);  // the frames before 0.2 s
+  EXPECT_EQ(f.first_bright_frame(), 3);
+  EXPECT_NEAR(f.audio_seconds(), 5 * 0.04, 0.04);
+  EXPECT_NEAR(f.onset(0), f.video_start + 3 * 0.04, 0.04);
+  remove_unless_kept(path);
+}
+
+// Other bad sound: a change of channels, and a NaN sample. Both are errors naming the node and the time.
+TEST(VideoWriter, AChannelChangeOrANanInTheSoundIsAnErrorNamingTheTime) {
+  const auto path = temp("bad.mkv");
+  auto check = [&](int block, auto spoil, const std::string& want) {
+    auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+    ASSERT_TRUE(h) << h.status().message();
+    ASSERT_TRUE((*h)->open().is_ok());
+    push_frames(**h, 0, 40'000, 0, 10, -1);
+    std::vector<Packet> blocks = sound_blocks({.rate = 16000, .channels = 1, .block = 320, .from = 0, .to = 400'000});
+    AudioBlock b = blocks[static_cast<std::size_t>(block)].get<AudioBlock>();
+    spoil(b);
+    blocks[static_cast<std::size_t>(block)] = Packet::make<AudioBlock>(blocks[static_cast<std::size_t>(block)].timestamp(), std::move(b));
+    for (Packet& p : blocks) (*h)->push("audio", std::move(p));
+    const Status bad = (*h)->finish();
+    EXPECT_FALSE(bad.is_ok());
+    EXPECT_NE(bad.message().find(want), std::string::npos) << bad.message();
+    EXPECT_TRUE((*h)->close().is_ok());
+  };
+  check(5, [](AudioBlock& b) { b.channels = 2; }, "audio at 0.100 s is 16000 Hz x2, the sound track is 16000 Hz x1");
+  check(3, [](AudioBlock& b) { b.samples[7] = std::nanf(""); }, "audio at 0.060 s: sample 7 of channel 0 is nan");
+  fs::remove(path);
+}
+
+// Sound without a single frame: no file (and no video file left beside it).
+TEST(VideoWriter, SoundWithoutFramesWritesNoFile) {
+  const auto path = temp("silent.mp4");
+  fs::remove(path);
+  auto h = testing::NodeHarness::create("video_writer", fmt::format("path = \"{}\"", path.string()));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  push_sound(**h, {.rate = 48000, .channels = 1, .block = 960, .from = 0, .to = 500'000});
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  EXPECT_FALSE(fs::exists(path));
+  EXPECT_FALSE(fs::exists(path.string() + ".video.mp4"));
 }
 
 }  // namespace
