@@ -219,6 +219,11 @@ if [ "$set_" != mead ]; then
     [ "$pframes" = "$rows" ] || fail "animate: $pframes preview frames for $rows rows"
     [ "${bframes:-0}" -ge $((want - 2)) ] && [ "${bframes:-0}" -le $((want + 2)) ] || fail "animate: $bframes BVH frames for $want"
     for f in animation.glb timing.csv summary.txt; do [ -s "$a/$f" ] || fail "animate: no $f"; done
+    acodec=$(ffprobe -v error -select_streams a:0 -show_entries stream=codec_name -of csv=p=0 "$a/preview.mp4")
+    adur=$(ffprobe -v error -select_streams a:0 -show_entries stream=duration -of csv=p=0 "$a/preview.mp4")
+    vdur=$(ffprobe -v error -select_streams v:0 -show_entries stream=duration -of csv=p=0 "$a/preview.mp4")
+    echo "animate preview: ${acodec:-no} sound, ${adur:-?} s against ${vdur:-?} s of video"
+    [ "$acodec" = aac ] && awk -v a="${adur:-0}" -v v="${vdur:-0}" 'BEGIN { exit !(a - v < 0.034 && v - a < 0.034) }' || fail "animate: the preview's sound (${acodec:-none}, ${adur:-?} s) against ${vdur:-?} s of video"
     if [ -n "$validator" ]; then node "$validator" "$a/animation.glb" > "$tmp/animate_gltf.log" 2>&1 || { cat "$tmp/animate_gltf.log"; fail "animate: animation.glb does not validate"; }; fi
   else
     cat "$tmp/animate.log"; fail "moodflow animate"
