@@ -209,7 +209,8 @@ if [ "$set_" != mead ]; then
   a=$tmp/animate
   speech_new=${video[angry]}
   if "$mf" animate --performer "$p" --take "${video[neutral]}" --speech "$speech_new" --expression happy --out "$a" > "$tmp/animate.log" 2>&1; then
-    dur=$(ffprobe -v error -select_streams a:0 -show_entries stream=duration -of csv=p=0 "$speech_new")
+    # The new speech's length by decoding it (FLV declares no stream duration): 16-bit mono samples at 16 kHz.
+    dur=$(ffmpeg -v error -i "$speech_new" -map 0:a:0 -f s16le -ac 1 -ar 16000 - | wc -c | awk '{ printf "%.6f", $1 / 32000 }')
     want=$(awk -v d="$dur" 'BEGIN { printf "%d", d * 30 + 1e-6 }')
     rows=$(($(wc -l < "$a/animation.csv") - 1))
     pframes=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 "$a/preview.mp4")
