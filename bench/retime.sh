@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
-# Retiming speed (bench/retime_bench.cpp): 60 s of real read speech (BEAT2's take in ../shared/data, else the
-# shipped GRID fixture looped is too short: the bench needs ../shared) aligned with a known time warp of itself, on
-# one core. Writes bench/results/retime.md.
+# Retiming speed (bench/retime_bench.cpp): 60 s of real read speech (BEAT2's take in ../shared/data; no shipped
+# fixture is long enough) aligned with a known time warp of itself, on one core. Writes bench/results/retime.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=build/release/bench/bench_retime

@@ -1,5 +1,5 @@
 // Retiming speed: a pair of 60 s takes aligned (features of both, then the DTW) on one core. The pair: 60 s of real
-// read speech and the same recording time-warped by a known, smoothly varying rate (0.7–1.4×) at another level, so
+// read speech and the same recording time-warped by a known, smoothly varying rate (0.65–1.35×) at another level, so
 // the map's error is reported too. Usage: bench_retime OUT.md SPEECH_FILE [SECONDS]
 #include <fmt/format.h>
 
@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
   using clock = std::chrono::steady_clock;
   std::vector<double> feat_ms, dtw_ms;
   retime::Alignment last;
+  retime::SpeechFeatures last_new;  // the new take's features (for the error on its speech frames)
   for (int round = 0; round < 5; ++round) {
     const auto t0 = clock::now();
     auto a = retime::speech_features(src, rate);
@@ -56,19 +57,21 @@ int main(int argc, char** argv) {
     feat_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     dtw_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     last = std::move(*r);
+    last_new = std::move(*b);
   }
   std::sort(feat_ms.begin(), feat_ms.end());
   std::sort(dtw_ms.begin(), dtw_ms.end());
   const double total = feat_ms[2] + dtw_ms[2], new_dur = static_cast<double>(tgt.size()) / rate;
   std::vector<double> err;  // on the new take's speech frames, not in its pauses (where any time of the pause will do)
-  auto bf = retime::speech_features(tgt, rate);
-  for (int k = bf->speech_begin; k < bf->speech_end; ++k) {
-    if (!bf->pause[static_cast<std::size_t>(k)]) err.push_back(std::abs(last.map.at(k * 0.01) - warp(k * 0.01)) * 1000);
+  for (int k = last_new.speech_begin; k < last_new.speech_end; ++k) {
+    const double t = k * retime::kStepS;
+    if (!last_new.pause[static_cast<std::size_t>(k)]) err.push_back(std::abs(last.map.at(t) - warp(t)) * 1000);
   }
   std::sort(err.begin(), err.end());
   // The path's steps: one byte per cell of the band.
-  const double n = (last.new_speech_s[1] - last.new_speech_s[0]) / 0.01, m = (last.source_speech_s[1] - last.source_speech_s[0]) / 0.01;
-  const double cells = n * std::min(1.0, 2 * 0.25) * m;
+  const double n = (last.new_speech_s[1] - last.new_speech_s[0]) / retime::kStepS;
+  const double m = (last.source_speech_s[1] - last.source_speech_s[0]) / retime::kStepS;
+  const double cells = n * std::min(1.0, 2 * retime::AlignOptions{}.band) * m;
   std::string md = fmt::format(
       "# Retiming speed\n\n`bench/retime.sh` (bench/retime_bench.cpp), one core (taskset), median of 5 rounds.\n\n"
       "Source: {:.1f} s of {}; the new take: the same, time-warped by a known rate 0.65–1.35× ({:.1f} s), at half the level.\n\n"

@@ -50,9 +50,6 @@ RunReport Runtime::run() {
   if (errors_.empty()) {
     const int threads = std::max(1, opt_.threads > 0 ? opt_.threads : g_.threads);
     for (int i = 0; i < threads; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
-    int sources = 0;
-    for (auto& c : nodes_) sources += c->gn.spec->is_source() ? 1 : 0;
-    running_sources_.store(sources);
     // Nodes with nothing connected finish at once; the rest wait for packets.
     for (auto& c : nodes_) {
       if (!c->gn.spec->is_source()) notify(c.get());

@@ -161,7 +161,6 @@ class Runtime {
   }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return ticks(); }
-  bool live() const noexcept { return live_; }
 
  private:
   void dispatch(NodeRt* c);
@@ -199,7 +198,6 @@ class Runtime {
   std::int64_t pace_wall0_ = 0;
   // Back-pressure.
   std::atomic<int> waiting_sources_{0};
-  std::atomic<int> running_sources_{0};
   std::atomic<std::uint64_t> grows_{0};
   std::mutex space_mu_;
   std::condition_variable space_cv_;

@@ -111,7 +111,6 @@ void Runtime::source_loop(NodeRt* c) {
   finish_node(c, true);
   active_.fetch_sub(1);
   c->done.store(true, std::memory_order_release);
-  running_sources_.fetch_sub(1, std::memory_order_acq_rel);
   {
     std::lock_guard lk(space_mu_);
     space_cv_.notify_all();

@@ -6,7 +6,9 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <algorithm>
 #include <cerrno>
+#include <filesystem>
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -60,6 +62,8 @@ std::optional<std::vector<Override>> parse_overrides(const GraphOptions& opts) {
   return out;
 }
 
+}  // namespace
+
 std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
   auto ov = parse_overrides(opts);
   if (!ov) return std::nullopt;
@@ -69,7 +73,22 @@ std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
   return g;
 }
 
-}  // namespace
+bool inputs_exist(std::string_view command, std::initializer_list<std::pair<std::string_view, std::string>> files) {
+  for (const auto& [what, path] : files) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      std::fprintf(stderr, "moodflow %.*s: %.*s: %s: no such file\n", static_cast<int>(command.size()), command.data(),
+                   static_cast<int>(what.size()), what.data(), path.c_str());
+      return false;
+    }
+  }
+  return true;
+}
+
+bool report_run(const RunReport& rep) {
+  for (const auto& e : rep.errors) std::fprintf(stderr, "%s\n", e.format().c_str());
+  return rep.errors.empty();
+}
 
 int cmd_run(const RunArgs& a) {
   auto g = load(a.graph, a.opts);
@@ -90,13 +109,10 @@ int cmd_run(const RunArgs& a) {
   opt.trace_path = a.trace;
   RunReport rep = run_graph(*g, opt);
   if (a.stats) std::fputs(rep.stats.table().c_str(), stderr);
-  bool trace_failed = false;
-  for (const auto& e : rep.errors) {
-    std::fprintf(stderr, "%s\n", e.format().c_str());
-    trace_failed = trace_failed || e.phase == "trace";
-  }
+  const bool ok = report_run(rep);
+  const bool trace_failed = std::any_of(rep.errors.begin(), rep.errors.end(), [](const NodeError& e) { return e.phase == "trace"; });
   if (!a.trace.empty() && !trace_failed) std::fprintf(stderr, "trace written to %s\n", a.trace.c_str());
-  if (!rep.errors.empty()) return 1;
+  if (!ok) return 1;
   if (rep.interrupted) {
     std::fprintf(stderr, "interrupted: sources stopped, in-flight packets drained, every node closed\n");
     return 128 + g_signal.load();

@@ -3,8 +3,15 @@
 #pragma once
 
 #include <atomic>
+#include <initializer_list>
+#include <optional>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
+
+#include "moodflow/graph.hpp"
+#include "moodflow/runtime.hpp"
 
 namespace moodflow::app {
 
@@ -12,6 +19,14 @@ namespace moodflow::app {
 extern std::atomic<bool> g_interrupt;
 extern std::atomic<int> g_signal;
 void install_signal_handlers();
+
+// What the commands that run a graph share: load it with --set/--arg (diagnostics printed; nullopt on errors), say
+// which inputs are missing (false, "moodflow COMMAND: WHAT: PATH: no such file"), print a run's node errors (false
+// when there were any).
+struct GraphOptions;
+std::optional<Graph> load(const std::string& path, const GraphOptions& opts);
+bool inputs_exist(std::string_view command, std::initializer_list<std::pair<std::string_view, std::string>> files);
+bool report_run(const RunReport& rep);
 
 // What every command that loads a graph takes: `--set node.param=value` and `--arg name=value`.
 struct GraphOptions {

@@ -20,7 +20,8 @@ MfccAnalyzer::~MfccAnalyzer() = default;
 MfccAnalyzer::MfccAnalyzer(MfccAnalyzer&&) noexcept = default;
 MfccAnalyzer& MfccAnalyzer::operator=(MfccAnalyzer&&) noexcept = default;
 
-MfccAnalyzer::MfccAnalyzer(int rate, const MfccOptions& o) : options_(o), rate_(rate), fft_(std::make_unique<Fft>()) {
+MfccAnalyzer::MfccAnalyzer(int rate, const MfccOptions& o) : options_(o), fft_(std::make_unique<Fft>()) {
+  fft_->fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);  // a real signal: bins 0 .. kFft / 2 are all there is
   constexpr double kPi = std::numbers::pi;
   win_ = std::clamp(static_cast<int>(std::lround(o.window_s * rate)), 2, kFft);
   const double lo = o.low_hz, hi = std::min(o.high_hz, rate / 2.0);
@@ -67,9 +68,11 @@ Eigen::MatrixXd mfcc_at(const std::vector<float>& samples, int rate, const std::
   MfccOptions o;
   o.coefficients = coefficients;
   MfccAnalyzer a(rate, o);
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> out(static_cast<Eigen::Index>(times_s.size()), coefficients);
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(times_s.size()), coefficients);
+  Eigen::VectorXd row(coefficients);
   for (std::size_t r = 0; r < times_s.size(); ++r) {
-    a.frame(samples.data(), static_cast<long>(samples.size()), std::lround(times_s[r] * rate), out.row(static_cast<Eigen::Index>(r)).data(), nullptr);
+    a.frame(samples.data(), static_cast<long>(samples.size()), std::lround(times_s[r] * rate), row.data(), nullptr);
+    out.row(static_cast<Eigen::Index>(r)) = row.transpose();
   }
   return out;
 }

@@ -33,7 +33,7 @@ class MfccAnalyzer {
  private:
   struct Fft;
   MfccOptions options_;
-  int rate_ = 0, win_ = 0;
+  int win_ = 0;
   Eigen::MatrixXd filters_, dct_;
   Eigen::VectorXd hamming_, power_, logmel_;
   std::vector<double> buf_;

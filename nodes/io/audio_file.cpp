@@ -3,7 +3,6 @@
 // Buffers are reused: nothing is allocated per block in steady state.
 #include <fmt/format.h>
 
-#include <cstdio>
 
 #include "audio_blocks.hpp"
 #include "io/model/audio_reader.hpp"

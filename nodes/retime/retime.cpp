@@ -12,15 +12,14 @@
 #include <cmath>
 #include <deque>
 #include <limits>
-#include <numbers>
 
-#include "io/model/av_reader.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/expression.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
 #include "moodflow/types/rig.hpp"
-#include "retime/model/retime.hpp"
+#include "retime/model/recordings.hpp"
+#include "tracking/model/head_pose.hpp"
 
 namespace moodflow {
 namespace {
@@ -33,26 +32,22 @@ void lerp_into(std::vector<float>& out, const std::vector<float>& a, const std::
   for (std::size_t i = 0; i < a.size(); ++i) out[i] = lerp(a[i], b[i], f);
 }
 
+// The rotation by slerp, in the tracker's convention (tracking/model/head_pose.hpp: R = Rx(pitch) Ry(yaw) Rz(roll)).
 HeadPose interpolate(const HeadPose& a, const HeadPose& b, double f) {
   if (!a.valid || !b.valid) return f < 0.5 ? a : b;
-  constexpr double d = std::numbers::pi / 180.0;
-  auto q = [&](const HeadPose& p) {  // R = Ry(yaw) Rx(pitch) Rz(roll)
-    return Eigen::Quaterniond(Eigen::AngleAxisd(p.yaw_deg * d, Eigen::Vector3d::UnitY()) *
-                              Eigen::AngleAxisd(p.pitch_deg * d, Eigen::Vector3d::UnitX()) *
-                              Eigen::AngleAxisd(p.roll_deg * d, Eigen::Vector3d::UnitZ()));
-  };
-  const Eigen::Matrix3d r = q(a).slerp(f, q(b)).toRotationMatrix();
+  auto q = [](const HeadPose& p) { return Eigen::Quaterniond(face::rotation_from_euler_deg(p.pitch_deg, p.yaw_deg, p.roll_deg)); };
+  const Eigen::Vector3d e = face::euler_deg_from_rotation(q(a).slerp(f, q(b)).toRotationMatrix());
   HeadPose out = a;
-  out.pitch_deg = std::asin(std::clamp(-r(1, 2), -1.0, 1.0)) / d;
-  out.yaw_deg = std::atan2(r(0, 2), r(2, 2)) / d;
-  out.roll_deg = std::atan2(r(1, 0), r(1, 1)) / d;
+  out.pitch_deg = e[0], out.yaw_deg = e[1], out.roll_deg = e[2];
   out.tx = a.tx + f * (b.tx - a.tx), out.ty = a.ty + f * (b.ty - a.ty), out.tz = a.tz + f * (b.tz - a.tz);
   return out;
 }
 
-FaceObservation interpolate(const FaceObservation& a, const FaceObservation& b, double f) {
-  if (!a.success || !b.success) return f < 0.5 ? a : b;
-  FaceObservation out = f < 0.5 ? a : b;
+// Each fills `out` (a pooled payload: the copy of the nearer packet reuses its buffers) with the value at fraction f
+// from a to b; where either has no face, the nearer one as it is.
+void interpolate(FaceObservation& out, const FaceObservation& a, const FaceObservation& b, double f) {
+  out = f < 0.5 ? a : b;
+  if (!a.success || !b.success) return;
   for (std::size_t i = 0; i < a.landmarks.size(); ++i) out.landmarks[i] = lerp(a.landmarks[i], b.landmarks[i], f);
   for (std::size_t i = 0; i < a.box.size(); ++i) out.box[i] = lerp(a.box[i], b.box[i], f);
   out.confidence = lerp(a.confidence, b.confidence, f);
@@ -62,12 +57,11 @@ FaceObservation interpolate(const FaceObservation& a, const FaceObservation& b, 
   lerp_into(out.b_g, a.b_g, b.b_g, f);
   lerp_into(out.y, a.y, b.y, f);
   out.detected = false;
-  return out;
 }
 
-ExpressionEstimate interpolate(const ExpressionEstimate& a, const ExpressionEstimate& b, double f) {
-  if (!a.valid || !b.valid) return f < 0.5 ? a : b;
-  ExpressionEstimate out = f < 0.5 ? a : b;
+void interpolate(ExpressionEstimate& out, const ExpressionEstimate& a, const ExpressionEstimate& b, double f) {
+  out = f < 0.5 ? a : b;
+  if (!a.valid || !b.valid) return;
   lerp_into(out.e, a.e, b.e, f);
   lerp_into(out.c, a.c, b.c, f);
   lerp_into(out.alpha, a.alpha, b.alpha, f);
@@ -77,35 +71,32 @@ ExpressionEstimate interpolate(const ExpressionEstimate& a, const ExpressionEsti
     out.label = static_cast<int>(best - out.alpha.begin());
     out.confidence = *best;
   }
-  return out;
 }
 
-KeyshapeWeights interpolate(const KeyshapeWeights& a, const KeyshapeWeights& b, double f) {
-  if (!a.valid || !b.valid || a.weights.size() != b.weights.size()) return f < 0.5 ? a : b;
-  KeyshapeWeights out = f < 0.5 ? a : b;
+void interpolate(KeyshapeWeights& out, const KeyshapeWeights& a, const KeyshapeWeights& b, double f) {
+  out = f < 0.5 ? a : b;
+  if (!a.valid || !b.valid || a.weights.size() != b.weights.size()) return;
   for (std::size_t e = 0; e < a.weights.size(); ++e) lerp_into(out.weights[e], a.weights[e], b.weights[e], f);
   lerp_into(out.alpha, a.alpha, b.alpha, f);
-  return out;
 }
 
-RigFrame interpolate(const RigFrame& a, const RigFrame& b, double f) {
-  if (!a.valid || !b.valid) return f < 0.5 ? a : b;
-  RigFrame out = f < 0.5 ? a : b;
+void interpolate(RigFrame& out, const RigFrame& a, const RigFrame& b, double f) {
+  out = f < 0.5 ? a : b;
+  if (!a.valid || !b.valid) return;
   lerp_into(out.values, a.values, b.values, f);
-  return out;
 }
 
-void set_index(FaceObservation& v, std::int64_t k) { v.frame_index = k, v.restart = false; }
-void set_index(ExpressionEstimate& v, std::int64_t k) { v.frame_index = k, v.restart = false; }
-void set_index(KeyshapeWeights& v, std::int64_t k) { v.frame_index = k, v.restart = false; }
-void set_index(RigFrame& v, std::int64_t k) { v.frame_index = k, v.restart = false; }
-void set_index(HeadPose&, std::int64_t) {}
+void interpolate(HeadPose& out, const HeadPose& a, const HeadPose& b, double f) { out = interpolate(a, b, f); }
+
+template <class T>
+void set_index(T& v, std::int64_t k) {
+  if constexpr (requires { v.frame_index; }) v.frame_index = k, v.restart = false;
+}
 
 // One input's recent packets (source time order), enough to bracket any source time still due.
 struct Track {
-  std::deque<Packet> packets;
-  bool connected = false;
-  // The packets around source time t (ns): the last at or before it and the first after it (equal when there is
+  std::deque<Packet> packets;  // empty for an input that is not connected
+  // The packets around source time t (µs): the last at or before it and the first after it (equal when there is
   // none after, or t is before the first); false when there is no packet yet.
   bool bracket(Timestamp t, const Packet*& a, const Packet*& b, double& f) const {
     if (packets.empty()) return false;
@@ -160,29 +151,16 @@ class Retime final : public Node {
       map_ = std::move(*m);
     } else {
       if (src.empty() || tgt.empty()) return invalid_argument(fmt::format("{}: set 'map', or both 'take_audio' and 'new_audio'", id_));
-      auto a = media::decode_audio_track(src, 16000);
-      if (!a) return Status(a.status().code(), fmt::format("{}: the take's audio: {}", id_, a.status().message()));
-      auto b = media::decode_audio_track(tgt, 16000);
-      if (!b) return Status(b.status().code(), fmt::format("{}: the new speech: {}", id_, b.status().message()));
-      auto r = retime::align_audio(a->samples, a->rate, b->samples, b->rate, {.band = ctx.param(kBand)});
+      auto r = retime::align_recordings(src, tgt, {.band = ctx.param(kBand)});
       if (!r) return Status(r.status().code(), fmt::format("{}: {}", id_, r.status().message()));
-      source_offset_ = ts::from_seconds(a->start_s);
-      new_offset_ = ts::from_seconds(b->start_s);
       map_ = std::move(r->map);
       log_.info(fmt::format("aligned {:.2f} s of take to {:.2f} s of new speech: cost {:.3f}, {:.0f} ms from a linear stretch, local rate {:.2f}..{:.2f}",
-                            map_.source_duration_s, map_.new_duration_s(), r->cost, r->linear_deviation_ms, r->rate_p5, r->rate_p95));
+                            map_.source_end_s - map_.source_start_s, map_.new_duration_s(), r->cost, r->linear_deviation_ms, r->rate_p5,
+                            r->rate_p95));
       const double warn = ctx.param(kWarnCost);
-      if (warn > 0 && r->cost > warn) {
-        log_.warn(fmt::format("alignment cost {:.3f} is above {:.3f}: the new speech is most likely not the take's text", r->cost, warn));
-      }
+      if (std::string w = retime::different_text_warning(r->cost, warn); warn > 0 && !w.empty()) log_.warn(w);
     }
-    frames_ = std::max<std::int64_t>(1, static_cast<std::int64_t>(std::floor(map_.new_duration_s() * fps_ + 1e-6)));
-    tracks_[0].connected = ctx.connected(kFaceIn);
-    tracks_[1].connected = ctx.connected(kExprIn);
-    tracks_[2].connected = ctx.connected(kWeightsIn);
-    tracks_[3].connected = ctx.connected(kRigIn);
-    tracks_[4].connected = ctx.connected(kPoseIn);
-    tracks_[5].connected = ctx.connected(kFramesIn);
+    frames_ = map_.frames_at(fps_);
     return Status::ok();
   }
 
@@ -190,49 +168,48 @@ class Retime final : public Node {
     take(ctx, kFaceIn, 0), take(ctx, kExprIn, 1), take(ctx, kWeightsIn, 2), take(ctx, kRigIn, 3), take(ctx, kPoseIn, 4), take(ctx, kFramesIn, 5);
     // Every connected input has delivered all its packets up to now: new frames whose source time is before now
     // are settled.
-    while (next_ < frames_ && source_time(next_) < ctx.timestamp()) emit_frame(ctx, next_++);
+    for (Timestamp s; next_ < frames_ && (s = source_time(next_)) < ctx.timestamp();) emit_frame(ctx, next_++, s);
     advance(ctx);
     return Status::ok();
   }
 
   Status finish(ProcessContext& ctx) override {
-    while (next_ < frames_) emit_frame(ctx, next_++);
+    while (next_ < frames_) emit_frame(ctx, next_, source_time(next_)), ++next_;
     advance(ctx);
     return Status::ok();
   }
 
  private:
-  Timestamp source_time(std::int64_t k) const {
-    return source_offset_ + ts::from_seconds(map_.at(static_cast<double>(k) / fps_));
-  }
-  // On the new speech's own time base (its container's, as media_file stamps its audio).
-  Timestamp new_time(std::int64_t k) const { return new_offset_ + ts::from_seconds(static_cast<double>(k) / fps_); }
+  // Both in the recordings' own time bases (the map's), as their frames and audio blocks are stamped.
+  double new_seconds(std::int64_t k) const { return map_.new_start_s + static_cast<double>(k) / fps_; }
+  Timestamp source_time(std::int64_t k) const { return ts::from_seconds(map_.at(new_seconds(k))); }
+  Timestamp new_time(std::int64_t k) const { return ts::from_seconds(new_seconds(k)); }
 
   template <class T>
   void take(ProcessContext& ctx, const In<T>& port, int i) {
-    if (const Packet* p = ctx.packet(port); p != nullptr && p->template holds<T>()) tracks_[i].packets.push_back(*p);
+    if (const Packet* p = ctx.packet(port); p != nullptr) tracks_[i].packets.push_back(*p);
   }
 
   template <class T>
-  void emit_one(ProcessContext& ctx, const Out<T>& port, Track& track, Timestamp ts, std::int64_t k) {
+  void emit_one(ProcessContext& ctx, const Out<T>& port, Track& track, PacketPool<T>& pool, Timestamp ts, std::int64_t k) {
     const Packet *a = nullptr, *b = nullptr;
     double f = 0;
-    if (!track.connected || !track.bracket(ts, a, b, f)) return;
-    T v = interpolate(a->template get<T>(), b->template get<T>(), f);
-    set_index(v, k);
-    ctx.emit_at(port, std::move(v), new_time(k));
+    if (!track.bracket(ts, a, b, f)) return;
+    auto w = pool.acquire();
+    interpolate(*w, a->template get<T>(), b->template get<T>(), f);
+    set_index(*w, k);
+    ctx.emit_at(port, std::move(w), new_time(k));
   }
 
-  void emit_frame(ProcessContext& ctx, std::int64_t k) {
-    const Timestamp ts = source_time(k);
-    emit_one(ctx, kFaceOut, tracks_[0], ts, k);
-    emit_one(ctx, kExprOut, tracks_[1], ts, k);
-    emit_one(ctx, kWeightsOut, tracks_[2], ts, k);
-    emit_one(ctx, kRigOut, tracks_[3], ts, k);
-    emit_one(ctx, kPoseOut, tracks_[4], ts, k);
+  void emit_frame(ProcessContext& ctx, std::int64_t k, Timestamp ts) {
+    emit_one(ctx, kFaceOut, tracks_[0], face_pool_, ts, k);
+    emit_one(ctx, kExprOut, tracks_[1], expr_pool_, ts, k);
+    emit_one(ctx, kWeightsOut, tracks_[2], weights_pool_, ts, k);
+    emit_one(ctx, kRigOut, tracks_[3], rig_pool_, ts, k);
+    emit_one(ctx, kPoseOut, tracks_[4], pose_pool_, ts, k);
     const Packet *a = nullptr, *b = nullptr;
     double f = 0;
-    if (tracks_[5].connected && tracks_[5].bracket(ts, a, b, f)) ctx.forward(kFramesOut, (f < 0.5 ? a : b)->at(new_time(k)));
+    if (tracks_[5].bracket(ts, a, b, f)) ctx.forward(kFramesOut, (f < 0.5 ? a : b)->at(new_time(k)));
     for (Track& t : tracks_) t.drop_before(ts);
   }
 
@@ -246,9 +223,13 @@ class Retime final : public Node {
   std::string id_;
   retime::TimeMap map_;
   double fps_ = 30;
-  Timestamp source_offset_ = 0, new_offset_ = 0;  // the first audio sample's time in each file's time base
   std::int64_t frames_ = 0, next_ = 0;
   Track tracks_[6];
+  PacketPool<FaceObservation> face_pool_;
+  PacketPool<ExpressionEstimate> expr_pool_;
+  PacketPool<KeyshapeWeights> weights_pool_;
+  PacketPool<RigFrame> rig_pool_;
+  PacketPool<HeadPose> pose_pool_;
 };
 
 }  // namespace

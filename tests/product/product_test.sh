@@ -213,19 +213,19 @@ if [ "$set_" != mead ]; then
     dur=$(ffmpeg -v error -i "$speech_new" -map 0:a:0 -f s16le -ac 1 -ar 16000 - | wc -c | awk '{ printf "%.6f", $1 / 32000 }')
     want=$(awk -v d="$dur" 'BEGIN { printf "%d", d * 30 + 1e-6 }')
     rows=$(($(wc -l < "$a/animation.csv") - 1))
-    pframes=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 "$a/preview.mp4")
-    bframes=$(awk '/^Frames:/ { print $2 }' "$a/head.bvh")
+    pframes=$(frames_of "$a/preview.mp4")
+    bframes=$(bvh_frames "$a/head.bvh")
     echo "animate: ${dur} s of new speech -> $rows CSV rows (want $want), $pframes preview frames, $bframes BVH frames; $(grep 'alignment cost' "$a/summary.txt")"
     [ "$rows" = "$want" ] || fail "animate: $rows CSV rows for $dur s at 30 fps (want $want)"
     [ "$pframes" = "$rows" ] || fail "animate: $pframes preview frames for $rows rows"
-    [ "${bframes:-0}" -ge $((want - 2)) ] && [ "${bframes:-0}" -le $((want + 2)) ] || fail "animate: $bframes BVH frames for $want"
+    [[ "$bframes" =~ ^[0-9]+$ ]] && [ "$bframes" -ge $((want - 2)) ] && [ "$bframes" -le $((want + 2)) ] || fail "animate: BVH frames: $bframes (want $want ± 2)"
     for f in animation.glb timing.csv summary.txt; do [ -s "$a/$f" ] || fail "animate: no $f"; done
     acodec=$(ffprobe -v error -select_streams a:0 -show_entries stream=codec_name -of csv=p=0 "$a/preview.mp4")
     adur=$(ffprobe -v error -select_streams a:0 -show_entries stream=duration -of csv=p=0 "$a/preview.mp4")
     vdur=$(ffprobe -v error -select_streams v:0 -show_entries stream=duration -of csv=p=0 "$a/preview.mp4")
     echo "animate preview: ${acodec:-no} sound, ${adur:-?} s against ${vdur:-?} s of video"
     [ "$acodec" = aac ] && awk -v a="${adur:-0}" -v v="${vdur:-0}" 'BEGIN { exit !(a - v < 0.034 && v - a < 0.034) }' || fail "animate: the preview's sound (${acodec:-none}, ${adur:-?} s) against ${vdur:-?} s of video"
-    if [ -n "$validator" ]; then node "$validator" "$a/animation.glb" > "$tmp/animate_gltf.log" 2>&1 || { cat "$tmp/animate_gltf.log"; fail "animate: animation.glb does not validate"; }; fi
+    if [ -n "$validator" ]; then node "$validator" --strict "$a/animation.glb" > "$tmp/animate_gltf.log" 2>&1 || { cat "$tmp/animate_gltf.log"; fail "animate: animation.glb does not validate"; }; fi
   else
     cat "$tmp/animate.log"; fail "moodflow animate"
   fi

@@ -155,10 +155,10 @@ TEST(Retime, RecoversAKnownTimeWarp) {
     ASSERT_TRUE(a) << a.status().message();
     const MapError e = error_of(p, a->map);
     TimeMap linear;
-    linear.source_duration_s = a->map.source_duration_s;
+    linear.source_end_s = a->map.source_end_s;
     for (std::size_t k = 0; k < a->map.source_s.size(); ++k) {
       const double t = static_cast<double>(k) * kStepS, x = (t - p.tgt.bounds.front()) / (p.tgt.bounds.back() - p.tgt.bounds.front());
-      linear.source_s.push_back(std::clamp(p.src.bounds.front() + x * (p.src.bounds.back() - p.src.bounds.front()), 0.0, linear.source_duration_s));
+      linear.source_s.push_back(std::clamp(p.src.bounds.front() + x * (p.src.bounds.back() - p.src.bounds.front()), 0.0, linear.source_end_s));
     }
     const MapError l = error_of(p, linear);
     std::printf("seed %u: mean %.1f ms, p95 %.1f ms (linear stretch: mean %.1f, p95 %.1f); cost %.3f\n", seed, e.mean_ms, e.p95_ms, l.mean_ms, l.p95_ms, a->cost);
@@ -257,7 +257,7 @@ TEST(Retime, TheMapCsvRoundTripsAndBadRowsNameTheLine) {
   const auto dir = std::filesystem::temp_directory_path() / "moodflow_retime_csv";
   std::filesystem::create_directories(dir);
   TimeMap m;
-  m.source_duration_s = 1.0;
+  m.source_end_s = 1.0;
   for (int k = 0; k < 50; ++k) m.source_s.push_back(std::min(1.0, 0.013 * k));
   ASSERT_TRUE(write_map_csv(m, (dir / "m.csv").string()).is_ok());
   auto r = read_map_csv((dir / "m.csv").string());

@@ -1,7 +1,7 @@
 // Retiming on real speech (CREMA-D actor 1001: one sentence in six emotions, ../shared/data; skipped where absent).
 // The neutral take is retimed onto each other take's audio; truth is that take's own mouth opening (inner-lip gap
 // over the distance between the eye centres), tracked by face_tracker in its own video. The retimed neutral mouth
-// must follow it better than the neutral take as it is and better than a linear stretch to the new length.
+// must follow it, on average, with r ≥ 0.8, and better than a linear stretch to the new length on every take.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -117,54 +117,60 @@ TEST(RetimeRealSpeech, ARoundTripIsWithin20MsOnSpeech) {
 }
 
 TEST(RetimeRealSpeech, AnotherTextIsFlagged) {
-  // The neutral sentence against GRID sentences (another speaker, another text, similar length): above the
-  // threshold; every same-text pair of the six takes: below it.
+  // Every same-text pair of the six takes: below the threshold. Above it: the neutral sentence against GRID
+  // sentences (another speaker, another text, similar length), and pairs of LibriVox passages of one book (one
+  // reader, another text). Each file's features are computed once.
   MOODFLOW_SHARED_DATA(crema, "crema-d/actor1001/wav16k");
   MOODFLOW_SHARED_DATA(grid, "grid");
-  auto read = [&](const std::filesystem::path& p) {
+  MOODFLOW_SHARED_DATA(librivox, "speech/librivox-pocketsphinx");
+  auto features = [](const std::filesystem::path& p) {
     auto a = media::decode_audio_track(p.string(), 16000);
     EXPECT_TRUE(a) << a.status().message();
-    return a ? a->samples : std::vector<float>{};
+    auto f = a ? retime::speech_features(a->samples, a->rate) : Result<retime::SpeechFeatures>(invalid_argument("no audio"));
+    EXPECT_TRUE(f) << p << ": " << f.status().message();
+    return f ? *f : retime::SpeechFeatures{};
   };
-  const char* all[] = {"NEU", "HAP", "SAD", "ANG", "FEA", "DIS"};
+  auto of_files = [&](const std::filesystem::path& dir, const char* ext) {
+    std::vector<retime::SpeechFeatures> out;
+    std::vector<std::filesystem::path> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+      if (e.path().extension() == ext) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) out.push_back(features(f));
+    return out;
+  };
+  // The lowest cost of the pairs that align (a pair whose speech lengths differ by more than the slope allows is
+  // refused outright), and how many did.
+  auto lowest = [](const std::vector<retime::SpeechFeatures>& a, const std::vector<retime::SpeechFeatures>& b, bool all_pairs) {
+    std::pair<double, int> out{1e9, 0};
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      for (std::size_t j = all_pairs ? 0 : i + 1; j < b.size(); ++j) {
+        if (auto r = retime::align(a[i], b[j])) out.first = std::min(out.first, r->cost), ++out.second;
+      }
+    }
+    return out;
+  };
+  const auto takes = of_files(crema, ".wav");
+  ASSERT_EQ(takes.size(), 6u);
   double worst_same = 0;
-  for (int i = 0; i < 6; ++i) {
-    for (int j = i + 1; j < 6; ++j) {
-      auto a = retime::align_audio(read(crema / (std::string("1001_DFA_") + all[i] + "_XX.wav")), 16000,
-                                   read(crema / (std::string("1001_DFA_") + all[j] + "_XX.wav")), 16000);
+  for (std::size_t i = 0; i < takes.size(); ++i) {
+    for (std::size_t j = i + 1; j < takes.size(); ++j) {
+      auto a = retime::align(takes[i], takes[j]);
       ASSERT_TRUE(a);
       worst_same = std::max(worst_same, a->cost);
     }
   }
-  const auto neu = read(crema / "1001_DFA_NEU_XX.wav");
-  double best_other = 1e9;
-  int aligned = 0;
-  for (const auto& e : std::filesystem::directory_iterator(grid)) {
-    if (e.path().extension() != ".mpg") continue;
-    auto a = retime::align_audio(neu, 16000, read(e.path()), 16000);
-    if (!a) continue;  // the speech lengths differ by more than the slope allows: refused outright
-    ++aligned;
-    best_other = std::min(best_other, a->cost);
-  }
-  // The same reader, another text: five LibriVox passages of one book, each pair.
-  double best_reader = 1e9;
-  std::vector<std::filesystem::path> passages;
-  if (const auto lv = ::moodflow::test::shared_data_dir() / "speech/librivox-pocketsphinx"; std::filesystem::exists(lv)) {
-    for (const auto& e : std::filesystem::directory_iterator(lv))
-      if (e.path().extension() == ".wav") passages.push_back(e.path());
-  }
-  for (std::size_t i = 0; i < passages.size(); ++i) {
-    for (std::size_t j = i + 1; j < passages.size(); ++j) {
-      auto a = retime::align_audio(read(passages[i]), 16000, read(passages[j]), 16000);
-      if (a) best_reader = std::min(best_reader, a->cost);
-    }
-  }
-  std::printf("same text: cost ≤ %.3f; another text: ≥ %.3f (%d GRID clips aligned), same reader ≥ %.3f; threshold %.2f\n", worst_same,
-              best_other, aligned, best_reader, retime::kDifferentTextCost);
-  EXPECT_GT(best_reader, retime::kDifferentTextCost);
+  const retime::SpeechFeatures neu = features(crema / "1001_DFA_NEU_XX.wav");
+  const auto [best_other, aligned] = lowest({neu}, of_files(grid, ".mpg"), true);
+  const auto passages = of_files(librivox, ".wav");
+  const auto [best_reader, reader_pairs] = lowest(passages, passages, false);
+  std::printf("same text: cost ≤ %.3f; another text: ≥ %.3f (%d GRID clips aligned), same reader ≥ %.3f (%d pairs); threshold %.2f\n",
+              worst_same, best_other, aligned, best_reader, reader_pairs, retime::kDifferentTextCost);
   EXPECT_LT(worst_same, retime::kDifferentTextCost);
   ASSERT_GT(aligned, 0);
   EXPECT_GT(best_other, retime::kDifferentTextCost);
+  ASSERT_GT(reader_pairs, 0);
+  EXPECT_GT(best_reader, retime::kDifferentTextCost);
 }
 
 }  // namespace

@@ -7,6 +7,8 @@
 #include <fmt/format.h>
 #include <vector>
 
+#include "av_error.hpp"
+
 extern "C" {
 #include <libavcodec/avcodec.h>
 #include <libavformat/avformat.h>
@@ -15,11 +17,6 @@ extern "C" {
 
 namespace moodflow::media {
 namespace {
-std::string av_error(int err) {
-  char buf[AV_ERROR_MAX_STRING_SIZE] = {0};
-  av_strerror(err, buf, sizeof(buf));
-  return buf;
-}
 
 // The sample formats the converter below writes, in the order it prefers them (the encoder's own order decides
 // among them): AAC takes planar float, FLAC and PCM 16-bit integers.

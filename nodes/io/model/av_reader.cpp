@@ -1,9 +1,12 @@
 // AvReader (see av_reader.hpp): FFmpeg demux + decode.
 #include "av_reader.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fmt/format.h>
+
+#include "av_error.hpp"
 
 extern "C" {
 #include <libavcodec/avcodec.h>
@@ -16,11 +19,6 @@ extern "C" {
 
 namespace moodflow::media {
 namespace {
-std::string av_error(int err) {
-  char buf[AV_ERROR_MAX_STRING_SIZE] = {0};
-  av_strerror(err, buf, sizeof(buf));
-  return buf;
-}
 constexpr AVRational kMicros{1, 1000000};
 }  // namespace
 
@@ -340,13 +338,13 @@ Result<DecodedAudio> decode_audio_track(const std::string& path, int rate) {
   Timestamp vt = 0, at = 0;
   std::vector<float> chunk;
   std::int64_t first = 0;
-  bool started = false;
+  out.samples.reserve(static_cast<std::size_t>(std::max(0.0, (*r)->info().duration_s) * out.rate) + 1);
   for (;;) {
     auto k = (*r)->next(frame, vt, chunk, first, at);
     if (!k) return k.status();
     if (*k == AvReader::Kind::kEnd) break;
     if (*k != AvReader::Kind::kAudio) continue;
-    if (!started) out.start_s = ts::to_seconds(at) - static_cast<double>(first) / out.rate, started = true;
+    if (out.samples.empty()) out.start_s = ts::to_seconds(at);  // the first chunk starts at sample 0
     out.samples.insert(out.samples.end(), chunk.begin(), chunk.end());
   }
   if (out.samples.empty()) return invalid_argument(path + ": no audio decoded");

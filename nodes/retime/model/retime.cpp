@@ -50,7 +50,6 @@ Result<SpeechFeatures> speech_features(const std::vector<float>& mono, int rate,
   const int frames = static_cast<int>(std::floor(duration / kStepS)) + 1;
   SpeechFeatures out;
   out.duration_s = duration;
-  out.features.resize(frames, kDims);
   out.energy_db.resize(static_cast<std::size_t>(frames));
   Eigen::Matrix<double, Eigen::Dynamic, kStatic, Eigen::RowMajor> st(frames, kStatic);
   for (int k = 0; k < frames; ++k) {
@@ -86,11 +85,11 @@ Result<SpeechFeatures> speech_features(const std::vector<float>& mono, int rate,
   double denom = 0;
   for (int q = 1; q <= kDeltaWidth; ++q) denom += 2.0 * q * q;
   for (int k = 0; k < frames; ++k) {
-    Eigen::RowVectorXd d = Eigen::RowVectorXd::Zero(kStatic);
+    Eigen::Matrix<double, 1, kStatic> d = Eigen::Matrix<double, 1, kStatic>::Zero();
     for (int q = 1; q <= kDeltaWidth; ++q) d += q * (st.row(std::min(frames - 1, k + q)) - st.row(std::max(0, k - q)));
     all.block(k, kStatic, 1, kStatic) = d / denom;
   }
-  const Eigen::MatrixXd sp = all.middleRows(out.speech_begin, out.speech_end - out.speech_begin);
+  const auto sp = all.middleRows(out.speech_begin, out.speech_end - out.speech_begin);
   const Eigen::RowVectorXd mean = sp.colwise().mean();
   const Eigen::RowVectorXd sd = ((sp.rowwise() - mean).array().square().colwise().mean()).sqrt().max(1e-6).matrix();
   out.features = ((all.rowwise() - mean).array().rowwise() / sd.array()).matrix().cast<float>();
@@ -98,20 +97,28 @@ Result<SpeechFeatures> speech_features(const std::vector<float>& mono, int rate,
 }
 
 double TimeMap::at(double t_new) const noexcept {
-  if (source_s.empty()) return std::clamp(t_new, 0.0, source_duration_s);
-  const double k = t_new / kStepS;
+  const double u = t_new - new_start_s;
+  if (source_s.empty()) return std::clamp(source_start_s + u, source_start_s, source_end_s);
+  const double k = u / kStepS;
   const auto last = static_cast<double>(source_s.size() - 1);
   double t;
   if (k <= 0) {
-    t = source_s.front() + t_new;
+    t = source_s.front() + u;
   } else if (k >= last) {
-    t = source_s.back() + (t_new - last * kStepS);
+    t = source_s.back() + (u - last * kStepS);
   } else {
     const auto k0 = static_cast<std::size_t>(k);
     const double f = k - static_cast<double>(k0);
     t = source_s[k0] + f * (source_s[k0 + 1] - source_s[k0]);
   }
-  return std::clamp(t, 0.0, source_duration_s);
+  return std::clamp(t, source_start_s, source_end_s);
+}
+
+void TimeMap::shift(double source_start, double new_start) noexcept {
+  for (double& s : source_s) s += source_start - source_start_s;
+  source_end_s += source_start - source_start_s;
+  source_start_s = source_start;
+  new_start_s = new_start;
 }
 
 Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, const AlignOptions& o) {
@@ -237,14 +244,14 @@ Result<Alignment> align(const SpeechFeatures& src, const SpeechFeatures& tgt, co
   sm.front() = raw.front(), sm.back() = raw.back();  // the speech's ends meet
   const int total_frames = static_cast<int>(tgt.energy_db.size());
   TimeMap& map = out.map;
-  map.source_duration_s = src.duration_s;
+  map.source_end_s = src.duration_s;
   map.source_s.resize(static_cast<std::size_t>(total_frames));
   for (int k = 0; k < total_frames; ++k) {
     double jf;
     if (k < tb) jf = sb - (tb - k);
     else if (k >= tb + n) jf = sb + m - 1 + (k - (tb + n - 1));
     else jf = sb + sm[static_cast<std::size_t>(k - tb)];
-    map.source_s[static_cast<std::size_t>(k)] = std::clamp(jf * kStepS, 0.0, src.duration_s);
+    map.source_s[static_cast<std::size_t>(k)] = std::clamp(jf * kStepS, 0.0, src.duration_s);  // sample time
   }
   for (std::size_t k = 1; k < map.source_s.size(); ++k) map.source_s[k] = std::max(map.source_s[k], map.source_s[k - 1]);
   // How much the timing changes.
@@ -275,7 +282,7 @@ Status write_map_csv(const TimeMap& map, const std::string& path) {
   f << "t_new_s,t_source_s\n";
   char line[64];
   for (std::size_t k = 0; k < map.source_s.size(); ++k) {
-    std::snprintf(line, sizeof line, "%.2f,%.5f\n", static_cast<double>(k) * kStepS, map.source_s[k]);
+    std::snprintf(line, sizeof line, "%.5f,%.5f\n", map.new_start_s + static_cast<double>(k) * kStepS, map.source_s[k]);
     f << line;
   }
   f.flush();
@@ -301,10 +308,11 @@ Result<TimeMap> read_map_csv(const std::string& path) {
     if (!(in >> tn >> comma >> ts) || comma != ',' || !std::isfinite(tn) || !std::isfinite(ts) || ts < 0) {
       return invalid_argument(path + ":" + std::to_string(lineno) + ": expected t_new_s,t_source_s (two finite numbers, t_source_s ≥ 0)");
     }
-    const double expect = static_cast<double>(map.source_s.size()) * kStepS;
+    if (map.source_s.empty()) map.new_start_s = tn;
+    const double expect = map.new_start_s + static_cast<double>(map.source_s.size()) * kStepS;
     if (std::abs(tn - expect) > 1e-3) {
       return invalid_argument(path + ":" + std::to_string(lineno) + ": t_new_s " + std::to_string(tn) + " where " +
-                              std::to_string(expect) + " was due (one row per 10 ms from 0)");
+                              std::to_string(expect) + " was due (one row per 10 ms)");
     }
     if (!map.source_s.empty() && ts + 1e-9 < map.source_s.back()) {
       return invalid_argument(path + ":" + std::to_string(lineno) + ": t_source_s goes back in time (the map must be monotone)");
@@ -312,7 +320,7 @@ Result<TimeMap> read_map_csv(const std::string& path) {
     map.source_s.push_back(ts);
   }
   if (map.source_s.size() < 2) return invalid_argument(path + ": the time map has fewer than 2 rows");
-  map.source_duration_s = map.source_s.back();
+  map.source_end_s = map.source_s.back();
   return map;
 }
 

@@ -25,6 +25,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -49,13 +50,22 @@ struct SpeechFeatures {
 // than 0.1 s of audio, no speech (silence, or a level too even to tell speech from silence).
 Result<SpeechFeatures> speech_features(const std::vector<float>& mono, int rate, double band_limit_hz = 7600);
 
-// t_source at t_new = k · kStepS, k = 0 .. size − 1.
+// t_source at t_new = new_start_s + k · kStepS, k = 0 .. size − 1. align() works in sample time (both recordings
+// from 0); align_recordings() (recordings.hpp) puts the map into each file's own time base, where its frames and
+// audio are stamped.
 struct TimeMap {
   std::vector<double> source_s;
-  double source_duration_s = 0;
+  double new_start_s = 0;                      // the new recording's first sample, in its time base
+  double source_start_s = 0, source_end_s = 0;  // the source recording's first and last sample, in its time base
   double new_duration_s() const noexcept { return static_cast<double>(source_s.size()) * kStepS; }
-  // Linear between entries; before the first and after the last at slope 1, clamped to [0, source_duration_s].
+  // Frames of the new recording at `fps` (at least 1): what the retime node emits.
+  std::int64_t frames_at(double fps) const noexcept {
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(new_duration_s() * fps + 1e-6));
+  }
+  // Linear between entries; before the first and after the last at slope 1, clamped to the source's span.
   double at(double t_new) const noexcept;
+  // Moves the map from sample time into the recordings' own time bases.
+  void shift(double source_start, double new_start) noexcept;
 };
 
 struct AlignOptions {
@@ -78,7 +88,8 @@ Result<Alignment> align(const SpeechFeatures& source, const SpeechFeatures& targ
 Result<Alignment> align_audio(const std::vector<float>& source, int source_rate, const std::vector<float>& target,
                               int target_rate, const AlignOptions& options = {});
 
-// The map as CSV: a header `t_new_s,t_source_s`, then one row per 10 ms. Errors name the file (and the line).
+// The map as CSV: a header `t_new_s,t_source_s`, then one row per 10 ms (from the new recording's start, in its
+// time base). Errors name the file (and the line).
 Status write_map_csv(const TimeMap& map, const std::string& path);
 Result<TimeMap> read_map_csv(const std::string& path);
 
