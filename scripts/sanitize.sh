@@ -22,7 +22,7 @@ fi
 if [ "$which" = both ] || [ "$which" = tsan ]; then
   cmake --preset tsan -DMOODFLOW_BUILD_TESTS=ON > /dev/null && cmake --build --preset tsan -j "$jobs" > build/tsan.log 2>&1 || { tail -20 build/tsan.log; exit 1; }
   start=$(date +%s)
-  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp ctest --preset tsan -j "$jobs" -L 'engine|io|tracking|bilinear|retarget|headmotion|output' --timeout 1800 > build/tsan_tests.log 2>&1 || rc=1
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp ctest --preset tsan -j "$jobs" -L 'engine|io|tracking|bilinear|retarget|headmotion|retime|output' --timeout 1800 > build/tsan_tests.log 2>&1 || rc=1
   summary tsan "the engine and node tests" "$start" build/tsan_tests.log
 fi
 exit $rc
