@@ -23,6 +23,8 @@ packages=(
   libtinygltf-dev
   # tests and benches (SciPy: the independent NNLS reference)
   libgtest-dev libgmock-dev libbenchmark-dev python3 python3-scipy
+  # moodflow batch: CSV lists (libcsv); a one-node Slurm cluster for its test (slurmctld, slurmd, munge)
+  libcsv-dev slurmctld slurmd slurm-client munge
   # outputs: OSC for the VMC protocol (liblo), its reference receiver (oscdump)
   liblo-dev liblo-tools
   # the pitch reference (Praat itself)

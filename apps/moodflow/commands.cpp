@@ -12,6 +12,9 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <fstream>
+#include <nlohmann/json.hpp>
+
 #include "io/model/devices.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/registry.hpp"
@@ -43,33 +46,29 @@ void install_signal_handlers() {
   std::signal(SIGPIPE, SIG_IGN);
 }
 
-namespace {
-
-std::optional<std::vector<Override>> parse_overrides(const GraphOptions& opts) {
-  std::vector<Override> out;
-  auto add = [&](const std::vector<std::string>& texts, auto parse) {
-    for (const auto& t : texts) {
-      auto o = parse(t);
-      if (!o) {
-        std::fprintf(stderr, "error: %s\n", o.status().message().c_str());
-        return false;
-      }
-      out.push_back(*o);
-    }
-    return true;
-  };
-  if (!add(opts.args, parse_arg) || !add(opts.sets, parse_override)) return std::nullopt;
-  return out;
+std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
+  std::string diagnostics;
+  auto g = load(path, opts, diagnostics);
+  std::fputs(diagnostics.c_str(), stderr);
+  return g;
 }
 
-}  // namespace
-
-std::optional<Graph> load(const std::string& path, const GraphOptions& opts) {
-  auto ov = parse_overrides(opts);
-  if (!ov) return std::nullopt;
+std::optional<Graph> load(const std::string& path, const GraphOptions& opts, std::string& diagnostics) {
+  diagnostics.clear();
+  std::vector<Override> ov;
+  for (const auto* texts : {&opts.args, &opts.sets}) {
+    for (const auto& t : *texts) {
+      auto o = texts == &opts.args ? parse_arg(t) : parse_override(t);
+      if (!o) {
+        diagnostics += fmt::format("error: {}\n", o.status().message());
+        return std::nullopt;
+      }
+      ov.push_back(*o);
+    }
+  }
   Diagnostics d;
-  auto g = load_graph_file(path, *ov, d);
-  std::fputs(d.format().c_str(), stderr);
+  auto g = load_graph_file(path, ov, d);
+  diagnostics += d.format();
   return g;
 }
 
@@ -89,6 +88,39 @@ bool report_run(const RunReport& rep) {
   for (const auto& e : rep.errors) std::fprintf(stderr, "%s\n", e.format().c_str());
   return rep.errors.empty();
 }
+
+namespace {
+
+// `moodflow run --report FILE`: the run as JSON, written through a temporary name. "frames": the packets emitted by
+// the sources whose outputs are all video frames (null when no source is one).
+void write_run_report(const std::string& path, const Graph& g, const RunReport& rep, int exit_code) {
+  using nlohmann::json;
+  json nodes = json::array();
+  std::optional<long long> frames;
+  for (const NodeStats& n : rep.stats.nodes) {
+    nodes.push_back({{"id", n.id}, {"type", n.type}, {"calls", n.calls}, {"emitted", n.emitted}, {"dropped", n.dropped},
+                     {"errors_dropped", n.errors_dropped}});
+    if (!n.is_source) continue;
+    const auto it = std::find_if(g.nodes.begin(), g.nodes.end(), [&](const GraphNode& gn) { return gn.id == n.id; });
+    if (it == g.nodes.end() || it->spec->outputs.empty()) continue;
+    const bool video = std::all_of(it->spec->outputs.begin(), it->spec->outputs.end(), [](const PortSpec& p) { return p.type == "VideoFrame"; });
+    if (video) frames = frames.value_or(0) + static_cast<long long>(n.emitted);
+  }
+  json errors = json::array();
+  for (const auto& e : rep.errors) errors.push_back(e.format());
+  json j = {{"graph", g.path}, {"exit_code", exit_code}, {"interrupted", rep.interrupted},
+            {"seconds", static_cast<double>(rep.stats.wall_ns) * 1e-9}, {"errors", errors}, {"nodes", nodes}};
+  j["frames"] = frames ? json(*frames) : json();
+  const std::string tmp = fmt::format("{}.tmp-{}", path, ::getpid());
+  std::ofstream f(tmp);
+  f << j.dump(2) << "\n";
+  f.close();
+  std::error_code ec;
+  if (f) std::filesystem::rename(tmp, path, ec);
+  if (!f || ec) std::fprintf(stderr, "%s: error: cannot write the run report\n", path.c_str());
+}
+
+}  // namespace
 
 int cmd_run(const RunArgs& a) {
   auto g = load(a.graph, a.opts);
@@ -110,6 +142,7 @@ int cmd_run(const RunArgs& a) {
   RunReport rep = run_graph(*g, opt);
   if (a.stats) std::fputs(rep.stats.table().c_str(), stderr);
   const bool ok = report_run(rep);
+  if (!a.report.empty()) write_run_report(a.report, *g, rep, !ok ? 1 : rep.interrupted ? 128 + g_signal.load() : 0);
   const bool trace_failed = std::any_of(rep.errors.begin(), rep.errors.end(), [](const NodeError& e) { return e.phase == "trace"; });
   if (!a.trace.empty() && !trace_failed) std::fprintf(stderr, "trace written to %s\n", a.trace.c_str());
   if (!ok) return 1;

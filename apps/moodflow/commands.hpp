@@ -25,6 +25,8 @@ void install_signal_handlers();
 // when there were any).
 struct GraphOptions;
 std::optional<Graph> load(const std::string& path, const GraphOptions& opts);
+// The same, with the diagnostics (errors and warnings) returned in `diagnostics` instead of printed.
+std::optional<Graph> load(const std::string& path, const GraphOptions& opts, std::string& diagnostics);
 bool inputs_exist(std::string_view command, std::initializer_list<std::pair<std::string_view, std::string>> files);
 bool report_run(const RunReport& rep);
 
@@ -39,6 +41,7 @@ struct RunArgs {
   GraphOptions opts;
   bool stats = false;
   std::string trace;
+  std::string report;  // a JSON report of the run: exit code, frames, seconds, errors, per-node counts (`moodflow batch`)
   int threads = 0;
 };
 
@@ -69,6 +72,25 @@ struct AnimateArgs {
   double band = 0.25;
 };
 int cmd_animate(const AnimateArgs& a);
+// batch: one graph run per take (batch.cpp), here or as a Slurm job array (batch_slurm.cpp).
+struct BatchArgs {
+  std::string graph;
+  std::vector<std::string> inputs;  // media files, globs, LIST files
+  std::string out;
+  GraphOptions opts;
+  int jobs = 1;          // runs at once
+  int threads = 0;       // each run's worker threads (0: the graph's)
+  bool retry = false;    // run failed takes again
+  double timeout_s = 0;  // a run stopped after this long (0: never)
+  std::string chunk;     // "I/K": only the I-th of K chunks (Slurm array tasks, Kubernetes indexed jobs)
+  bool summarize = false;
+  bool plan = false;
+  bool slurm = false;
+  std::string partition, time_limit;
+  int max_parallel = 0, per_task = 1, cpus_per_task = 0;
+  bool dry_run = false;
+};
+int cmd_batch(const BatchArgs& a);
 int cmd_dot(const std::string& graph, const GraphOptions& opts, const std::string& out);
 
 }  // namespace moodflow::app

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   graph_options(r, run.opts);
   r->add_flag("--stats", run.stats, "print per-node statistics at the end");
   r->add_option("--trace", run.trace, "write a Chrome trace JSON (Perfetto, chrome://tracing)")->type_name("FILE");
+  r->add_option("--report", run.report, "write a JSON report at the end: exit code, video frames decoded, seconds, errors, per-node counts")
+      ->type_name("FILE");
   r->add_option("--threads", run.threads, "worker threads (default: the graph's `threads`)")->check(CLI::Range(1, 64));
 
   std::vector<std::string> vgraphs;
@@ -90,6 +92,29 @@ int main(int argc, char** argv) {
   anc->add_option("--graph", an.graph, "a changed copy of graphs/animate.toml");
   anc->add_option("--band", an.band, "DTW band on normalised time (default 0.25)")->check(CLI::Range(0.01, 1.0));
 
+  moodflow::app::BatchArgs ba;
+  auto* bc = app.add_subcommand("batch", "Run a graph once per take (replay), N at a time, resumable; here or as a Slurm job array");
+  bc->add_option("graph", ba.graph, "graph file: declares the arguments `input` (the take) and `out` (its folder)")->required();
+  bc->add_option("--inputs", ba.inputs, "the takes: media files, globs ('clips/*.mp4'), LIST files (.txt: a path per line; .csv: "
+                                          "columns input[,take][,ARG...])")->required()->expected(1, -1);
+  bc->add_option("--out", ba.out, "the output folder: DIR/<take>/ per take, DIR/batch.csv the summary")->required();
+  graph_options(bc, ba.opts);
+  bc->add_option("-j,--jobs", ba.jobs, "runs at once (default 1)")->check(CLI::Range(1, 256));
+  bc->add_option("--threads", ba.threads, "worker threads of each run (default: the graph's `threads`)")->check(CLI::Range(1, 64));
+  bc->add_flag("--retry", ba.retry, "run the takes that failed before again (a rerun skips them otherwise)");
+  bc->add_option("--timeout", ba.timeout_s, "stop a take's run after this many seconds (it fails)")->check(CLI::Range(0.0, 1e7));
+  bc->add_option("--chunk", ba.chunk, "run only chunk I of K of the takes (every K-th from the I-th): array tasks, indexed jobs")
+      ->type_name("I/K");
+  bc->add_flag("--summarize", ba.summarize, "run nothing: write DIR/batch.csv and print the counts (exit 1 unless every take is done)");
+  bc->add_flag("--plan", ba.plan, "run nothing: check every take's graph and write the batch's list DIR/.batch/takes.csv");
+  bc->add_flag("--slurm", ba.slurm, "submit the takes still to run as a Slurm job array (sbatch) and a summary job");
+  bc->add_option("--partition", ba.partition, "--slurm: the partition");
+  bc->add_option("--time", ba.time_limit, "--slurm: each task's time limit (sbatch --time)");
+  bc->add_option("--max-parallel", ba.max_parallel, "--slurm: array tasks at once (default: as Slurm schedules)")->check(CLI::Range(1, 100000));
+  bc->add_option("--takes-per-task", ba.per_task, "--slurm: takes per array task (default 1)")->check(CLI::Range(1, 1000000));
+  bc->add_option("--cpus-per-task", ba.cpus_per_task, "--slurm: CPUs per task (default: --jobs x the graph's threads)")->check(CLI::Range(1, 1024));
+  bc->add_flag("--dry-run", ba.dry_run, "--slurm: write the scripts and print the sbatch commands; submit nothing");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -104,6 +129,7 @@ int main(int argc, char** argv) {
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
   if (*tr) return moodflow::app::cmd_train(tfile, tout);
+  if (*bc) return moodflow::app::cmd_batch(ba);
   if (*anc) return moodflow::app::cmd_animate(an);
   if (*rtc) return moodflow::app::cmd_retime(rt);
   if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);

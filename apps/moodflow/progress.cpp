@@ -50,6 +50,14 @@ void Progress::draw(double elapsed_s) {
   ++redraws_;
 }
 
+void Progress::clear_line() {
+  if (enabled_ && drawn_) {
+    fmt::print(out_, "\r\x1b[K");
+    std::fflush(out_);
+    drawn_ = false;  // the next update draws, whatever the time since the last
+  }
+}
+
 void Progress::finish() {
   if (enabled_ && drawn_) {
     fmt::print(out_, "\r\x1b[K");

@@ -31,6 +31,10 @@ class Progress {
   void update(std::size_t done);
   // Erases the bar (idempotent). After it, ticks draw nothing.
   void finish();
+  // Erases the bar for a line of text to be printed in its place; the next update draws it again at once.
+  void clear_line();
+  // A new label, drawn at the next update.
+  void set_label(std::string label) { label_ = std::move(label); }
 
   bool enabled() const { return enabled_; }
   int redraws() const { return redraws_; }
