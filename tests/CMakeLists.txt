@@ -36,6 +36,7 @@ add_subdirectory(headmotion)
 add_subdirectory(retime)
 add_subdirectory(output)
 add_subdirectory(train)
+add_subdirectory(batch)
 
 # Every graph shipped in graphs/ validates with the real binary.
 file(GLOB shipped_graphs ${PROJECT_SOURCE_DIR}/graphs/*.toml)

@@ -458,7 +458,7 @@ int cmd_batch(const BatchArgs& a) {
     return submit_slurm(a, so, store, list, std::vector<Take>(todo.begin(), todo.end()));
   }
 
-  fmt::print("moodflow batch: {} takes{}: {} to run, {} done already{}{}; {} at a time -> {}\n", mine.size(),
+  fmt::print("moodflow batch: {} take{}{}: {} to run, {} done already{}{}; {} at a time -> {}\n", mine.size(), mine.size() == 1 ? "" : "s",
              chunk ? fmt::format(" (chunk {} of {})", chunk->first, chunk->second) : "", todo.size(), already,
              failed_before ? fmt::format(", {} failed before (--retry runs them)", failed_before) : "",
              elsewhere ? fmt::format(", {} running elsewhere", elsewhere) : "", a.jobs, store.out().string());

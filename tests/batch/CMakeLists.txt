@@ -1,0 +1,5 @@
+# `moodflow batch`: its parts on their own (always run), the command end to end on the shipped takes (always run),
+# and on a one-node Slurm cluster the test starts itself (skipped where the daemons cannot start).
+add_executable(batch_unit_tests batch_unit_test.cpp)
+target_link_libraries(batch_unit_tests PRIVATE moodflow_batch GTest::gtest_main)
+gtest_discover_tests(batch_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS batch)
