@@ -13,7 +13,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,8 +34,6 @@
 #include "batch_takes.hpp"
 #include "commands.hpp"
 #include "progress.hpp"
-
-extern char** environ;
 
 namespace moodflow::app {
 namespace {
@@ -103,7 +101,7 @@ bool validate(const BatchArgs& a, const std::vector<Take>& takes, const Store& s
     }
     if (g) continue;
     fmt::print(stderr, "moodflow batch: take {} ({}):\n{}", takes[i].name, takes[i].input, d);
-    if (d.find("unknown graph argument 'input'") != std::string::npos || d.find("unknown graph argument 'out'") != std::string::npos) {
+    if (d.find("argument 'input'") != std::string::npos || d.find("argument 'out'") != std::string::npos) {
       fmt::print(stderr, "moodflow batch: {} must declare the graph arguments `input` (the take's file) and `out` (its output "
                          "folder) in [args], as graphs/batch_track.toml does\n", a.graph);
       return false;
@@ -224,26 +222,32 @@ bool Batch::start(const Take& t) {
   for (auto& s : argv) cargv.push_back(s.data());
   cargv.push_back(nullptr);
 
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
   const std::string log = store_.log_path(t.name).string();
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  posix_spawnattr_t attr;
-  posix_spawnattr_init(&attr);
-  // Its own process group: a Ctrl-C at the terminal reaches the batch only, which decides what the runs get.
-  posix_spawnattr_setpgroup(&attr, 0);
-  sigset_t def, none;
-  sigemptyset(&def);
-  for (int s : {SIGINT, SIGTERM, SIGPIPE, SIGXFSZ}) sigaddset(&def, s);
-  sigemptyset(&none);
-  posix_spawnattr_setsigdefault(&attr, &def);
-  posix_spawnattr_setsigmask(&attr, &none);
-  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP | POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK);
-  const int rc = posix_spawn(&r.pid, exe_.c_str(), &fa, &attr, cargv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  posix_spawnattr_destroy(&attr);
+  const pid_t parent = ::getpid();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    // The run: its own process group (a Ctrl-C at the terminal reaches the batch only, which decides what the runs
+    // get), stopped like a Ctrl-C if the batch dies (kill -9 included), default signals, output to its log.
+    ::setpgid(0, 0);
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) _exit(128 + SIGTERM);
+    for (int sig : {SIGINT, SIGTERM, SIGPIPE, SIGXFSZ}) std::signal(sig, SIG_DFL);
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, nullptr);
+    const int in = ::open("/dev/null", O_RDONLY);
+    const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (in < 0 || out < 0) _exit(126);
+    ::dup2(in, 0);
+    ::dup2(out, 1);
+    ::dup2(out, 2);
+    ::execv(exe_.c_str(), cargv.data());
+    dprintf(2, "moodflow batch: error: cannot run %s: %s\n", exe_.c_str(), std::strerror(errno));
+    _exit(127);
+  }
+  const int rc = pid < 0 ? errno : 0;
+  r.pid = pid;
+  if (pid > 0) ::setpgid(pid, pid);  // also from here, so that a signal right after the fork reaches its group
   if (rc != 0) {
     Record f{State::kFailed, 1, std::nullopt, 0, fmt::format("cannot start {}: {}", exe_, std::strerror(rc))};
     (void)store_.write_record(t.name, f);
