@@ -136,7 +136,8 @@ int submit_slurm(const BatchArgs& a, const SlurmOptions& o, const Store& store, 
   fs::permissions(array, fs::perms::owner_exec, fs::perm_options::add, ec);
   fs::permissions(summary_script, fs::perms::owner_exec, fs::perm_options::add, ec);
 
-  fmt::print("moodflow batch: {} takes in {} array tasks ({} per task{}), scripts in {}\n", todo.size(), chunks, per,
+  fmt::print("moodflow batch: {} take{} in {} array task{} ({} per task{}), scripts in {}\n", todo.size(), todo.size() == 1 ? "" : "s",
+             chunks, chunks == 1 ? "" : "s", per,
              o.max_parallel > 0 ? fmt::format(", at most {} at once", o.max_parallel) : "", dir.string());
   if (o.dry_run) {
     fmt::print("dry run: submit with\n  sbatch --parsable {}\n  sbatch --dependency=afterany:JOBID {}\n", array.string(), summary_script.string());
@@ -148,8 +149,8 @@ int submit_slurm(const BatchArgs& a, const SlurmOptions& o, const Store& store, 
   const std::string id = job_id(out);
   auto [rc2, out2] = run_capture({"sbatch", "--parsable", "--dependency=afterany:" + id, summary_script.string()});
   if (rc2 != 0) fmt::print(stderr, "moodflow batch: warning: the summary job was not submitted (exit {}); `moodflow batch ... --summarize` writes it\n", rc2);
-  fmt::print("submitted job array {} ({} tasks); summary job {} writes {} when they end\n", id, chunks,
-             rc2 == 0 ? job_id(out2) : std::string("(none)"), store.summary_path().string());
+  fmt::print("submitted job array {} ({} task{}); summary job {} writes {} when they end\n", id, chunks,
+             chunks == 1 ? "" : "s", rc2 == 0 ? job_id(out2) : std::string("(none)"), store.summary_path().string());
   fmt::print("watch: squeue -j {}   stop: scancel {}   resume: the same command again\n", id, id);
   return 0;
 }

@@ -6,3 +6,6 @@ gtest_discover_tests(batch_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS bat
 
 add_test(NAME batch_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/batch_test.sh $<TARGET_FILE:moodflow> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(batch_test PROPERTIES LABELS "batch;product" SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+add_test(NAME slurm_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh $<TARGET_FILE:moodflow> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(slurm_test PROPERTIES LABELS "batch;product" SKIP_RETURN_CODE 77 TIMEOUT 900)
