@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <signal.h>
+#include <sched.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -153,8 +154,8 @@ class Batch {
   Batch(const BatchArgs& a, const Store& store, std::vector<Take> summary_list)
       : a_(a), store_(store), list_(std::move(summary_list)), exe_(self_exe()) {}
 
-  // Runs `todo`, a.jobs at a time; true when the loop ended without a signal.
-  void run(std::deque<Take> todo);
+  // Runs `todo`, `jobs` at a time.
+  void run(std::deque<Take> todo, int jobs);
   const Tally& tally() const { return tally_; }
   Result<std::vector<Record>> summary() { return store_.write_summary(list_); }
 
@@ -339,7 +340,7 @@ void Batch::signal_running() {
   }
 }
 
-void Batch::run(std::deque<Take> todo) {
+void Batch::run(std::deque<Take> todo, int jobs) {
   const std::size_t total = todo.size();
   bar_ = std::make_unique<Progress>("batch", total);
   if (!bar_->enabled()) bar_.reset();
@@ -355,7 +356,7 @@ void Batch::run(std::deque<Take> todo) {
     }
     if (stop >= 1) todo.clear();
     signal_running();
-    while (stop == 0 && !todo.empty() && static_cast<int>(running_.size()) < a_.jobs) {
+    while (stop == 0 && !todo.empty() && static_cast<int>(running_.size()) < jobs) {
       Take t = std::move(todo.front());
       todo.pop_front();
       start(t);
@@ -457,18 +458,26 @@ int cmd_batch(const BatchArgs& a) {
     return n[State::kDone] == recs->size() ? 0 : 1;
   }
   if (a.slurm) {
-    SlurmOptions so{a.partition, a.time_limit, a.max_parallel, a.per_task, a.cpus_per_task > 0 ? a.cpus_per_task : a.jobs * std::max(1, a.threads > 0 ? a.threads : first.threads),
-                    a.dry_run};
-    return submit_slurm(a, so, store, list, std::vector<Take>(todo.begin(), todo.end()));
+    // A run keeps about one CPU busy (bench/results/batch.md: two at once on two cores take half the time of one),
+    // so a task gets one CPU per run it makes at once.
+    BatchArgs task = a;
+    task.jobs = a.jobs > 0 ? a.jobs : 1;
+    SlurmOptions so{a.partition, a.time_limit, a.max_parallel, a.per_task, a.cpus_per_task > 0 ? a.cpus_per_task : task.jobs, a.dry_run};
+    return submit_slurm(task, so, store, list, std::vector<Take>(todo.begin(), todo.end()));
   }
 
+  int jobs = a.jobs;
+  if (jobs <= 0) {  // one per CPU this process may use (its affinity: a Slurm task's or a container's CPUs)
+    cpu_set_t set;
+    jobs = sched_getaffinity(0, sizeof set, &set) == 0 ? std::max(1, CPU_COUNT(&set)) : 1;
+  }
   fmt::print("moodflow batch: {} take{}{}: {} to run, {} done already{}{}; {} at a time -> {}\n", mine.size(), mine.size() == 1 ? "" : "s",
              chunk ? fmt::format(" (chunk {} of {})", chunk->first, chunk->second) : "", todo.size(), already,
              failed_before ? fmt::format(", {} failed before (--retry runs them)", failed_before) : "",
-             elsewhere ? fmt::format(", {} running elsewhere", elsewhere) : "", a.jobs, store.out().string());
+             elsewhere ? fmt::format(", {} running elsewhere", elsewhere) : "", jobs, store.out().string());
   std::fflush(stdout);
   Batch b(a, store, list);
-  b.run(std::move(todo));
+  b.run(std::move(todo), jobs);
   auto recs = b.summary();
   if (!recs) fmt::print(stderr, "moodflow batch: {}\n", recs.status().message());
   const Tally& t = b.tally();

@@ -78,7 +78,7 @@ struct BatchArgs {
   std::vector<std::string> inputs;  // media files, globs, LIST files
   std::string out;
   GraphOptions opts;
-  int jobs = 1;          // runs at once
+  int jobs = 0;          // runs at once (0: one per CPU this process may use; 1 per Slurm task)
   int threads = 0;       // each run's worker threads (0: the graph's)
   bool retry = false;    // run failed takes again
   double timeout_s = 0;  // a run stopped after this long (0: never)

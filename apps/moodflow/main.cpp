@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
                                           "columns input[,take][,ARG...])")->required()->expected(1, -1);
   bc->add_option("--out", ba.out, "the output folder: DIR/<take>/ per take, DIR/batch.csv the summary")->required();
   graph_options(bc, ba.opts);
-  bc->add_option("-j,--jobs", ba.jobs, "runs at once (default 1)")->check(CLI::Range(1, 256));
+  bc->add_option("-j,--jobs", ba.jobs, "runs at once (default: one per CPU it may use; --slurm: per task, default 1)")->check(CLI::Range(1, 256));
   bc->add_option("--threads", ba.threads, "worker threads of each run (default: the graph's `threads`)")->check(CLI::Range(1, 64));
   bc->add_flag("--retry", ba.retry, "run the takes that failed before again (a rerun skips them otherwise)");
   bc->add_option("--timeout", ba.timeout_s, "stop a take's run after this many seconds (it fails)")->check(CLI::Range(0.0, 1e7));
