@@ -345,7 +345,10 @@ void Batch::run(std::deque<Take> todo, int jobs) {
   bar_ = std::make_unique<Progress>("batch", total);
   if (!bar_->enabled()) bar_.reset();
   int announced = 0;
-  (void)store_.write_summary(list_);
+  // A chunk's process (an array task, a pod) writes the summary only when it ends: with thousands of them on a
+  // shared folder, each rewriting it as it goes would be the folder's main load.
+  const bool periodic = a_.chunk.empty();
+  if (periodic) (void)store_.write_summary(list_);
   while (!todo.empty() || !running_.empty()) {
     const int stop = g_stop.load();
     if (stop > announced) {
@@ -385,7 +388,7 @@ void Batch::run(std::deque<Take> todo, int jobs) {
       bar_->set_label(tally_.failed ? fmt::format("batch ({} failed)", tally_.failed) : std::string("batch"));
       bar_->update(finished);
     }
-    if (Clock::now() - last_summary_ > std::chrono::seconds(5)) {
+    if (periodic && Clock::now() - last_summary_ > std::chrono::seconds(5)) {
       (void)store_.write_summary(list_);
       last_summary_ = Clock::now();
     }
