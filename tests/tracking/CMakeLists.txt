@@ -7,3 +7,10 @@ target_link_libraries(tracking_tests PRIVATE moodflow_nodes moodflow_engine GTes
 gtest_discover_tests(tracking_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS tracking)
 
 include(${CMAKE_CURRENT_SOURCE_DIR}/face.cmake)
+
+# The landmark model as the detector loads it, against dlib's own reader (the reference).
+find_package(dlib REQUIRED)
+add_executable(landmark_model_tests landmark_model_test.cpp)
+target_include_directories(landmark_model_tests PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(landmark_model_tests PRIVATE moodflow_landmarks dlib::dlib GTest::gtest_main)
+gtest_discover_tests(landmark_model_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS tracking)

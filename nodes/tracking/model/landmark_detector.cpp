@@ -4,7 +4,16 @@
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <bit>
+#include <cerrno>
+#include <cstdint>
 #include <condition_variable>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -218,8 +227,215 @@ struct LandmarkDetector::Impl {
   }
 };
 
+namespace {
+
+// dlib::shape_predictor has no constructor from its parts (only one that derives anchors and deltas anew), and its
+// parts are private: dlib's deserialize is their only way in. These name them through the one door C++ leaves open
+// to a private member's address, an explicit instantiation (where access is not checked, [temp.spec.general]).
+using Shape = dlib::matrix<float, 0, 1>;
+using Forests = std::vector<std::vector<dlib::impl::regression_tree>>;
+using Anchors = std::vector<std::vector<unsigned long>>;
+using Deltas = std::vector<std::vector<dlib::vector<float, 2>>>;
+template <class Tag, typename Tag::type Member>
+struct Expose {
+  friend typename Tag::type member(Tag) { return Member; }
+};
+struct InitialShapeOf { using type = Shape dlib::shape_predictor::*; friend type member(InitialShapeOf); };
+struct ForestsOf { using type = Forests dlib::shape_predictor::*; friend type member(ForestsOf); };
+struct AnchorsOf { using type = Anchors dlib::shape_predictor::*; friend type member(AnchorsOf); };
+struct DeltasOf { using type = Deltas dlib::shape_predictor::*; friend type member(DeltasOf); };
+template struct Expose<InitialShapeOf, &dlib::shape_predictor::initial_shape>;
+template struct Expose<ForestsOf, &dlib::shape_predictor::forests>;
+template struct Expose<AnchorsOf, &dlib::shape_predictor::anchor_idx>;
+template struct Expose<DeltasOf, &dlib::shape_predictor::deltas>;
+
+// The predictor made of its parts, moved in.
+dlib::shape_predictor make_predictor(Shape initial, Forests forests, Anchors anchors, Deltas deltas) {
+  dlib::shape_predictor p;
+  p.*member(InitialShapeOf{}) = std::move(initial);
+  p.*member(ForestsOf{}) = std::move(forests);
+  p.*member(AnchorsOf{}) = std::move(anchors);
+  p.*member(DeltasOf{}) = std::move(deltas);
+  return p;
+}
+
+// A dlib shape predictor file read from memory. dlib's own deserialize reads it a byte at a time through an istream
+// (1.2 s for the 95 MB iBUG model, most of a tracker's start-up); this reads the same bytes in the same format
+// (dlib/serialize.h: pack_int's control byte and little-endian bytes, float_details' mantissa and exponent;
+// shape_predictor.h: version 1, initial shape, forests, anchors, deltas) straight from a buffer. tests/tracking
+// checks that it gives the predictor dlib's reader gives, byte for byte.
+class DlibBytes {
+ public:
+  DlibBytes(const unsigned char* p, const unsigned char* end) : p_(p), end_(end) {}
+
+  // dlib's unpack_int for a signed type: control byte (0x80 the sign, 0x0F the byte count), then the bytes.
+  long long sint() {
+    const unsigned c = byte();
+    const unsigned n = c & 0x0F;
+    if (n == 0 || n > 8) throw std::runtime_error("bad integer");
+    unsigned long long v = bytes(n);
+    const auto x = static_cast<long long>(v);
+    return (c & 0x80) ? -x : x;
+  }
+  // ... for an unsigned type: the reserved bits 0x70 masked, no sign.
+  unsigned long long uint() {
+    const unsigned n = byte() & 0x8F;
+    if (n == 0 || n > 8) throw std::runtime_error("bad unsigned integer");
+    return bytes(n);
+  }
+  // float_details: mantissa (int64), exponent (int16), converted as dlib converts them. The old ASCII format (a
+  // control byte with any of 0x70 set) is refused: the caller then reads the file with dlib.
+  float real() {
+    if (p_ < end_ && (*p_ & 0x70) != 0) throw std::runtime_error("ASCII floats");
+    const long long mantissa = sint();
+    const long long exponent = sint();
+    // dlib converts with ldexp((float)mantissa, exponent). Where the mantissa is exact in a float and 2^exponent is
+    // a normal float, that is one multiply by 2^exponent: both are the exact product rounded once, so equal (and
+    // several times faster than ldexpf). Else (inf, nan, extreme exponents) dlib's own conversion.
+    if (exponent >= -126 && exponent <= 127 && mantissa > -(1LL << 24) && mantissa < (1LL << 24)) {
+      return static_cast<float>(mantissa) * std::bit_cast<float>(static_cast<std::uint32_t>(exponent + 127) << 23);
+    }
+    return static_cast<float>(dlib::float_details(static_cast<dlib::int64>(mantissa), static_cast<dlib::int16>(exponent)));
+  }
+  std::size_t count() {
+    const unsigned long long n = uint();
+    if (n > static_cast<unsigned long long>(end_ - p_)) throw std::runtime_error("a count longer than the file");
+    return static_cast<std::size_t>(n);
+  }
+  void column(dlib::matrix<float, 0, 1>& m) {
+    long long nr = sint(), nc = sint();
+    if (nr < 0 || nc < 0) nr = -nr, nc = -nc;  // the newer matrix format writes -nr, -nc
+    if (nc != 1 || nr > end_ - p_) throw std::runtime_error("not a column vector");
+    m.set_size(nr);
+    for (long r = 0; r < nr; ++r) m(r) = real();
+  }
+
+ private:
+  unsigned byte() {
+    if (p_ >= end_) throw std::runtime_error("unexpected end of file");
+    return *p_++;
+  }
+  unsigned long long bytes(unsigned n) {
+    if (static_cast<std::size_t>(end_ - p_) < n) throw std::runtime_error("unexpected end of file");
+    unsigned long long v = 0;
+    for (unsigned i = n; i-- > 0;) v = (v << 8) | p_[i];
+    p_ += n;
+    return v;
+  }
+
+ public:
+  const unsigned char* position() const { return p_; }
+
+ private:
+  const unsigned char* p_;
+  const unsigned char* end_;
+};
+
+// The predictor of `path` into `out`, its first `levels` levels (0: all); false when the file is not in the binary
+// format this reads (the caller then uses dlib's reader). Throws when the file cannot be read.
+bool read_shape_predictor(const std::string& path, int levels, dlib::shape_predictor& out, int& levels_in_model) {
+  // Mapped, not copied: the file's pages are the page cache's, shared by every process that loads the model.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error(std::string("cannot open: ") + std::strerror(errno));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || st.st_size <= 0) {
+    ::close(fd);
+    throw std::runtime_error("cannot read the file (empty?)");
+  }
+  const auto size = static_cast<std::size_t>(st.st_size);
+  void* map = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  ::close(fd);
+  if (map == MAP_FAILED) throw std::runtime_error(std::string("cannot map: ") + std::strerror(errno));
+  ::madvise(map, size, MADV_SEQUENTIAL);
+  struct Unmap {
+    void* p;
+    std::size_t n;
+    ~Unmap() { ::munmap(p, n); }
+  } unmap{map, size};
+  const auto* bytes = static_cast<const unsigned char*>(map);
+  DlibBytes in(bytes, bytes + size);
+  try {
+    if (in.sint() != 1) throw std::runtime_error("not version 1");
+    dlib::matrix<float, 0, 1> initial;
+    in.column(initial);
+    std::vector<std::vector<dlib::impl::regression_tree>> forests(in.count());
+    levels_in_model = static_cast<int>(forests.size());
+    const std::size_t keep = levels > 0 ? std::min<std::size_t>(forests.size(), static_cast<std::size_t>(levels)) : forests.size();
+    dlib::impl::regression_tree skipped;
+    const std::uintptr_t page = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
+    for (std::size_t l = 0; l < forests.size(); ++l) {
+      // The pages read so far leave this process (they stay in the page cache): the peak is the model, not the
+      // model and its file.
+      const std::uintptr_t done = reinterpret_cast<std::uintptr_t>(in.position()) & ~(page - 1);
+      if (done > reinterpret_cast<std::uintptr_t>(map)) ::madvise(map, done - reinterpret_cast<std::uintptr_t>(map), MADV_DONTNEED);
+      const std::size_t trees = in.count();
+      if (l < keep) forests[l].resize(trees);
+      for (std::size_t t = 0; t < trees; ++t) {
+        dlib::impl::regression_tree& tree = l < keep ? forests[l][t] : skipped;  // later levels: parsed past
+        tree.splits.resize(in.count());
+        for (auto& sp : tree.splits) {
+          sp.idx1 = static_cast<unsigned long>(in.uint());
+          sp.idx2 = static_cast<unsigned long>(in.uint());
+          sp.thresh = in.real();
+        }
+        tree.leaf_values.resize(in.count());
+        for (auto& leaf : tree.leaf_values) in.column(leaf);
+      }
+    }
+    forests.resize(keep);
+    std::vector<std::vector<unsigned long>> anchors(in.count());
+    for (auto& a : anchors) {
+      a.resize(in.count());
+      for (auto& x : a) x = static_cast<unsigned long>(in.uint());
+    }
+    std::vector<std::vector<dlib::vector<float, 2>>> deltas(in.count());
+    for (auto& d : deltas) {
+      d.resize(in.count());
+      for (auto& v : d) {
+        v.x() = in.real();
+        v.y() = in.real();
+      }
+    }
+    if (anchors.size() != static_cast<std::size_t>(levels_in_model) || deltas.size() != anchors.size()) throw std::runtime_error("inconsistent levels");
+    anchors.resize(keep), deltas.resize(keep);
+    out = make_predictor(std::move(initial), std::move(forests), std::move(anchors), std::move(deltas));
+    return true;
+  } catch (const std::runtime_error&) {
+    return false;  // not what this reader knows: dlib's reader decides
+  }
+}
+
+// dlib's frontal face detector: from the file the build wrote (tracking.cmake), else decompressed by dlib (a second).
+dlib::frontal_face_detector load_face_detector() {
+#ifdef MOODFLOW_FACE_DETECTOR_DAT
+  try {
+    if (std::filesystem::is_regular_file(MOODFLOW_FACE_DETECTOR_DAT)) {
+      dlib::frontal_face_detector d;
+      dlib::deserialize(MOODFLOW_FACE_DETECTOR_DAT) >> d;
+      if (d.num_detectors() > 0) return d;
+    }
+  } catch (const std::exception&) {
+  }
+#endif
+  return dlib::get_frontal_face_detector();
+}
+
+}  // namespace
+
 LandmarkDetector::LandmarkDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 LandmarkDetector::~LandmarkDetector() = default;
+
+std::string LandmarkDetector::predictor_bytes() const {
+  std::ostringstream out;
+  dlib::serialize(impl_->predictor, out);
+  return out.str();
+}
+
+std::string LandmarkDetector::face_detector_bytes() const {
+  std::ostringstream out;
+  dlib::serialize(impl_->hog, out);
+  return out.str();
+}
 
 Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const DetectorOptions& opt) {
   auto m = std::make_unique<Impl>();
@@ -228,33 +444,29 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
     return not_found(fmt::format("{}: no such landmark model (Debian package libdlib-data installs it)", opt.predictor_path));
   }
   try {
-    if (opt.cascade_levels <= 0) {
-      dlib::deserialize(opt.predictor_path) >> m->predictor;
-    } else {
-      // The first `cascade_levels` levels of the cascade only: read the model's parts as dlib writes them
-      // (version, initial shape, forests, anchors, deltas), keep the leading levels, and read that back.
-      std::ifstream in(opt.predictor_path, std::ios::binary);
-      int version = 0;
-      dlib::matrix<float, 0, 1> initial;
-      std::vector<std::vector<dlib::impl::regression_tree>> forests;
-      std::vector<std::vector<unsigned long>> anchors;
-      std::vector<std::vector<dlib::vector<float, 2>>> deltas;
-      dlib::deserialize(version, in);
-      dlib::deserialize(initial, in);
-      dlib::deserialize(forests, in);
-      dlib::deserialize(anchors, in);
-      dlib::deserialize(deltas, in);
-      m->levels_in_model = static_cast<int>(forests.size());
-      const std::size_t keep = std::min<std::size_t>(forests.size(), static_cast<std::size_t>(opt.cascade_levels));
-      forests.resize(keep), anchors.resize(keep), deltas.resize(keep);
-      std::ostringstream out;
-      dlib::serialize(version, out);
-      dlib::serialize(initial, out);
-      dlib::serialize(forests, out);
-      dlib::serialize(anchors, out);
-      dlib::serialize(deltas, out);
-      std::istringstream back(out.str());
-      dlib::deserialize(m->predictor, back);
+    if (!read_shape_predictor(opt.predictor_path, opt.cascade_levels, m->predictor, m->levels_in_model)) {
+      // Not the binary format read_shape_predictor knows (an old dlib's ASCII floats, say): dlib's own reader.
+      if (opt.cascade_levels <= 0) {
+        dlib::deserialize(opt.predictor_path) >> m->predictor;
+      } else {
+        // The first `cascade_levels` levels of the cascade only: read the model's parts as dlib writes them
+        // (version, initial shape, forests, anchors, deltas), keep the leading levels, and read that back.
+        std::ifstream in(opt.predictor_path, std::ios::binary);
+        int version = 0;
+        dlib::matrix<float, 0, 1> initial;
+        std::vector<std::vector<dlib::impl::regression_tree>> forests;
+        std::vector<std::vector<unsigned long>> anchors;
+        std::vector<std::vector<dlib::vector<float, 2>>> deltas;
+        dlib::deserialize(version, in);
+        dlib::deserialize(initial, in);
+        dlib::deserialize(forests, in);
+        dlib::deserialize(anchors, in);
+        dlib::deserialize(deltas, in);
+        m->levels_in_model = static_cast<int>(forests.size());
+        const std::size_t keep = std::min<std::size_t>(forests.size(), static_cast<std::size_t>(opt.cascade_levels));
+        forests.resize(keep), anchors.resize(keep), deltas.resize(keep);
+        m->predictor = make_predictor(std::move(initial), std::move(forests), std::move(anchors), std::move(deltas));
+      }
     }
   } catch (const std::exception& e) {
     return data_loss(fmt::format("{}: not a dlib shape predictor: {}", opt.predictor_path, e.what()));
@@ -268,7 +480,7 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
       return not_found(fmt::format("{}: cannot load the Haar cascade (Debian package opencv-data installs it)", opt.haar_path));
     }
   } else {
-    m->hog = dlib::get_frontal_face_detector();
+    m->hog = load_face_detector();
   }
   return std::unique_ptr<LandmarkDetector>(new LandmarkDetector(std::move(m)));
 }

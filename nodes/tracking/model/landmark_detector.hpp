@@ -54,6 +54,10 @@ class LandmarkDetector {
   LandmarkDetector& operator=(const LandmarkDetector&) = delete;
   // Errors name the model file (missing, unreadable, not a 68-point predictor).
   static Result<std::unique_ptr<LandmarkDetector>> create(const DetectorOptions& opt);
+  // The shape predictor `create` loaded, as dlib serialises it (tests compare it with dlib's own reader's).
+  std::string predictor_bytes() const;
+  // The HOG face detector it loaded, likewise (against dlib::get_frontal_face_detector()).
+  std::string face_detector_bytes() const;
 
   // `gray` is the frame as 8-bit gray. Picks the face nearest the last track when several are found.
   LandmarkResult process(const cv::Mat& gray);

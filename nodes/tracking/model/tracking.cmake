@@ -38,3 +38,17 @@ moodflow_model_library(moodflow_landmarks
 )
 target_link_libraries(moodflow_landmarks PUBLIC moodflow_face opencv_core opencv_imgproc opencv_objdetect
                       PRIVATE dlib::dlib fmt::fmt)
+# dlib's frontal face detector, decompressed once at build time (make_face_detector.cpp): reading it takes
+# milliseconds where get_frontal_face_detector() takes a second at every start. Without the file (moved binary),
+# the detector falls back to dlib's own.
+add_executable(moodflow_make_face_detector ${CMAKE_CURRENT_LIST_DIR}/make_face_detector.cpp)
+target_link_libraries(moodflow_make_face_detector PRIVATE dlib::dlib)
+set(MOODFLOW_FACE_DETECTOR_DAT ${CMAKE_BINARY_DIR}/share/moodflow/frontal_face_detector.dat)
+add_custom_command(OUTPUT ${MOODFLOW_FACE_DETECTOR_DAT}
+                   COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/moodflow
+                   COMMAND moodflow_make_face_detector ${MOODFLOW_FACE_DETECTOR_DAT}
+                   DEPENDS moodflow_make_face_detector
+                   COMMENT "dlib's frontal face detector, decompressed")
+add_custom_target(moodflow_face_detector_data DEPENDS ${MOODFLOW_FACE_DETECTOR_DAT})
+add_dependencies(moodflow_landmarks moodflow_face_detector_data)
+target_compile_definitions(moodflow_landmarks PRIVATE MOODFLOW_FACE_DETECTOR_DAT="${MOODFLOW_FACE_DETECTOR_DAT}")
