@@ -23,6 +23,10 @@ P=(--arg "performer=$tmp/performer")
 mkdir -p "$tmp/clips"
 for e in neu hap ang; do ln -s "$fx/crema1001_$e.mp4" "$tmp/clips/$e.mp4"; done
 head -c 60000 /dev/urandom > "$tmp/clips/bad.mp4"
+# Takes long enough to be stopped while they run (a shipped take is done in about a second): each looped 8 times.
+mkdir -p "$tmp/loops"
+for e in neu hap ang; do ffmpeg -v error -stream_loop 7 -i "$fx/crema1001_$e.mp4" -c copy "$tmp/loops/$e.mp4"; done
+L=("$tmp/loops/"{neu,hap,ang}.mp4)
 
 # 1. The batch, two at a time: three done, the corrupt take failed and named.
 o=$tmp/out
@@ -73,7 +77,7 @@ for e in neu hap ang; do cmp -s "$tmp/serial/$e/track.csv" "$o/$e/track.csv" || 
 
 # 6. One Ctrl-C: the running take finishes, no other starts; the summary says so; a rerun finishes the rest.
 c=$tmp/ctrlc1
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$c" -j 1 "${P[@]}" > "$tmp/c1.log" 2>&1 &
+"$mf" batch $g --inputs "${L[@]}" --out "$c" -j 1 "${P[@]}" > "$tmp/c1.log" 2>&1 &
 pid=$!
 wait_running "$c" 1 || fail "ctrl-c once: no take started"
 kill -INT $pid; wait $pid; rc=$?
@@ -81,15 +85,15 @@ kill -INT $pid; wait $pid; rc=$?
 s=$(summary "$c" | sort | tr '\n' ' ')
 [ "$(summary "$c" | grep -c ':done:0:')" = 1 ] && [ "$(summary "$c" | grep -c ':pending:')" = 2 ] || fail "ctrl-c once: $s (1 done, 2 pending expected)"
 first=$(summary "$c" | grep ':done:' | cut -d: -f1)
-check_take "$c" "$first" "$tmp/clips/$first.mp4"
+check_take "$c" "$first" "$tmp/loops/$first.mp4"
 no_partials "$c" "ctrl-c once"
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$c" "${P[@]}" > "$tmp/c1b.log" 2>&1 || fail "ctrl-c once: the rerun"
+"$mf" batch $g --inputs "${L[@]}" --out "$c" "${P[@]}" > "$tmp/c1b.log" 2>&1 || fail "ctrl-c once: the rerun"
 grep -q "2 to run, 1 done already" "$tmp/c1b.log" || { cat "$tmp/c1b.log"; fail "ctrl-c once: the rerun runs other than the 2 left"; }
 echo "ctrl-c once: $s"
 
 # 7. Two: the running takes stop (drained, closed, discarded: interrupted); a rerun finishes them, identical.
 c=$tmp/ctrlc2
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$c" -j 2 "${P[@]}" > "$tmp/c2.log" 2>&1 &
+"$mf" batch $g --inputs "${L[@]}" --out "$c" -j 2 "${P[@]}" > "$tmp/c2.log" 2>&1 &
 pid=$!
 wait_running "$c" 2 || fail "ctrl-c twice: two takes did not start"
 kill -INT $pid; sleep 0.2; kill -INT $pid; wait $pid; rc=$?
@@ -98,23 +102,23 @@ s=$(summary "$c" | sort | tr '\n' ' ')
 [ "$(summary "$c" | grep -c ':interrupted:')" = 2 ] && [ "$(summary "$c" | grep -c ':pending:')" = 1 ] || fail "ctrl-c twice: $s (2 interrupted, 1 pending expected)"
 for t in $(summary "$c" | grep ':interrupted:' | cut -d: -f1); do [ ! -e "$c/$t" ] || fail "ctrl-c twice: $t has an output folder"; done
 no_partials "$c" "ctrl-c twice"
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$c" -j 2 "${P[@]}" > /dev/null 2>&1 || fail "ctrl-c twice: the rerun"
-for e in neu hap ang; do cmp -s "$c/$e/track.csv" "$o/$e/track.csv" || fail "ctrl-c twice: $e after the rerun differs"; done
+"$mf" batch $g --inputs "${L[@]}" --out "$c" -j 2 "${P[@]}" > /dev/null 2>&1 || fail "ctrl-c twice: the rerun"
+for e in neu hap ang; do cmp -s "$c/$e/track.csv" "$tmp/ctrlc1/$e/track.csv" || fail "ctrl-c twice: $e after the rerun differs from the batch stopped once"; done
 echo "ctrl-c twice: $s"
 
 # 8. kill -9: the running takes are lost (their runs stop: the parent-death signal), --summarize says so, a rerun ends.
 k=$tmp/killed
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$k" -j 2 "${P[@]}" > /dev/null 2>&1 &
+"$mf" batch $g --inputs "${L[@]}" --out "$k" -j 2 "${P[@]}" > /dev/null 2>&1 &
 pid=$!
 wait_running "$k" 2 || fail "kill -9: two takes did not start"
 kill -9 $pid; wait $pid 2>/dev/null
-for _ in $(seq 1 100); do pgrep -f "moodflow run $g --arg input=$tmp/clips" > /dev/null || break; sleep 0.1; done
-pgrep -f "moodflow run $g --arg input=$tmp/clips" > /dev/null && fail "kill -9: the runs outlive the batch"
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$k" --summarize > "$tmp/k.log" 2>&1
+for _ in $(seq 1 100); do pgrep -f "moodflow run $g --arg input=$tmp/loops" > /dev/null || break; sleep 0.1; done
+pgrep -f "moodflow run $g --arg input=$tmp/loops" > /dev/null && fail "kill -9: the runs outlive the batch"
+"$mf" batch $g --inputs "${L[@]}" --out "$k" --summarize > "$tmp/k.log" 2>&1
 rc=$?
 [ "$rc" = 1 ] || fail "kill -9: --summarize exits $rc, not 1"
 [ "$(summary "$k" | grep -c ':lost:')" = 2 ] || fail "kill -9: $(summary "$k" | tr '\n' ' ') (2 lost expected)"
-"$mf" batch $g --inputs "$tmp/clips/"{neu,hap,ang}.mp4 --out "$k" -j 2 "${P[@]}" > /dev/null 2>&1 || fail "kill -9: the rerun"
+"$mf" batch $g --inputs "${L[@]}" --out "$k" -j 2 "${P[@]}" > /dev/null 2>&1 || fail "kill -9: the rerun"
 [ "$(summary "$k" | grep -c ':done:0:')" = 3 ] || fail "kill -9: after the rerun: $(summary "$k" | tr '\n' ' ')"
 no_partials "$k" "kill -9"
 

@@ -125,17 +125,19 @@ cmp -s "$tmp/alone/track.csv" "$o/shipped_hap/track.csv" || fail "a take run by 
 "$mf" batch $g --inputs "$tmp/clips/*" --out "$o" --slurm "${P[@]}" > "$tmp/s1b.log" 2>&1 || fail "resubmitting a finished batch fails"
 grep -q "nothing to submit" "$tmp/s1b.log" || { cat "$tmp/s1b.log"; fail "a finished batch was submitted again"; }
 
-# 2. An array task cancelled while its take runs: the summary says so; the same command resumes to completion.
+# 2. An array task cancelled while its take runs: the summary says so; the same command resumes to completion. The
+#    victim is a take long enough to be running when it is cancelled: a shipped take looped 16 times.
 o=$tmp/cancelled
+ffmpeg -v error -stream_loop 15 -i "$fx/crema1001_neu.mp4" -c copy "$tmp/clips/long_take.mp4"
+n=$((n + 1))
 submit "$tmp/s2.log" $g --inputs "$tmp/clips/*" --out "$o" --slurm --cpus-per-task 1 "${P[@]}" || finish_checks slurm_test
 list=$(ls "$o"/.batch/slurm/*/takes.csv)
-victim=""
-for _ in $(seq 1 300); do
-  r=$(grep -l '"running"' "$o"/.batch/records/*.json 2>/dev/null | head -1)
-  [ -n "$r" ] && { victim=$(basename "$r" .json); break; }
+victim=long_take
+for _ in $(seq 1 600); do
+  grep -q '"running"' "$o/.batch/records/$victim.json" 2>/dev/null && break
   sleep 0.1
 done
-[ -n "$victim" ] || fail "cancel: no take started"
+grep -q '"running"' "$o/.batch/records/$victim.json" 2>/dev/null || fail "cancel: $victim did not start"
 idx=$(python3 -c 'import csv, sys
 print([r["take"] for r in csv.DictReader(open(sys.argv[1], newline=""))].index(sys.argv[2]))' "$list" "$victim")
 sleep 0.5
