@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # `moodflow batch --slurm` on a real one-node Slurm cluster that this test starts on 127.0.0.1 (Debian's munge,
 # slurmctld and slurmd; a minimal slurm.conf: proctrack/linuxproc, no cgroups, no accounting). A batch of real clips
-# (the shipped takes, and CREMA-D's six takes of actor 1001 where ../shared/data is here) runs as a job array; every
-# output is checked; then an array task is cancelled (scancel) while its take runs, the summary says so, and the same
+# (the shipped takes, and CREMA-D's six takes of actor 1001 where ../shared/data is here), and an unreadable one, runs
+# as a job array; every output is checked, the unreadable take fails alone, named; then an array task is cancelled (scancel) while its take runs, the summary says so, and the same
 # command resumes the batch to completion. An unknown graph argument submits nothing. Skips (77), saying why, where the
 # daemons cannot start (not root, not installed, no loopback).
 # Usage: slurm_test.sh MOODFLOW
@@ -106,23 +106,26 @@ else
 fi
 n=$(ls "$tmp/clips" | wc -l)
 
-# 1. The whole batch as a job array, two tasks at a time (one CPU each on this node).
+# 1. The whole batch as a job array, two tasks at a time (one CPU each on this node), with an unreadable take.
 o=$tmp/out
+mkdir -p "$tmp/bad"; head -c 50000 /dev/urandom > "$tmp/bad/unreadable.mp4"
 start=$(date +%s.%N)
-submit "$tmp/s1.log" $g --inputs "$tmp/clips/*" --out "$o" --slurm --cpus-per-task 1 "${P[@]}" || finish_checks slurm_test
-grep -q "^moodflow batch: $n takes in $n array tasks" "$tmp/s1.log" || { cat "$tmp/s1.log"; fail "not one array task per take"; }
+submit "$tmp/s1.log" $g --inputs "$tmp/clips/*" "$tmp/bad/unreadable.mp4" --out "$o" --slurm --cpus-per-task 1 "${P[@]}" || finish_checks slurm_test
+grep -q "^moodflow batch: $((n + 1)) takes in $((n + 1)) array tasks" "$tmp/s1.log" || { cat "$tmp/s1.log"; fail "not one array task per take"; }
 wait_jobs "$job" "$sjob" || fail "the array did not end in 300 s"
-echo "array $job: $n takes in $(echo "$(date +%s.%N) - $start" | bc) s"
+echo "array $job: $((n + 1)) takes in $(echo "$(date +%s.%N) - $start" | bc) s"
 [ "$(summary "$o" | grep -c ':done:0:')" = "$n" ] || fail "after the array: $(summary "$o" | tr '\n' ' ')"
+[ "$(summary "$o" | grep -c '^unreadable:failed:1:')" = 1 ] || fail "the unreadable take is not failed alone: $(summary "$o" | tr '\n' ' ')"
+[[ "$(error_of "$o" unreadable)" == *unreadable.mp4* ]] || fail "the failure does not name the file: $(error_of "$o" unreadable)"
 for f in "$tmp"/clips/*; do t=$(basename "${f%.*}"); check_take "$o" "$t" "$f"; done
 no_partials "$o" "array"
-grep -q "$n takes: $n done" "$o"/.batch/slurm/*/summary.log || fail "the summary job did not write the summary: $(cat "$o"/.batch/slurm/*/summary.log)"
+grep -q "$((n + 1)) takes: $n done, 1 failed" "$o"/.batch/slurm/*/summary.log || fail "the summary job did not write the summary: $(cat "$o"/.batch/slurm/*/summary.log)"
 ls "$o"/.batch/slurm/*/task-*.log > /dev/null || fail "no task logs"
 mkdir -p "$tmp/alone"
 "$mf" run $g --arg "input=$fx/crema1001_hap.mp4" --arg "out=$tmp/alone" "${P[@]}" > /dev/null 2>&1
 cmp -s "$tmp/alone/track.csv" "$o/shipped_hap/track.csv" || fail "a take run by Slurm differs from moodflow run's"
-# Resubmitting a finished batch submits nothing.
-"$mf" batch $g --inputs "$tmp/clips/*" --out "$o" --slurm "${P[@]}" > "$tmp/s1b.log" 2>&1 || fail "resubmitting a finished batch fails"
+# Resubmitting it submits nothing (the failed take waits for --retry).
+"$mf" batch $g --inputs "$tmp/clips/*" "$tmp/bad/unreadable.mp4" --out "$o" --slurm "${P[@]}" > "$tmp/s1b.log" 2>&1 || fail "resubmitting a finished batch fails"
 grep -q "nothing to submit" "$tmp/s1b.log" || { cat "$tmp/s1b.log"; fail "a finished batch was submitted again"; }
 
 # 2. An array task cancelled while its take runs: the summary says so; the same command resumes to completion. The
