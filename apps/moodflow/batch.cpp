@@ -63,6 +63,7 @@ void install_batch_signals() {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+  std::signal(SIGCHLD, SIG_DFL);  // inherited as ignored, the runs would be reaped before the batch could ask
 }
 
 int usage_error(const std::string& m) {
@@ -145,7 +146,8 @@ struct Running {
 };
 
 struct Tally {
-  std::size_t done = 0, failed = 0, interrupted = 0, elsewhere = 0;
+  std::size_t done = 0, failed = 0, interrupted = 0;
+  std::size_t running_elsewhere = 0, ended_elsewhere = 0;  // found locked; found ended when this process got the lock
   std::vector<std::string> failed_names;
 };
 
@@ -186,32 +188,35 @@ bool Batch::start(const Take& t) {
   auto lock = store_.try_lock(t.name, &why);
   if (!lock) {
     say(fmt::format("skip     {}: {}", t.name, why));
-    ++tally_.elsewhere;
+    ++tally_.running_elsewhere;
     return false;
   }
   // Under the lock, again: another process may have finished it since the batch looked.
   const Record now = store_.read(t.name);
   if (now.state == State::kDone || (now.state == State::kFailed && !a_.retry)) {
-    ++tally_.elsewhere;  // ended in another process meanwhile
+    ++tally_.ended_elsewhere;
+    if (now.state == State::kFailed) tally_.failed_names.push_back(t.name);
     return false;
   }
   store_.clear_leftovers(t.name);
   Running r{t, -1, std::move(*lock), store_.partial_dir(t.name), Clock::now()};
+  // The record names the partial folder before it exists, so that whoever finds this take lost can remove it.
+  Record rec;
+  rec.state = State::kRunning;
+  rec.host = host_name();
+  rec.pid = ::getpid();
+  rec.partial = r.partial.string();
   std::error_code ec;
-  fs::create_directories(r.partial, ec);
-  if (ec) {
-    Record f{State::kFailed, 1, std::nullopt, 0, fmt::format("{}: cannot create: {}", r.partial.string(), ec.message())};
+  Status recorded = store_.write_record(t.name, rec);
+  if (recorded.is_ok()) fs::create_directories(r.partial, ec);
+  if (!recorded.is_ok() || ec) {
+    Record f{State::kFailed, 1, std::nullopt, 0, !recorded.is_ok() ? recorded.message() : fmt::format("{}: cannot create: {}", r.partial.string(), ec.message())};
     (void)store_.write_record(t.name, f);
     ++tally_.failed;
     tally_.failed_names.push_back(t.name);
     say(fmt::format("FAILED   {}: {}", t.name, f.error));
     return false;
   }
-  Record rec;
-  rec.state = State::kRunning;
-  rec.host = host_name();
-  rec.pid = ::getpid();
-  (void)store_.write_record(t.name, rec);
   fs::remove(store_.report_path(t.name), ec);
 
   std::vector<std::string> argv = {exe_, "run", a_.graph};
@@ -225,27 +230,38 @@ bool Batch::start(const Take& t) {
 
   const std::string log = store_.log_path(t.name).string();
   const pid_t parent = ::getpid();
+  const int lock_fd = r.lock.fd();
+  // Signals wait until the child has its own handlers (the batch's would swallow a stop meant for the run).
+  sigset_t stops, before;
+  sigemptyset(&stops);
+  sigaddset(&stops, SIGINT);
+  sigaddset(&stops, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stops, &before);
   const pid_t pid = ::fork();
   if (pid == 0) {
     // The run: its own process group (a Ctrl-C at the terminal reaches the batch only, which decides what the runs
-    // get), stopped like a Ctrl-C if the batch dies (kill -9 included), default signals, output to its log.
+    // get), stopped like a Ctrl-C if the batch dies (kill -9 included), default signals, output to its log, and the
+    // take's lock kept open until it exits (so the take is not found lost while its run is still closing).
     ::setpgid(0, 0);
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (::getppid() != parent) _exit(128 + SIGTERM);
-    for (int sig : {SIGINT, SIGTERM, SIGPIPE, SIGXFSZ}) std::signal(sig, SIG_DFL);
+    for (int sig : {SIGINT, SIGTERM, SIGPIPE, SIGXFSZ, SIGCHLD}) std::signal(sig, SIG_DFL);
     sigset_t none;
     sigemptyset(&none);
     sigprocmask(SIG_SETMASK, &none, nullptr);
+    if (::getppid() != parent) _exit(128 + SIGTERM);
+    ::fcntl(lock_fd, F_SETFD, 0);
     const int in = ::open("/dev/null", O_RDONLY);
     const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (in < 0 || out < 0) _exit(126);
     ::dup2(in, 0);
     ::dup2(out, 1);
     ::dup2(out, 2);
-    ::execv(exe_.c_str(), cargv.data());
+    // This binary itself, even if the file was replaced (rebuilt) since the batch started.
+    ::execv("/proc/self/exe", cargv.data());
     dprintf(2, "moodflow batch: error: cannot run %s: %s\n", exe_.c_str(), std::strerror(errno));
     _exit(127);
   }
+  sigprocmask(SIG_SETMASK, &before, nullptr);
   const int rc = pid < 0 ? errno : 0;
   r.pid = pid;
   if (pid > 0) ::setpgid(pid, pid);  // also from here, so that a signal right after the fork reaches its group
@@ -359,7 +375,7 @@ void Batch::run(std::deque<Take> todo, int jobs) {
     }
     if (stop >= 1) todo.clear();
     signal_running();
-    while (stop == 0 && !todo.empty() && static_cast<int>(running_.size()) < jobs) {
+    while (g_stop.load() == 0 && !todo.empty() && static_cast<int>(running_.size()) < jobs) {
       Take t = std::move(todo.front());
       todo.pop_front();
       start(t);
@@ -368,7 +384,8 @@ void Batch::run(std::deque<Take> todo, int jobs) {
     for (std::size_t i = 0; i < running_.size();) {
       int ws = 0;
       const pid_t p = ::waitpid(running_[i].pid, &ws, WNOHANG);
-      if (p == running_[i].pid) {
+      if (p == running_[i].pid || (p < 0 && errno == ECHILD)) {  // ECHILD: reaped by someone else; no status
+        if (p < 0) ws = (128 + 1) << 8;
         finish(running_[i], ws);
         running_.erase(running_.begin() + static_cast<std::ptrdiff_t>(i));
         continue;
@@ -383,7 +400,7 @@ void Batch::run(std::deque<Take> todo, int jobs) {
       }
       ++i;
     }
-    const std::size_t finished = tally_.done + tally_.failed + tally_.interrupted + tally_.elsewhere;
+    const std::size_t finished = tally_.done + tally_.failed + tally_.interrupted + tally_.running_elsewhere + tally_.ended_elsewhere;
     if (bar_) {
       bar_->set_label(tally_.failed ? fmt::format("batch ({} failed)", tally_.failed) : std::string("batch"));
       bar_->update(finished);
@@ -412,12 +429,17 @@ int cmd_batch(const BatchArgs& a) {
     chunk = *c;
   }
   const Store store(fs::path(a.out).lexically_normal());
+  // What this process runs: its chunk, or every take.
+  const std::vector<Take> mine = chunk ? chunk_of(*takes, chunk->first, chunk->second) : *takes;
   Graph first;
-  if (!validate(a, *takes, store, &first)) return 2;
-  if (first.mode != RunMode::kReplay) {
-    fmt::print(stderr, "moodflow batch: warning: {} is in {} mode; batch runs are meant for replay (--set mode=replay)\n", a.graph,
-               to_string(first.mode));
+  if (!a.summarize) {  // the summary reads states only: no graph needed
+    if (!validate(a, mine, store, &first)) return 2;
+    if (!mine.empty() && first.mode != RunMode::kReplay) {
+      fmt::print(stderr, "moodflow batch: warning: {} is in {} mode; batch runs are meant for replay (--set mode=replay)\n", a.graph,
+                 to_string(first.mode));
+    }
   }
+  if (g_stop.load() > 0) return 128 + g_last_signal.load();  // Ctrl-C while checking: nothing created, nothing submitted
   if (Status s = store.init(); !s.is_ok()) return usage_error(s.message());
 
   // The batch's list: this one, unless this process runs a chunk of a list already planned.
@@ -433,7 +455,6 @@ int cmd_batch(const BatchArgs& a) {
   }
 
   // What this process runs, and what it leaves.
-  std::vector<Take> mine = chunk ? chunk_of(*takes, chunk->first, chunk->second) : *takes;
   std::deque<Take> todo;
   std::size_t already = 0, failed_before = 0, elsewhere = 0;
   std::vector<std::string> failed_names;
@@ -463,6 +484,7 @@ int cmd_batch(const BatchArgs& a) {
   if (a.slurm) {
     // A run keeps about one CPU busy (bench/results/batch.md: two at once on two cores take half the time of one),
     // so a task gets one CPU per run it makes at once.
+    if (g_stop.load() > 0) return 128 + g_last_signal.load();
     BatchArgs task = a;
     task.jobs = a.jobs > 0 ? a.jobs : 1;
     SlurmOptions so{a.partition, a.time_limit, a.max_parallel, a.per_task, a.cpus_per_task > 0 ? a.cpus_per_task : task.jobs, a.dry_run};
@@ -484,14 +506,20 @@ int cmd_batch(const BatchArgs& a) {
   auto recs = b.summary();
   if (!recs) fmt::print(stderr, "moodflow batch: {}\n", recs.status().message());
   const Tally& t = b.tally();
-  fmt::print("moodflow batch: {} done{}, {} failed, {} stopped{}; summary {}\n", t.done, already ? fmt::format(" (+{} earlier)", already) : "",
-             t.failed + failed_before, t.interrupted, t.elsewhere + elsewhere ? fmt::format(", {} running elsewhere", t.elsewhere + elsewhere) : "",
+  const std::size_t other = t.running_elsewhere + elsewhere;
+  fmt::print("moodflow batch: {} done{}, {} failed, {} stopped{}; summary {}\n", t.done,
+             already + t.ended_elsewhere ? fmt::format(" (+{} earlier or elsewhere)", already + t.ended_elsewhere) : "",
+             t.failed + failed_before, t.interrupted, other ? fmt::format(", {} running in another process", other) : "",
              store.summary_path().string());
   failed_names.insert(failed_names.begin(), t.failed_names.begin(), t.failed_names.end());
   if (g_stop.load() > 0) return 128 + g_last_signal.load();
   if (!failed_names.empty()) {
     fmt::print(stderr, "moodflow batch: failed: {}{}\n", fmt::join(failed_names.begin(), failed_names.begin() + std::min<std::ptrdiff_t>(10, failed_names.size()), ", "),
                failed_names.size() > 10 ? fmt::format(" and {} more", failed_names.size() - 10) : "");
+    return 1;
+  }
+  if (other > 0) {  // not done by this process, nor known to be done: say so (a retried task must not pass for done)
+    fmt::print(stderr, "moodflow batch: {} take{} still running in another process: not done here\n", other, other == 1 ? " is" : "s are");
     return 1;
   }
   return 0;

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 
@@ -46,12 +47,15 @@ std::pair<int, std::string> run_capture(const std::vector<std::string>& argv) {
   if (rc == 0) {
     char buf[4096];
     ssize_t n;
-    while ((n = ::read(fds[0], buf, sizeof buf)) > 0) out.append(buf, static_cast<std::size_t>(n));
+    while ((n = ::read(fds[0], buf, sizeof buf)) > 0 || (n < 0 && errno == EINTR)) {
+      if (n > 0) out.append(buf, static_cast<std::size_t>(n));
+    }
   }
   ::close(fds[0]);
   if (rc != 0) return {rc == ENOENT ? 127 : 126, ""};
   int ws = 0;
-  ::waitpid(pid, &ws, 0);
+  while (::waitpid(pid, &ws, 0) < 0 && errno == EINTR) {
+  }
   return {WIFEXITED(ws) ? WEXITSTATUS(ws) : 128 + WTERMSIG(ws), out};
 }
 

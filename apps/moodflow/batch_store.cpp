@@ -3,10 +3,11 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
-#include <sys/file.h>
 #include <unistd.h>
 
 #include <array>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <ctime>
 #include <fstream>
@@ -30,7 +31,7 @@ State state_from(std::string_view s) {
 
 json to_json(const Record& r) {
   json j = {{"status", to_string(r.state)}, {"exit_code", r.exit_code}, {"seconds", r.seconds}, {"error", r.error},
-            {"host", r.host}, {"pid", r.pid}, {"finished", r.finished}};
+            {"host", r.host}, {"pid", r.pid}, {"partial", r.partial}, {"finished", r.finished}};
   j["frames"] = r.frames ? json(*r.frames) : json();
   return j;
 }
@@ -44,6 +45,7 @@ Record from_json(const json& j) {
   r.error = j.value("error", "");
   r.host = j.value("host", "");
   r.pid = j.value("pid", 0LL);
+  r.partial = j.value("partial", "");
   r.finished = j.value("finished", "");
   return r;
 }
@@ -60,18 +62,22 @@ std::optional<json> read_json(const fs::path& p) {
 
 fs::path manifest_path(const fs::path& dir) { return dir / ".moodflow-take.json"; }
 
-// An flock on `path` (created), exclusive or shared, without waiting: the descriptor, or -1.
-int lock_file(const fs::path& path, int how, std::string* why) {
+// Open file description locks (fcntl F_OFD_SETLK on the whole file): like flock, they belong to the open file
+// description, so a forked run that keeps the descriptor keeps the lock, and they go when the last descriptor
+// closes, however the process ends; unlike flock, F_OFD_GETLK asks without taking, and NFS carries them to the server
+// as byte-range locks (flock over NFS is emulated with those anyway).
+struct flock whole_file(short type) {
+  struct flock l {};
+  l.l_type = type;
+  l.l_whence = SEEK_SET;
+  l.l_start = 0;
+  l.l_len = 0;  // to the end, however long
+  return l;
+}
+
+int open_lock_file(const fs::path& path, std::string* why) {
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    if (why) *why = fmt::format("{}: cannot open: {}", path.string(), std::strerror(errno));
-    return -1;
-  }
-  if (::flock(fd, how | LOCK_NB) != 0) {
-    if (why) *why = errno == EWOULDBLOCK ? "running in another process" : fmt::format("{}: cannot lock: {}", path.string(), std::strerror(errno));
-    ::close(fd);
-    return -1;
-  }
+  if (fd < 0 && why) *why = fmt::format("{}: cannot open: {}", path.string(), std::strerror(errno));
   return fd;
 }
 
@@ -89,7 +95,7 @@ TakeLock& TakeLock::operator=(TakeLock&& o) noexcept {
 }
 
 TakeLock::~TakeLock() {
-  if (fd_ >= 0) ::close(fd_);  // closing the last descriptor releases the flock
+  if (fd_ >= 0) ::close(fd_);  // closing the last descriptor (this one, or a run's copy) releases the lock
 }
 
 std::string host_name() {
@@ -139,21 +145,27 @@ fs::path Store::partial_dir(const std::string& take) const {
 }
 
 std::optional<TakeLock> Store::try_lock(const std::string& take, std::string* why) const {
-  const int fd = lock_file(meta() / "locks" / (take + ".lock"), LOCK_EX, why);
+  const fs::path p = meta() / "locks" / (take + ".lock");
+  const int fd = open_lock_file(p, why);
   if (fd < 0) return std::nullopt;
+  struct flock l = whole_file(F_WRLCK);
+  if (::fcntl(fd, F_OFD_SETLK, &l) != 0) {
+    if (why) *why = errno == EAGAIN || errno == EACCES ? "running in another process" : fmt::format("{}: cannot lock: {}", p.string(), std::strerror(errno));
+    ::close(fd);
+    return std::nullopt;
+  }
   return TakeLock(fd);
 }
 
 bool Store::locked(const std::string& take) const {
   const fs::path p = meta() / "locks" / (take + ".lock");
-  std::error_code ec;
-  if (!fs::exists(p, ec)) return false;
-  // flock locks belong to open file descriptions: a second open in this process conflicts with this process's own
-  // lock too, which is what "some process holds it" needs.
-  const int fd = lock_file(p, LOCK_SH, nullptr);
-  if (fd < 0) return true;
+  const int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;  // never locked
+  // Asks without taking. A lock held through another open file description conflicts, this process's own included.
+  struct flock l = whole_file(F_WRLCK);
+  const bool held = ::fcntl(fd, F_OFD_GETLK, &l) == 0 && l.l_type != F_UNLCK;
   ::close(fd);
-  return false;
+  return held;
 }
 
 Record Store::read(const std::string& take) const {
@@ -180,11 +192,37 @@ void Store::remove_record(const std::string& take) const {
 void Store::clear_leftovers(const std::string& take) const {
   std::error_code ec;
   fs::remove_all(failed_dir(take), ec);
-  const std::string prefix = take + ".partial-";
+  if (auto j = read_json(meta() / "records" / (take + ".json"))) {
+    const std::string partial = j->value("partial", "");
+    // Only a folder of this take beside the outputs: a record is data, not a licence to delete anything it names.
+    if (!partial.empty() && fs::path(partial).parent_path() == out_ && fs::path(partial).filename().string().rfind(take + ".partial-", 0) == 0) {
+      fs::remove_all(partial, ec);
+    }
+  }
+  // A publish killed between its two renames leaves DIR/<take>.old-HOST-PID, the previous output: DIR/<take> is the
+  // new one if it is there, else the old one goes back.
+  const std::string old_prefix = take + ".old-";
   for (fs::directory_iterator it(out_, ec), end; !ec && it != end; it.increment(ec)) {
-    if (it->path().filename().string().rfind(prefix, 0) == 0) fs::remove_all(it->path(), ec);
+    const std::string name = it->path().filename().string();
+    if (name.rfind(old_prefix, 0) != 0) continue;
+    std::error_code e2;
+    if (fs::exists(take_dir(take), e2)) fs::remove_all(it->path(), e2);
+    else fs::rename(it->path(), take_dir(take), e2);
   }
 }
+
+namespace {
+
+// fsync of a file or folder (by path); false when it cannot be opened or synced.
+bool sync_path(const fs::path& p, bool dir) {
+  const int fd = ::open(p.c_str(), (dir ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool ok = ::fsync(fd) == 0;
+  ::close(fd);
+  return ok;
+}
+
+}  // namespace
 
 Status Store::publish(const Take& take, const fs::path& partial, const Record& r, const std::string& graph) const {
   json j = to_json(r);
@@ -194,9 +232,19 @@ Status Store::publish(const Take& take, const fs::path& partial, const Record& r
   json args = json::object();
   for (const auto& [k, v] : take.args) args[k] = v;
   j["args"] = args;
-  if (Status s = write_file_atomically(manifest_path(partial), j.dump(2) + "\n"); !s.is_ok()) return s;
   const fs::path dst = take_dir(take.name);
   std::error_code ec;
+  if (fs::exists(dst, ec) && !fs::exists(manifest_path(dst), ec)) {
+    return io_error(fmt::format("{} is there and is not a batch's output (no {}): move it away, then --retry", dst.string(),
+                                manifest_path(dst).filename().string()));
+  }
+  if (Status s = write_file_atomically(manifest_path(partial), j.dump(2) + "\n"); !s.is_ok()) return s;
+  // On disk before the folder says complete: the run's files, the manifest, the folder (a crash after the rename
+  // must not leave a complete-looking take with truncated files).
+  for (fs::recursive_directory_iterator it(partial, ec), end; !ec && it != end; it.increment(ec)) {
+    if (it->is_regular_file(ec)) sync_path(it->path(), false);
+  }
+  sync_path(partial, true);
   const fs::path old = dst.string() + fmt::format(".old-{}-{}", host_name(), ::getpid());
   if (fs::exists(dst, ec)) fs::rename(dst, old, ec);
   if (ec) return io_error(fmt::format("{}: cannot replace: {}", dst.string(), ec.message()));
@@ -207,6 +255,7 @@ Status Store::publish(const Take& take, const fs::path& partial, const Record& r
     if (fs::exists(old, back)) fs::rename(old, dst, back);
     return io_error(fmt::format("{}: cannot rename {} to it: {}", dst.string(), partial.string(), why));
   }
+  sync_path(out_, true);
   fs::remove_all(old, ec);
   remove_record(take.name);
   return Status::ok();
@@ -217,7 +266,9 @@ Result<std::vector<Record>> Store::write_summary(const std::vector<Take>& takes)
   // new one, never a mix.
   const int fd = ::open((meta() / "summary.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd < 0) return io_error(fmt::format("{}: cannot open: {}", (meta() / "summary.lock").string(), std::strerror(errno)));
-  ::flock(fd, LOCK_EX);
+  struct flock l = whole_file(F_WRLCK);
+  while (::fcntl(fd, F_OFD_SETLKW, &l) != 0 && errno == EINTR) {
+  }
   std::vector<Record> out;
   std::string text = csv_line({"take", "input", "status", "exit_code", "frames", "seconds", "error"}) + "\n";
   for (const Take& t : takes) {

@@ -6,8 +6,9 @@
 //   DIR/<take>.failed/             what a failed run had written (flushed and valid up to its error)
 //   DIR/.batch/takes.csv           the batch's list (take,input,ARG...): the summary's rows
 //   DIR/.batch/records/<take>.json a take not complete: running (host, pid), failed or interrupted (exit code, error)
-//   DIR/.batch/locks/<take>.lock   flock(2)ed while a process runs the take: a record that says running but whose lock
-//                                  is free was left by a process that died (`lost`)
+//   DIR/.batch/locks/<take>.lock   locked (an open file description lock, fcntl F_OFD_SETLK) while a process runs the
+//                                  take, by the batch and its run: a record that says running but whose lock is free
+//                                  was left by processes that died (`lost`)
 //   DIR/.batch/logs/<take>.log     the run's output (stdout and stderr)
 //   DIR/.batch/runs/<take>.json    the run's report (`moodflow run --report`)
 //   DIR/batch.csv                  the summary: take,input,status,exit_code,frames,seconds,error
@@ -37,11 +38,12 @@ struct Record {
   std::string error;                 // failed: what went wrong (one line)
   std::string host;                  // running: where
   long long pid = 0;
+  std::string partial;               // running: the folder its run writes to
   std::string finished;              // ISO 8601, UTC
 };
 
-// A held flock on a take's lock file; released (and the descriptor closed) on destruction or when the process ends,
-// however it ends.
+// A held lock on a take's lock file; released when this descriptor and every copy of it (a run's) are closed, however
+// the processes end.
 class TakeLock {
  public:
   TakeLock() = default;
@@ -52,6 +54,7 @@ class TakeLock {
   TakeLock& operator=(const TakeLock&) = delete;
   ~TakeLock();
   bool held() const { return fd_ >= 0; }
+  int fd() const { return fd_; }
 
  private:
   int fd_ = -1;
@@ -86,10 +89,12 @@ class Store {
   Record read(const std::string& take) const;
   Status write_record(const std::string& take, const Record& r) const;
   void remove_record(const std::string& take) const;
-  // Removes what earlier runs of the take left beside DIR/<take>: DIR/<take>.partial-*, DIR/<take>.failed.
+  // Removes what earlier runs of the take left beside DIR/<take>: the partial folder its record names,
+  // DIR/<take>.failed, and a DIR/<take>.old-* a publish left when it was killed halfway. Call it holding the lock.
   void clear_leftovers(const std::string& take) const;
-  // The take done: its manifest (`r` with the take, input and arguments) into `partial`, then `partial` renamed to
-  // DIR/<take> (an existing DIR/<take> replaced), then its record removed.
+  // The take done: its files and manifest (`r` with the take, input and arguments) flushed to disk in `partial`,
+  // then `partial` renamed to DIR/<take> (an existing DIR/<take> replaced if it is a batch output: one with a
+  // manifest), then its record removed. A DIR/<take> that is not a batch output is left alone: an error.
   Status publish(const Take& take, const std::filesystem::path& partial, const Record& r, const std::string& graph) const;
 
   // DIR/batch.csv over `takes` (the batch's list), written under a lock shared by every process of the batch.

@@ -176,10 +176,11 @@ std::string absolute(const std::string& p) {
 std::string sanitise_name(std::string_view s) {
   std::string out(s);
   for (auto& c : out) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+    // No '.': the batch's own names beside a take's folder (<take>.failed, <take>.partial-*, batch.csv, .batch) all
+    // have one, so no take can be named like them.
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
     if (!ok) c = '_';
   }
-  if (!out.empty() && out[0] == '.') out[0] = '_';
   return out;
 }
 
@@ -286,21 +287,28 @@ Status write_takes_csv(const std::vector<Take>& takes, const std::string& path) 
   if (!takes.empty()) {
     for (const auto& [k, v] : takes.front().args) header.push_back(k);
   }
+  std::string text = csv_line(header) + '\n';
+  for (const auto& t : takes) {
+    std::vector<std::string> row = {t.name, t.input};
+    bool same = t.args.size() + 2 == header.size();
+    for (std::size_t i = 0; same && i < t.args.size(); ++i) same = t.args[i].first == header[i + 2];
+    if (!same) {
+      return invalid_argument(fmt::format("take {} has other per-take arguments than take {}: every take of a batch comes from "
+                                          "LISTs with the same columns, or none has columns", t.name, takes.front().name));
+    }
+    for (const auto& a : t.args) row.push_back(a.second);
+    text += csv_line(row) + '\n';
+  }
   const std::string tmp = fmt::format("{}.tmp-{}", path, ::getpid());
   {
     std::ofstream f(tmp, std::ios::binary);
-    f << csv_line(header) << '\n';
-    for (const auto& t : takes) {
-      std::vector<std::string> row = {t.name, t.input};
-      if (t.args.size() + 2 != header.size()) return invalid_argument(fmt::format("take {}: other arguments than the first take's", t.name));
-      for (std::size_t i = 0; i < t.args.size(); ++i) {
-        if (t.args[i].first != header[i + 2]) return invalid_argument(fmt::format("take {}: other arguments than the first take's", t.name));
-        row.push_back(t.args[i].second);
-      }
-      f << csv_line(row) << '\n';
-    }
+    f << text;
     f.close();
-    if (!f) return io_error(fmt::format("{}: cannot write", tmp));
+    if (!f) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      return io_error(fmt::format("{}: cannot write", tmp));
+    }
   }
   std::error_code ec;
   fs::rename(tmp, path, ec);

@@ -17,7 +17,7 @@
 namespace moodflow::app::batch {
 
 struct Take {
-  std::string name;   // DIR/<name>/: [A-Za-z0-9._-], not starting with '.'
+  std::string name;   // DIR/<name>/: [A-Za-z0-9_-]
   std::string input;  // the graph argument `input`
   std::vector<std::pair<std::string, std::string>> args;  // further graph arguments (a LIST's other columns)
 };
@@ -31,7 +31,7 @@ Result<std::vector<Take>> collect_takes(const std::vector<std::string>& inputs);
 // differ. `explicit_names[i]` non-empty: that name (sanitised) instead. Error when two takes end with one name.
 Result<std::vector<std::string>> take_names(const std::vector<std::string>& inputs, const std::vector<std::string>& explicit_names);
 
-// The name made safe for a folder: anything but [A-Za-z0-9._-] becomes '_', a leading '.' too.
+// The name made safe for a folder: anything but [A-Za-z0-9_-] becomes '_' ('.' too: the batch's own names have one).
 std::string sanitise_name(std::string_view s);
 
 // One CSV line (no newline): fields quoted (libcsv) only where they hold a comma, a quote or a line break.

@@ -140,12 +140,16 @@ TEST(BatchTakes, CollidingStemsTakeTheirFoldersAndTheSameFileTwiceIsAnError) {
 }
 
 TEST(BatchTakes, NamesAreSafeForFolders) {
-  EXPECT_EQ(sanitise_name("my take (2).mp4"), "my_take__2_.mp4");
+  EXPECT_EQ(sanitise_name("my take (2).mp4"), "my_take__2__mp4");
   EXPECT_EQ(sanitise_name(".hidden"), "_hidden");
-  EXPECT_EQ(sanitise_name("../../etc"), "_._.._etc");
-  auto names = take_names({"/d/über take.mp4"}, {});
+  EXPECT_EQ(sanitise_name("../../etc"), "______etc");
+  // None can be one of the batch's own names beside the takes' folders.
+  auto names = take_names({"/d/x.failed.mp4", "/d/batch.csv.mp4", "/d/y.partial-h-1.mkv"}, {"", "", ""});
   ASSERT_TRUE(names);
-  for (char c : (*names)[0]) EXPECT_TRUE(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.') << (*names)[0];
+  EXPECT_EQ(*names, (std::vector<std::string>{"x_failed", "batch_csv", "y_partial-h-1"}));
+  auto other = take_names({"/d/über take.mp4"}, {});
+  ASSERT_TRUE(other);
+  for (char c : (*other)[0]) EXPECT_TRUE(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-') << (*other)[0];
 }
 
 TEST(BatchTakes, ChunksPartitionTheTakes) {
@@ -237,9 +241,15 @@ TEST(BatchStore, PublishRenamesThePartialFolderAndTheSummarySaysDone) {
   done.exit_code = 0;
   done.frames = 42;
   done.seconds = 1.5;
-  // An old output of the take is replaced.
+  // A folder of the take's name that is not a batch's output is left alone: an error.
   fs::create_directories(s.take_dir("t1"));
   std::ofstream(s.take_dir("t1") / "stale.txt") << "old";
+  const moodflow::Status foreign = s.publish(take, partial, done, "g.toml");
+  ASSERT_FALSE(foreign.is_ok());
+  EXPECT_NE(foreign.message().find("not a batch's output"), std::string::npos) << foreign.message();
+  EXPECT_TRUE(fs::exists(s.take_dir("t1") / "stale.txt"));
+  // An earlier output of the batch (its manifest) is replaced.
+  std::ofstream(s.take_dir("t1") / ".moodflow-take.json") << "{\"status\": \"done\"}\n";
   ASSERT_TRUE(s.publish(take, partial, done, "g.toml").is_ok());
   EXPECT_FALSE(fs::exists(partial));
   EXPECT_TRUE(fs::exists(s.take_dir("t1") / "track.csv"));
@@ -261,14 +271,29 @@ TEST(BatchStore, PublishRenamesThePartialFolderAndTheSummarySaysDone) {
             "t1,/d/t1.mp4,done,0,42,1.50,\n"
             "t2,/d/t2.mp4,failed,1,0,0.00,\"node 'video' (video_file): open failed: t2.mp4, \"\"corrupt\"\"\"\n"
             "t3,/d/t3.mp4,pending,,,,\n");
-  // Leftovers of earlier runs go when the take starts again.
+  // Leftovers of earlier runs go when the take starts again: the partial folder its record names, its failed folder,
+  // a publish's .old- folder; nothing of another take's, nothing outside DIR.
+  Record lost;
+  lost.state = State::kRunning;
+  lost.partial = (s.out() / "t2.partial-otherhost-99").string();
+  ASSERT_TRUE(s.write_record("t2", lost).is_ok());
   fs::create_directories(s.out() / "t2.partial-otherhost-99");
   fs::create_directories(s.failed_dir("t2"));
-  fs::create_directories(s.out() / "t20.partial-h-1");  // another take's
+  fs::create_directories(s.out() / "t2.old-otherhost-99");  // DIR/t2 is not there: it goes back
+  fs::create_directories(s.out() / "t20.partial-h-1");     // another take's
   s.clear_leftovers("t2");
   EXPECT_FALSE(fs::exists(s.out() / "t2.partial-otherhost-99"));
   EXPECT_FALSE(fs::exists(s.failed_dir("t2")));
+  EXPECT_FALSE(fs::exists(s.out() / "t2.old-otherhost-99"));
+  EXPECT_TRUE(fs::exists(s.take_dir("t2")));
   EXPECT_TRUE(fs::exists(s.out() / "t20.partial-h-1"));
+  Record elsewhere;
+  elsewhere.state = State::kRunning;
+  elsewhere.partial = (t.path() / "outside").string();
+  fs::create_directories(t.path() / "outside");
+  ASSERT_TRUE(s.write_record("t3", elsewhere).is_ok());
+  s.clear_leftovers("t3");
+  EXPECT_TRUE(fs::exists(t.path() / "outside"));
 }
 
 TEST(BatchSlurm, TheArrayScriptRunsOneChunkPerTaskWithTheWordsIntact) {

@@ -65,7 +65,7 @@ PartitionName=batch Nodes=$host Default=YES MaxTime=INFINITE State=UP
 EOF
 export SLURM_CONF=$c/slurm.conf
 slurmctld -f "$SLURM_CONF" 2> "$c/log/slurmctld.err" && slurmd -f "$SLURM_CONF" 2> "$c/log/slurmd.err" \
-  || { cat "$c"/log/*; echo "SKIP: slurmctld or slurmd does not start here"; exit 77; }
+  || { cat "$c"/log/*; echo "SKIP: slurmctld or slurmd does not start here: $(grep -h 'error:' "$c"/log/*.log "$c"/log/*.err 2>/dev/null | tail -3 | tr '\n' ' ')"; exit 77; }
 up=""
 for _ in $(seq 1 100); do
   sinfo -h -o %t 2>/dev/null | grep -q idle && { up=1; break; }
