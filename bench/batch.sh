@@ -53,7 +53,7 @@ for i in 1 2 3 4 5; do
   graph+=("$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["seconds"])' "$tmp/one.json")")
 done
 med() { printf '%s\n' "$@" | sort -g | awk '{a[NR] = $1} END {print (NR % 2 ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2)}'; }
-oh=$(med "${overhead[@]}"); og=$(med "${graph[@]}")
+oh=$(printf '%.2f' "$(med "${overhead[@]}")"); og=$(printf '%.2f' "$(med "${graph[@]}")")
 
 mean() { echo "$@" | tr ' ' '\n' | awk 'NF {s += $1; n++} END {printf "%.1f", s / n}'; }
 out=bench/results/batch.md
@@ -77,6 +77,6 @@ mkdir -p bench/results
   echo
   echo "The fixed cost of one take (a one-frame clip, median of 5): ${oh} s for the whole \`moodflow run\` process, of which"
   echo "${og} s is the graph's open-to-close (opening the nodes: the performer's models, the landmark model) and the rest"
-  echo "process start-up and graph loading. Runs: ${overhead[*]} s; open-to-close: ${graph[*]} s."
+  echo "process start-up and graph loading. Runs: $(printf '%.2f ' "${overhead[@]}")s; open-to-close: $(printf '%.2f ' "${graph[@]}")s."
 } > "$out"
 cat "$out"
