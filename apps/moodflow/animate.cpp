@@ -34,7 +34,7 @@ int fail(int code, const std::string& message) {
 // The shipped graph: beside the sources this binary was built from (or from the working directory).
 std::string find_graph(const std::string& given) {
   if (!given.empty()) return given;
-  for (const fs::path p : {fs::path("graphs/animate.toml"), fs::path(MOODFLOW_GRAPHS_DIR) / "animate.toml"}) {
+  for (const fs::path& p : {fs::path("graphs/animate.toml"), fs::path(MOODFLOW_GRAPHS_DIR) / "animate.toml"}) {
     std::error_code ec;
     if (fs::is_regular_file(p, ec)) return p.string();
   }
