@@ -22,7 +22,7 @@ packages=(
   # retargeting: glTF 2.0 / VRM rigs (morph-target names)
   libtinygltf-dev
   # tests and benches (SciPy: the independent NNLS reference)
-  libgtest-dev libgmock-dev libbenchmark-dev python3 python3-scipy
+  libgtest-dev libgmock-dev libbenchmark-dev python3 python3-scipy python3-yaml
   # moodflow batch: CSV lists (libcsv); a one-node Slurm cluster for its test (slurmctld, slurmd, munge)
   libcsv-dev slurmctld slurmd slurm-client munge
   # outputs: OSC for the VMC protocol (liblo), its reference receiver (oscdump)

@@ -1,8 +1,9 @@
 # moodflow batch as a Kubernetes Indexed Job: one pod per chunk of takes, each running `moodflow batch` on its chunk
 # (--chunk INDEX/CHUNKS), with the takes and the output folder on one shared volume. The rules of a local batch hold:
 # a take done is skipped, each take is locked while a pod runs it (flock on the shared volume), DIR/batch.csv says
-# where every take stands. On paper: written against the Kubernetes Job API (batch/v1, completionMode: Indexed), not
-# run by moodflow's tests (the tests run the same per-task command under Slurm: tests/batch/slurm_test.sh).
+# where every take stands. Written against the Kubernetes Job API (batch/v1, completionMode: Indexed); no Kubernetes
+# runs in moodflow's tests, but tests/batch/batch_test.sh parses this file and runs the pods' command below for every
+# index (with /data moved to a temporary folder), checking that the planned batch ends with every take done.
 #
 # Before applying:
 #   1. Plan the batch once, from a machine (or a pod) that sees the shared volume at the same path:

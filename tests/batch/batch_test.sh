@@ -5,7 +5,8 @@
 # the take run alone with `moodflow run`; the corrupt take fails alone, named; a rerun runs nothing; --retry runs the
 # failed take only; --jobs 1 and 2 write the same bytes; one Ctrl-C lets the running take finish and starts no other,
 # two stop it; kill -9 leaves the running takes `lost` and a rerun finishes; a timeout fails its take; a LIST's columns
-# reach the graph; an unknown argument or a graph without `input` is refused before anything is created.
+# reach the graph; an unknown argument or a graph without `input` is refused before anything is created; and the
+# Kubernetes manifest's pod command, run here for each index, finishes the planned batch.
 # Usage: batch_test.sh MOODFLOW
 set -uo pipefail
 mf=$(realpath "$1")
@@ -150,5 +151,26 @@ ln -s "$fx/crema1001_neu.mp4" "$tmp/spk1/take.mp4"; ln -s "$fx/crema1001_hap.mp4
 "$mf" batch $g --inputs "$tmp/spk*/take.mp4" --out "$tmp/plan" --plan > /dev/null 2>&1 || fail "--plan"
 [ "$(cut -d, -f1 "$tmp/plan/.batch/takes.csv" | tr '\n' ' ')" = "take spk1_take spk2_take " ] || fail "names: $(cut -d, -f1 "$tmp/plan/.batch/takes.csv")"
 ls -d "$tmp/plan"/spk* > /dev/null 2>&1 && fail "--plan ran a take"
+
+# 13. The Kubernetes manifest's pod command, run here for every index of the Job (its /data paths moved under $tmp):
+#     the planned batch ends with every take done, whichever pods had takes.
+d=$tmp/data
+mkdir -p "$d/takes"
+for e in neu hap ang; do ln -s "$fx/crema1001_$e.mp4" "$d/takes/$e.mp4"; done
+ln -s "$tmp/performer" "$d/performer"
+"$mf" batch $g --inputs "$d/takes/*.mp4" --out "$d/annotated" --arg "performer=$d/performer" --plan > /dev/null 2>&1 || fail "k8s: --plan"
+read -r completions cmd < <(python3 -c 'import yaml, sys
+job = yaml.safe_load(open(sys.argv[1]))
+assert job["kind"] == "Job" and job["spec"]["completionMode"] == "Indexed", job["kind"]
+c = job["spec"]["template"]["spec"]["containers"][0]
+assert c["command"] == ["sh", "-c"], c["command"]
+print(job["spec"]["completions"], c["args"][0])' deploy/k8s/batch-job.yaml)
+[[ "$cmd" == *"--chunk \"\${JOB_COMPLETION_INDEX}/$completions\""* ]] || fail "k8s: the pods' chunks are not of the Job's $completions completions: $cmd"
+cmd=${cmd//\/data/$d}; cmd=${cmd/exec moodflow /exec $mf }
+for i in $(seq 0 $((completions - 1))); do
+  JOB_COMPLETION_INDEX=$i sh -c "$cmd" > "$tmp/k8s_$i.log" 2>&1 || { cat "$tmp/k8s_$i.log"; fail "k8s: pod $i exits $?"; }
+done
+[ "$(summary "$d/annotated" | grep -c ':done:0:')" = 3 ] || fail "k8s: after every pod: $(summary "$d/annotated" | tr '\n' ' ')"
+for e in neu hap ang; do cmp -s "$d/annotated/$e/track.csv" "$o/$e/track.csv" || fail "k8s: $e differs from the local batch's"; done
 
 finish_checks batch_test
