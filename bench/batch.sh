@@ -52,8 +52,13 @@ for i in 1 2 3 4 5; do
   overhead+=("$(echo "$(date +%s.%N) - $t0" | bc)")
   graph+=("$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["seconds"])' "$tmp/one.json")")
 done
+# The process alone: `moodflow --version` (the dynamic linker and the static initialisers, nothing else).
+bare=()
+for i in 1 2 3 4 5; do
+  t0=$(date +%s.%N); "$mf" --version > /dev/null; bare+=("$(echo "$(date +%s.%N) - $t0" | bc)")
+done
 med() { printf '%s\n' "$@" | sort -g | awk '{a[NR] = $1} END {print (NR % 2 ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2)}'; }
-oh=$(printf '%.2f' "$(med "${overhead[@]}")"); og=$(printf '%.2f' "$(med "${graph[@]}")")
+oh=$(printf '%.2f' "$(med "${overhead[@]}")"); og=$(printf '%.2f' "$(med "${graph[@]}")"); ob=$(printf '%.2f' "$(med "${bare[@]}")")
 
 mean() { echo "$@" | tr ' ' '\n' | awk 'NF {s += $1; n++} END {printf "%.1f", s / n}'; }
 out=bench/results/batch.md
@@ -78,5 +83,7 @@ mkdir -p bench/results
   echo "The fixed cost of one take (a one-frame clip, median of 5): ${oh} s for the whole \`moodflow run\` process, of which"
   echo "${og} s is the graph's open-to-close (opening the nodes: the performer's models, the landmark model) and the rest"
   echo "process start-up and graph loading. Runs: $(printf '%.2f ' "${overhead[@]}")s; open-to-close: $(printf '%.2f ' "${graph[@]}")s."
+  echo "The process alone (\`moodflow --version\`, median of 5): ${ob} s ($(printf '%.2f ' "${bare[@]}")s): the dynamic linker binding"
+  echo "the $(ldd "$mf" | wc -l) shared libraries the binary loads, most of them through OpenCV's videoio and imgcodecs."
 } > "$out"
 cat "$out"
