@@ -39,4 +39,13 @@ Status write_file_atomically(const std::string& path, std::string_view bytes, co
   return Status::ok();
 }
 
+Status create_parent_folders(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (parent.empty() || std::filesystem::exists(parent, ec)) return Status::ok();
+  std::filesystem::create_directories(parent, ec);
+  if (ec) return io_error(path + ": cannot create its folder " + parent.string() + ": " + ec.message());
+  return Status::ok();
+}
+
 }  // namespace moodflow

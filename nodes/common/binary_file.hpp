@@ -1,5 +1,6 @@
-// Helpers the model files share: an FNV-1a 64 checksum, appending raw bytes, and writing a file under a temporary
-// name then renaming it, so a crash never leaves a half-written file under the real name.
+// Helpers the model files and the file sinks share: an FNV-1a 64 checksum, appending raw bytes, writing a file under a
+// temporary name then renaming it (so a crash never leaves a half-written file under the real name), and making the
+// folders an output file goes in.
 #pragma once
 
 #include <cstdint>
@@ -19,5 +20,9 @@ inline void append_bytes(std::vector<char>& out, const void* p, std::size_t n) {
 
 // Writes `bytes` to PATH.tmp and renames it to PATH. Errors: io_error, the message prefixed by `prefix`.
 Status write_file_atomically(const std::string& path, std::string_view bytes, const std::string& prefix);
+
+// The folders above `path` made where they are missing, as the file sinks do at open (`--arg out=DIR` need not
+// exist). Error: io_error "PATH: cannot create its folder FOLDER: why".
+Status create_parent_folders(const std::string& path);
 
 }  // namespace moodflow

@@ -7,6 +7,7 @@
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/stats.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -28,6 +29,7 @@ class LatencySink final : public Node {
     quiet_ = ctx.param(kQuiet);
     warmup_ = static_cast<std::uint64_t>(ctx.param(kWarmup));
     if (!csv_.empty()) {
+      if (Status s = create_parent_folders(csv_); !s.is_ok()) return s;
       file_ = std::fopen(csv_.c_str(), "w");
       if (file_ == nullptr) return io_error(fmt::format("cannot write '{}'", csv_));
       samples_.reserve(static_cast<std::size_t>(ctx.param(kMax)));

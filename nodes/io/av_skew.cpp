@@ -9,6 +9,7 @@
 #include "moodflow/registry.hpp"
 #include "moodflow/stats.hpp"
 #include "moodflow/types/media.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -29,6 +30,7 @@ class AvSkew final : public Node {
     quiet_ = ctx.param(kQuiet);
     const auto& csv = ctx.param(kCsv);
     if (!csv.empty()) {
+      if (Status s = create_parent_folders(csv); !s.is_ok()) return s;
       csv_ = std::fopen(csv.c_str(), "w");
       if (csv_ == nullptr) return io_error(fmt::format("cannot write '{}'", csv));
       std::fputs("video_us,audio_us,skew_us\n", csv_);

@@ -14,6 +14,7 @@
 
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -30,6 +31,7 @@ class BvhExport final : public Node {
     log_ = ctx.log();
     path_ = ctx.param(kPath);
     fps_ = ctx.param(kFps);
+    if (Status s = create_parent_folders(path_); !s.is_ok()) return s;
     f_ = std::fopen(path_.c_str(), "w");
     if (f_ == nullptr) return io_error(fmt::format("{}: cannot write", path_));
     return Status::ok();

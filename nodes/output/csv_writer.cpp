@@ -14,6 +14,7 @@
 #include "moodflow/types/expression.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -31,6 +32,7 @@ class CsvWriter final : public Node {
 
   Status open(OpenContext& ctx) override {
     path_ = ctx.param(kPath);
+    if (Status s = create_parent_folders(path_); !s.is_ok()) return s;
     f_ = std::fopen(path_.c_str(), "w");
     if (f_ == nullptr) return io_error(fmt::format("{}: cannot write", path_));
     want_expr_ = ctx.connected(kExpr);

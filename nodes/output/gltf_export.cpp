@@ -11,6 +11,7 @@
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
 #include "output/model/gltf_animation.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -28,6 +29,7 @@ class GltfExport final : public Node {
   Status open(OpenContext& ctx) override {
     log_ = ctx.log();
     path_ = ctx.param(kPath);
+    if (Status s = create_parent_folders(path_); !s.is_ok()) return s;  // written at close: its folder now
     rig_ = ctx.param(kCharacter);
     if (rig_ == "arkit") rig_.clear();  // as expression_blend names the ARKit rig
     with_pose_ = ctx.connected(kPose);

@@ -13,6 +13,7 @@
 #include "moodflow/types/expression.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -30,6 +31,7 @@ class JsonlWriter final : public Node {
 
   Status open(OpenContext& ctx) override {
     path_ = ctx.param(kPath);
+    if (Status s = create_parent_folders(path_); !s.is_ok()) return s;
     f_ = std::fopen(path_.c_str(), "w");
     if (f_ == nullptr) return io_error(fmt::format("{}: cannot write", path_));
     return Status::ok();

@@ -29,6 +29,7 @@
 #include "common/frame_mat.hpp"
 #include "io/model/av_mux.hpp"
 #include "moodflow/registry.hpp"
+#include "common/binary_file.hpp"
 
 namespace moodflow {
 namespace {
@@ -64,6 +65,7 @@ class VideoWriter final : public Node {
     has_audio_ = ctx.connected(kAudio);
     audio_codec_ = ext == ".mkv" ? media::AudioCodec::kFlac : ext == ".avi" ? media::AudioCodec::kPcm16 : media::AudioCodec::kAac;
     video_path_ = has_audio_ ? path_ + ".video" + std::filesystem::path(path_).extension().string() : path_;
+    if (Status s = create_parent_folders(path_); !s.is_ok()) return s;
     // OpenCV's writer reports no write errors: find a path that cannot be written (read-only, /dev/full) now, by
     // writing a byte, and check the finished file at close.
     {

@@ -49,7 +49,6 @@ echo "batch: $s"
 
 # 2. Each take equals the same take run alone.
 for e in neu ang; do
-  mkdir -p "$tmp/alone_$e"
   "$mf" run $g --arg "input=$fx/crema1001_$e.mp4" --arg "out=$tmp/alone_$e" "${P[@]}" > /dev/null 2>&1 || fail "$e alone"
   cmp -s "$tmp/alone_$e/track.csv" "$o/$e/track.csv" || fail "$e: the batch's track.csv differs from moodflow run's"
   cmp -s "$tmp/alone_$e/head.bvh" "$o/$e/head.bvh" || fail "$e: the batch's head.bvh differs from moodflow run's"

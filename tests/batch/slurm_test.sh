@@ -121,7 +121,6 @@ for f in "$tmp"/clips/*; do t=$(basename "${f%.*}"); check_take "$o" "$t" "$f"; 
 no_partials "$o" "array"
 grep -q "$((n + 1)) takes: $n done, 1 failed" "$o"/.batch/slurm/*/summary.log || fail "the summary job did not write the summary: $(cat "$o"/.batch/slurm/*/summary.log)"
 ls "$o"/.batch/slurm/*/task-*.log > /dev/null || fail "no task logs"
-mkdir -p "$tmp/alone"
 "$mf" run $g --arg "input=$fx/crema1001_hap.mp4" --arg "out=$tmp/alone" "${P[@]}" > /dev/null 2>&1
 cmp -s "$tmp/alone/track.csv" "$o/shipped_hap/track.csv" || fail "a take run by Slurm differs from moodflow run's"
 # Resubmitting it submits nothing (the failed take waits for --retry).

@@ -77,10 +77,11 @@ out=$("$mf" nodes bussy 2>&1); check nodes_unknown 2 $? "$out" "did you mean 'bu
 out=$("$mf" dot "$tmp/ok.toml" 2>&1); check dot 0 $? "$out" '"src":o_out -> "sink":i_in'
 out=$("$mf" frobnicate 2>&1); check usage 2 $?
 
-# A runtime error: exit 1, the message names the node and its graph line.
-printf '[[node]]\nid = "src"\ntype = "synthetic_source"\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "/nonexistent/dir/x.csv"\nin = { in = "src.out" }\n' > "$tmp/rt.toml"
+# A runtime error: exit 1, the message names the node and its graph line. (The CSV's folder is a file: sinks make
+# missing folders, but not through a file.)
+printf '[[node]]\nid = "src"\ntype = "synthetic_source"\n[[node]]\nid = "sink"\ntype = "latency_sink"\ncsv = "%s/rt.toml/x.csv"\nin = { in = "src.out" }\n' "$tmp" > "$tmp/rt.toml"
 out=$("$mf" run "$tmp/rt.toml" 2>&1); check runtime_error 1 $? "$out" \
-  "$tmp/rt.toml:4:1: error: node 'sink' (latency_sink): open failed: I/O error: cannot write '/nonexistent/dir/x.csv'"
+  "$tmp/rt.toml:4:1: error: node 'sink' (latency_sink): open failed: I/O error: cannot write '$tmp/rt.toml/x.csv'"
 
 # Graph arguments: --arg sets one the graph declares; an unknown one, or one without a default left unset, is exit 2
 # naming it; `validate` lists the arguments in force.

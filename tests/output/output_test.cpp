@@ -255,5 +255,36 @@ TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {
   std::filesystem::remove(path);
 }
 
+TEST(FileSinks, MakeTheFoldersTheirFileGoesIn) {
+  // `--arg out=DIR` with a DIR that does not exist yet: every file sink makes it at open, and says so when it cannot.
+  const auto root = std::filesystem::temp_directory_path() / ("moodflow_sinkdirs_" + std::to_string(::getpid()));
+  const struct {
+    const char* type;
+    const char* file;
+    std::vector<std::string> unconnected;
+  } sinks[] = {{"csv_writer", "a/b/take.csv", {"expression", "channels", "head"}},
+               {"jsonl_writer", "c/take.jsonl", {"expression", "channels", "head"}},
+               {"bvh_export", "d/e/head.bvh", {}},
+               {"gltf_export", "f/anim.glb", {"pose"}},
+               {"video_writer", "g/h/preview.mkv", {"audio"}}};
+  for (const auto& k : sinks) {
+    const auto path = root / k.file;
+    auto h = testing::NodeHarness::create(k.type, "path = \"" + path.string() + "\"", RunMode::kReplay, k.unconnected);
+    ASSERT_TRUE(h) << k.type << ": " << h.status().message();
+    ASSERT_TRUE((*h)->open().is_ok()) << k.type;
+    EXPECT_TRUE(std::filesystem::is_directory(path.parent_path())) << k.type;
+    (void)(*h)->close();
+  }
+  // A folder that cannot be made (its parent is a file): the error names the file and the folder.
+  std::ofstream(root / "plain") << "x";
+  auto h = testing::NodeHarness::create("csv_writer", "path = \"" + (root / "plain/sub/take.csv").string() + "\"", RunMode::kReplay,
+                                        {"expression", "channels", "head"});
+  ASSERT_TRUE(h);
+  const Status s = (*h)->open();
+  ASSERT_FALSE(s.is_ok());
+  EXPECT_NE(s.message().find("cannot create its folder " + (root / "plain/sub").string()), std::string::npos) << s.message();
+  std::filesystem::remove_all(root);
+}
+
 }  // namespace
 }  // namespace moodflow
