@@ -16,7 +16,8 @@ find_path(CSV_INCLUDE_DIR csv.h REQUIRED)
 find_library(CSV_LIBRARY csv REQUIRED)
 add_library(moodflow_batch STATIC moodflow/batch_takes.cpp moodflow/batch_store.cpp moodflow/batch_slurm.cpp)
 target_include_directories(moodflow_batch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/moodflow ${PROJECT_SOURCE_DIR}/include PRIVATE ${CSV_INCLUDE_DIR})
-target_link_libraries(moodflow_batch PUBLIC moodflow_engine fmt::fmt nlohmann_json::nlohmann_json PRIVATE ${CSV_LIBRARY})
+target_include_directories(moodflow_batch PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(moodflow_batch PUBLIC moodflow_engine fmt::fmt nlohmann_json::nlohmann_json PRIVATE moodflow_common ${CSV_LIBRARY})
 
 add_executable(moodflow moodflow/main.cpp moodflow/batch.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
                moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp)

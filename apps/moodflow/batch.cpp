@@ -57,11 +57,7 @@ void on_batch_signal(int sig) {
 }
 
 void install_batch_signals() {
-  struct sigaction sa {};
-  sa.sa_handler = on_batch_signal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  install_stop_handler(on_batch_signal);
   std::signal(SIGPIPE, SIG_IGN);
   std::signal(SIGCHLD, SIG_DFL);  // inherited as ignored, the runs would be reaped before the batch could ask
 }
@@ -163,6 +159,8 @@ class Batch {
 
  private:
   bool start(const Take& t);
+  // A take that could not be started: failed, recorded, said. Returns false (start's "not started").
+  bool fail_start(const Take& t, std::string error);
   void finish(Running& r, int wstatus);
   void say(const std::string& line);
   void signal_running();
@@ -181,6 +179,18 @@ void Batch::say(const std::string& line) {
   if (bar_) bar_->clear_line();
   fmt::print("{}\n", line);
   std::fflush(stdout);
+}
+
+bool Batch::fail_start(const Take& t, std::string error) {
+  Record f;
+  f.state = State::kFailed;
+  f.exit_code = 1;
+  f.error = std::move(error);
+  (void)store_.write_record(t.name, f);
+  ++tally_.failed;
+  tally_.failed_names.push_back(t.name);
+  say(fmt::format("FAILED   {}: {}", t.name, f.error));
+  return false;
 }
 
 bool Batch::start(const Take& t) {
@@ -210,12 +220,7 @@ bool Batch::start(const Take& t) {
   Status recorded = store_.write_record(t.name, rec);
   if (recorded.is_ok()) fs::create_directories(r.partial, ec);
   if (!recorded.is_ok() || ec) {
-    Record f{State::kFailed, 1, std::nullopt, 0, !recorded.is_ok() ? recorded.message() : fmt::format("{}: cannot create: {}", r.partial.string(), ec.message())};
-    (void)store_.write_record(t.name, f);
-    ++tally_.failed;
-    tally_.failed_names.push_back(t.name);
-    say(fmt::format("FAILED   {}: {}", t.name, f.error));
-    return false;
+    return fail_start(t, !recorded.is_ok() ? recorded.message() : fmt::format("{}: cannot create: {}", r.partial.string(), ec.message()));
   }
   fs::remove(store_.report_path(t.name), ec);
 
@@ -266,13 +271,8 @@ bool Batch::start(const Take& t) {
   r.pid = pid;
   if (pid > 0) ::setpgid(pid, pid);  // also from here, so that a signal right after the fork reaches its group
   if (rc != 0) {
-    Record f{State::kFailed, 1, std::nullopt, 0, fmt::format("cannot start {}: {}", exe_, std::strerror(rc))};
-    (void)store_.write_record(t.name, f);
     fs::remove_all(r.partial, ec);
-    ++tally_.failed;
-    tally_.failed_names.push_back(t.name);
-    say(fmt::format("FAILED   {}: {}", t.name, f.error));
-    return false;
+    return fail_start(t, fmt::format("cannot start {}: {}", exe_, std::strerror(rc)));
   }
   running_.push_back(std::move(r));
   return true;

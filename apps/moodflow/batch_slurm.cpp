@@ -125,7 +125,7 @@ int submit_slurm(const BatchArgs& a, const SlurmOptions& o, const Store& store, 
   const std::string exe = fs::read_symlink("/proc/self/exe", cec).string();
   const std::string cwd = fs::current_path().string();
   const fs::path array = dir / "array.sbatch";
-  if (Status s = write_file_atomically(array, slurm_array_script(a, o, exe, cwd, takes_csv, dir.string(), chunks)); !s.is_ok()) {
+  if (Status s = write_atomically(array, slurm_array_script(a, o, exe, cwd, takes_csv, dir.string(), chunks)); !s.is_ok()) {
     return fmt::print(stderr, "moodflow batch: {}\n", s.message()), 1;
   }
   // The summary job: after every task of the array, however they ended.
@@ -136,7 +136,7 @@ int submit_slurm(const BatchArgs& a, const SlurmOptions& o, const Store& store, 
   summary += fmt::format("exec {} batch {} --inputs {} --out {} --summarize\n", shell_quote(exe), shell_quote(abs_path(a.graph)),
                          shell_quote((fs::absolute(store.list_path())).string()), shell_quote(abs_path(a.out)));
   const fs::path summary_script = dir / "summary.sbatch";
-  if (Status s = write_file_atomically(summary_script, summary); !s.is_ok()) return fmt::print(stderr, "moodflow batch: {}\n", s.message()), 1;
+  if (Status s = write_atomically(summary_script, summary); !s.is_ok()) return fmt::print(stderr, "moodflow batch: {}\n", s.message()), 1;
   fs::permissions(array, fs::perms::owner_exec, fs::perm_options::add, ec);
   fs::permissions(summary_script, fs::perms::owner_exec, fs::perm_options::add, ec);
 

@@ -1,6 +1,8 @@
 // The state of a batch's takes on its output folder (see batch_store.hpp).
 #include "batch_store.hpp"
 
+#include "common/binary_file.hpp"
+
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -113,22 +115,8 @@ std::string utc_now() {
   return buf;
 }
 
-Status write_file_atomically(const fs::path& path, std::string_view text) {
-  const fs::path tmp = path.string() + fmt::format(".tmp-{}-{}", host_name(), ::getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    f.write(text.data(), static_cast<std::streamsize>(text.size()));
-    f.close();
-    if (!f) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      return io_error(fmt::format("{}: cannot write", tmp.string()));
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return io_error(fmt::format("{}: cannot rename {} to it: {}", path.string(), tmp.string(), ec.message()));
-  return Status::ok();
+Status write_atomically(const fs::path& path, std::string_view text) {
+  return write_file_atomically(path.string(), text, path.string() + ": ");
 }
 
 Status Store::init() const {
@@ -181,7 +169,7 @@ Record Store::read(const std::string& take) const {
 }
 
 Status Store::write_record(const std::string& take, const Record& r) const {
-  return write_file_atomically(meta() / "records" / (take + ".json"), to_json(r).dump(2) + "\n");
+  return write_atomically(meta() / "records" / (take + ".json"), to_json(r).dump(2) + "\n");
 }
 
 void Store::remove_record(const std::string& take) const {
@@ -238,7 +226,7 @@ Status Store::publish(const Take& take, const fs::path& partial, const Record& r
     return io_error(fmt::format("{} is there and is not a batch's output (no {}): move it away, then --retry", dst.string(),
                                 manifest_path(dst).filename().string()));
   }
-  if (Status s = write_file_atomically(manifest_path(partial), j.dump(2) + "\n"); !s.is_ok()) return s;
+  if (Status s = write_atomically(manifest_path(partial), j.dump(2) + "\n"); !s.is_ok()) return s;
   // On disk before the folder says complete: the run's files, the manifest, the folder (a crash after the rename
   // must not leave a complete-looking take with truncated files).
   for (fs::recursive_directory_iterator it(partial, ec), end; !ec && it != end; it.increment(ec)) {
@@ -279,7 +267,7 @@ Result<std::vector<Record>> Store::write_summary(const std::vector<Take>& takes)
             "\n";
     out.push_back(std::move(r));
   }
-  Status s = write_file_atomically(summary_path(), text);
+  Status s = write_atomically(summary_path(), text);
   ::close(fd);
   if (!s.is_ok()) return s;
   return out;

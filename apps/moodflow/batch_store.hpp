@@ -109,7 +109,7 @@ class Store {
 std::string host_name();
 // Now, "2026-12-17T13:31:13Z".
 std::string utc_now();
-// Writes `text` to `path` through a temporary name and a rename.
-Status write_file_atomically(const std::filesystem::path& path, std::string_view text);
+// Writes `text` to `path` through a temporary name and a rename (common/binary_file.hpp's, errors naming `path`).
+Status write_atomically(const std::filesystem::path& path, std::string_view text);
 
 }  // namespace moodflow::app::batch

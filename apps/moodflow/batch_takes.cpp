@@ -1,6 +1,8 @@
 // The takes of `moodflow batch` (see batch_takes.hpp).
 #include "batch_takes.hpp"
 
+#include "common/binary_file.hpp"
+
 #include <csv.h>
 #include <fmt/format.h>
 #include <glob.h>
@@ -142,18 +144,27 @@ Status read_list(const std::string& path, std::vector<Pending>& out) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) return not_found(fmt::format("{}: no such list file", path));
   if (access(path.c_str(), R_OK) != 0) return not_found(fmt::format("{}: cannot read the list", path));
-  // A CSV: by its extension, or a first row with a column `input`.
-  auto rows = read_csv_rows(path);
-  const bool csv_ext = lower_extension(path) == ".csv";
-  if (!rows) {
-    if (csv_ext) return rows.status();
-  } else if (!rows->empty()) {
-    const auto& h = rows->front().fields;
-    if (csv_ext || std::find(h.begin(), h.end(), "input") != h.end()) return read_csv_list(path, std::move(*rows), out);
+  // A CSV: by its extension, or a first line (past blanks and comments) naming a column `input`.
+  std::ifstream f(path);
+  std::string line, first;
+  while (first.empty() && std::getline(f, line)) {
+    if (const std::string t = trim(line); !t.empty() && t[0] != '#') first = t;
+  }
+  bool csv = lower_extension(path) == ".csv";
+  for (std::size_t b = 0; !csv && b <= first.size();) {
+    const std::size_t e = std::min(first.find(',', b), first.size());
+    csv = trim(std::string_view(first).substr(b, e - b)) == "input";
+    b = e + 1;
+  }
+  if (csv) {
+    auto rows = read_csv_rows(path);
+    if (!rows) return rows.status();
+    if (rows->empty()) return Status::ok();
+    return read_csv_list(path, std::move(*rows), out);
   }
   // One path per line.
-  std::ifstream f(path);
-  std::string line;
+  f.clear();
+  f.seekg(0);
   int n = 0;
   while (std::getline(f, line)) {
     ++n;
@@ -299,21 +310,7 @@ Status write_takes_csv(const std::vector<Take>& takes, const std::string& path) 
     for (const auto& a : t.args) row.push_back(a.second);
     text += csv_line(row) + '\n';
   }
-  const std::string tmp = fmt::format("{}.tmp-{}", path, ::getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    f << text;
-    f.close();
-    if (!f) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      return io_error(fmt::format("{}: cannot write", tmp));
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return io_error(fmt::format("{}: cannot rename {} to it: {}", path, tmp, ec.message()));
-  return Status::ok();
+  return write_file_atomically(path, text, path + ": ");
 }
 
 std::vector<Take> chunk_of(const std::vector<Take>& takes, int index, int count) {

@@ -15,6 +15,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "common/binary_file.hpp"
 #include "io/model/devices.hpp"
 #include "moodflow/graph.hpp"
 #include "moodflow/registry.hpp"
@@ -34,12 +35,16 @@ void on_signal(int sig) {
 
 }  // namespace
 
-void install_signal_handlers() {
+void install_stop_handler(void (*handler)(int)) {
   struct sigaction sa {};
-  sa.sa_handler = on_signal;
+  sa.sa_handler = handler;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+}
+
+void install_signal_handlers() {
+  install_stop_handler(on_signal);
   // A file-size limit (ulimit -f) must be a write error that the sink reports, naming its file, with every other
   // output finalised — not SIGXFSZ killing the process. Likewise a closed pipe.
   std::signal(SIGXFSZ, SIG_IGN);
@@ -111,13 +116,9 @@ void write_run_report(const std::string& path, const Graph& g, const RunReport& 
   json j = {{"graph", g.path}, {"exit_code", exit_code}, {"interrupted", rep.interrupted},
             {"seconds", static_cast<double>(rep.stats.wall_ns) * 1e-9}, {"errors", errors}, {"nodes", nodes}};
   j["frames"] = frames ? json(*frames) : json();
-  const std::string tmp = fmt::format("{}.tmp-{}", path, ::getpid());
-  std::ofstream f(tmp);
-  f << j.dump(2) << "\n";
-  f.close();
-  std::error_code ec;
-  if (f) std::filesystem::rename(tmp, path, ec);
-  if (!f || ec) std::fprintf(stderr, "%s: error: cannot write the run report\n", path.c_str());
+  if (Status st = write_file_atomically(path, j.dump(2) + "\n", path + ": "); !st.is_ok()) {
+    std::fprintf(stderr, "error: cannot write the run report: %s\n", st.message().c_str());
+  }
 }
 
 }  // namespace

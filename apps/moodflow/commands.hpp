@@ -19,6 +19,8 @@ namespace moodflow::app {
 extern std::atomic<bool> g_interrupt;
 extern std::atomic<int> g_signal;
 void install_signal_handlers();
+// SIGINT and SIGTERM to `handler` (what install_signal_handlers and `moodflow batch`'s own handling share).
+void install_stop_handler(void (*handler)(int));
 
 // What the commands that run a graph share: load it with --set/--arg (diagnostics printed; nullopt on errors), say
 // which inputs are missing (false, "moodflow COMMAND: WHAT: PATH: no such file"), print a run's node errors (false

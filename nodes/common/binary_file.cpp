@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <unistd.h>
 
 namespace moodflow {
 
@@ -16,7 +17,11 @@ std::uint64_t fnv1a64(const char* data, std::size_t n) {
 }
 
 Status write_file_atomically(const std::string& path, std::string_view bytes, const std::string& prefix) {
-  const std::string tmp = path + ".tmp";
+  // A name of this process's own (host and pid): processes on several machines may write the same file of a shared
+  // folder (moodflow batch's records and summary), and none may rename another's half-written copy.
+  char host[256] = {};
+  if (gethostname(host, sizeof host - 1) != 0) host[0] = '\0';
+  const std::string tmp = path + ".tmp-" + host + "-" + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return io_error(prefix + "cannot open '" + tmp + "' for writing");

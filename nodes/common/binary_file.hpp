@@ -18,7 +18,7 @@ inline void append_bytes(std::vector<char>& out, const void* p, std::size_t n) {
   out.insert(out.end(), c, c + n);
 }
 
-// Writes `bytes` to PATH.tmp and renames it to PATH. Errors: io_error, the message prefixed by `prefix`.
+// Writes `bytes` to PATH.tmp-HOST-PID and renames it to PATH (a reader sees the old file or the new one). Errors: io_error, the message prefixed by `prefix`.
 Status write_file_atomically(const std::string& path, std::string_view bytes, const std::string& prefix);
 
 // The folders above `path` made where they are missing, as the file sinks do at open (`--arg out=DIR` need not
