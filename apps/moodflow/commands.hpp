@@ -58,7 +58,13 @@ int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral,
 // keymorphs check: 0 consistent, 3 with a report of the disagreeing entries, 1 on error.
 int cmd_keymorphs_check(const std::string& bundle, double threshold);
 // headmotion build: the head-motion database from AUDIO:POSE_CSV pairs into BUNDLE.
-int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror);
+struct HeadmotionBuildArgs {
+  std::string bundle;
+  std::vector<std::string> pairs;
+  bool mirror = true;
+  std::string head, torso, forward, units;  // BVH pose files (headmotion/model/bvh.hpp)
+};
+int cmd_headmotion_build(const HeadmotionBuildArgs& a);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
 // retime: the time map of a take onto new speech of the same text (retime.cpp).

@@ -7,19 +7,23 @@
 
 namespace moodflow::app {
 
-int cmd_headmotion_build(const std::string& bundle, const std::vector<std::string>& pairs, bool mirror) {
+int cmd_headmotion_build(const HeadmotionBuildArgs& a) {
+  const std::string& bundle = a.bundle;
+  const bool mirror = a.mirror;
+  headmotion::BvhHeadOptions bo{a.head, a.torso, a.forward, a.units};
   std::vector<headmotion::MotionClip> clips;
-  for (const auto& p : pairs) {
+  for (const auto& p : a.pairs) {
     const auto colon = p.rfind(':');
     if (colon == std::string::npos) {
       fmt::print(stderr, "moodflow: '{}': expected AUDIO:POSE_CSV\n", p);
       return 2;
     }
-    auto c = headmotion::load_motion_clip(p.substr(0, colon), p.substr(colon + 1));
+    auto c = headmotion::load_motion_clip(p.substr(0, colon), p.substr(colon + 1), bo);
     if (!c) {
       fmt::print(stderr, "moodflow: {}\n", c.status().message());
       return 1;
     }
+    if (!c->pose_source.empty()) fmt::print("{}: {}\n", p.substr(colon + 1), c->pose_source);
     clips.push_back(std::move(c->clip));
   }
   auto db = headmotion::MotionDatabase::build(clips, {}, mirror);

@@ -62,15 +62,19 @@ int main(int argc, char** argv) {
   tr->add_option("training", tfile, "training file (TOML)")->required();
   tr->add_option("--out", tout, "performer bundle directory (created)")->required();
 
-  std::string hbundle;
-  std::vector<std::string> hpairs;
+  moodflow::app::HeadmotionBuildArgs hba;
   bool hno_mirror = false;
   auto* hm = app.add_subcommand("headmotion", "Head motion from speech: build the motion database of a performer bundle");
   hm->require_subcommand(1);
   auto* hb = hm->add_subcommand("build", "Segment speech + head pose pairs and store them (with mirrored copies) in the bundle");
-  hb->add_option("--out", hbundle, "performer bundle directory")->required();
-  hb->add_option("pairs", hpairs, "AUDIO:POSE pairs (POSE: CSV frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz, or .bvh)")->required();
+  hb->add_option("--out", hba.bundle, "performer bundle directory")->required();
+  hb->add_option("pairs", hba.pairs, "AUDIO:POSE pairs (POSE: CSV frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz, or .bvh)")->required();
   hb->add_flag("--no-mirror", hno_mirror, "do not add mirrored copies (yaw and roll negated)");
+  hb->add_option("--head", hba.head, "BVH: the head joint (default: the joint named Head, else Neck)");
+  hb->add_option("--torso", hba.torso, "BVH: the joint the head is read relative to (default: the nearest spine/chest ancestor)");
+  hb->add_option("--forward", hba.forward, "BVH: the skeleton's forward axis (default: from its left/right joints, else +z)")
+      ->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
+  hb->add_option("--units", hba.units, "BVH: the unit of its positions (default: from the skeleton's height)")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
 
   moodflow::app::RetimeArgs rt;
   auto* rtc = app.add_subcommand("retime", "Align a take's speech with the same text spoken again: the time map t_source(t_new), 10 ms");
@@ -132,6 +136,9 @@ int main(int argc, char** argv) {
   if (*bc) return moodflow::app::cmd_batch(ba);
   if (*anc) return moodflow::app::cmd_animate(an);
   if (*rtc) return moodflow::app::cmd_retime(rt);
-  if (*hb) return moodflow::app::cmd_headmotion_build(hbundle, hpairs, !hno_mirror);
+  if (*hb) {
+    hba.mirror = !hno_mirror;
+    return moodflow::app::cmd_headmotion_build(hba);
+  }
   return 2;
 }

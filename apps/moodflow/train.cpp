@@ -277,7 +277,12 @@ int cmd_train(const std::string& file, const std::string& bundle) {
         fmt::print(stderr, "{}: error: a [[headmotion]] needs 'audio' and 'pose'\n", pos(file, &n));
         return 2;
       }
-      auto c = headmotion::load_motion_clip(resolve(a->get()), resolve(p->get()));
+      headmotion::BvhHeadOptions bo;
+      bo.head = (*t)["head"].value_or(std::string{});
+      bo.torso = (*t)["torso"].value_or(std::string{});
+      bo.forward = (*t)["forward"].value_or(std::string{});
+      bo.units = (*t)["units"].value_or(std::string{});
+      auto c = headmotion::load_motion_clip(resolve(a->get()), resolve(p->get()), bo);
       if (!c) {
         bar.finish();
         fmt::print(stderr, "{}: error: {}\n", pos(file, &n), c.status().message());

@@ -482,15 +482,15 @@ TEST(HeadMotionSources, BvhAndCsvGiveTheSamePoses) {
     std::ofstream csv(dir / "p.csv");
     csv << "frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz\n";
     std::ofstream bvh(dir / "p.bvh");
-    bvh << "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
-           "  JOINT Neck\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT Head\n    {\n"
-           "      OFFSET 0 5 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n      End Site\n      {\n        OFFSET 0 3 0\n      }\n    }\n  }\n}\n"
+    // bvh_export's form: the head as the root, Y X Z rotation channels (R = Ry(yaw)·Rx(pitch)·Rz(roll)).
+    bvh << "HIERARCHY\nROOT Head\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation\n"
+           "  End Site\n  {\n    OFFSET 0 3 0\n  }\n}\n"
            "MOTION\nFrames: 61\nFrame Time: 0.0333333333333\n";
     for (int i = 0; i < 61; ++i) {
       const double t = i * 0.0333333333333;
       const auto p = pose_at(t);
       csv << i << "," << std::setprecision(12) << t << "," << p[0] << "," << p[1] << "," << p[2] << "," << p[3] << "," << p[4] << "," << p[5] << "\n";
-      bvh << std::setprecision(12) << p[3] << " " << p[4] << " " << p[5] << " 0 0 0 " << 7.0 << " " << 8.0 << " " << 9.0 << " " << p[2] << " " << p[0] << " " << p[1] << "\n";
+      bvh << std::setprecision(12) << p[3] << " " << p[4] << " " << p[5] << " " << p[1] << " " << p[0] << " " << p[2] << "\n";
     }
   }
   auto a = load_motion_clip((dir / "a.wav").string(), (dir / "p.csv").string());

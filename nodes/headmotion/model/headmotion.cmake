@@ -5,6 +5,7 @@ include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 moodflow_model_library(moodflow_headmotion
   ${CMAKE_CURRENT_LIST_DIR}/blend.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/bvh.cpp
   ${CMAKE_CURRENT_LIST_DIR}/database.cpp
   ${CMAKE_CURRENT_LIST_DIR}/trellis.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pitch.cpp
@@ -14,4 +15,7 @@ moodflow_model_library(moodflow_headmotion
 )
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HM_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
-target_link_libraries(moodflow_headmotion PUBLIC Eigen3::Eigen PRIVATE moodflow_common PkgConfig::HM_SNDFILE)
+if(NOT TARGET fmt::fmt)
+  find_package(fmt REQUIRED)
+endif()
+target_link_libraries(moodflow_headmotion PUBLIC Eigen3::Eigen PRIVATE moodflow_common PkgConfig::HM_SNDFILE fmt::fmt)
