@@ -20,6 +20,7 @@
 #include <sstream>
 
 #include "common/data.hpp"
+#include "headmotion/model/evaluate.hpp"
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/pitch.hpp"
 #include "headmotion/model/sources.hpp"
@@ -52,39 +53,9 @@ std::vector<Loaded> load_hdtf() {
   return out;
 }
 
-// First canonical correlation between the columns of x and of y (rows = frames).
-double first_canonical_correlation(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
-  const Eigen::MatrixXd xc = x.rowwise() - x.colwise().mean(), yc = y.rowwise() - y.colwise().mean();
-  const double n = static_cast<double>(x.rows() - 1);
-  const Eigen::MatrixXd sxx = xc.transpose() * xc / n + 1e-9 * Eigen::MatrixXd::Identity(x.cols(), x.cols());
-  const Eigen::MatrixXd syy = yc.transpose() * yc / n + 1e-9 * Eigen::MatrixXd::Identity(y.cols(), y.cols());
-  const Eigen::MatrixXd sxy = xc.transpose() * yc / n;
-  const Eigen::MatrixXd m = sxx.llt().solve(sxy) * syy.llt().solve(sxy.transpose());
-  const double ev = m.eigenvalues().real().maxCoeff();
-  return std::sqrt(std::max(0.0, ev));
-}
-
 struct Motion {
   double cca = 0, accel = 0, jerk = 0, worst_seam = 0;
 };
-
-// Per frame (from the second): prosody (held f0 in semitones, intensity, their deltas) and the rotation angles.
-Eigen::MatrixXd prosody_rows(const std::vector<double>& f0, const std::vector<double>& intensity) {
-  const int n = static_cast<int>(f0.size());
-  Eigen::MatrixXd x(n - 1, 4);
-  double hold = 0, last = 0;
-  for (int i = 0; i < n; ++i) {
-    if (f0[static_cast<std::size_t>(i)] > 0) hold = semitones(f0[static_cast<std::size_t>(i)]);
-    if (i > 0) {
-      x.row(i - 1) << hold, intensity[static_cast<std::size_t>(i)], hold - last,
-          intensity[static_cast<std::size_t>(i)] - intensity[static_cast<std::size_t>(i - 1)];
-    }
-    last = hold;
-  }
-  return x;
-}
-
-Eigen::MatrixXd rotation_rows(const Eigen::MatrixXd& pose) { return pose.bottomRows(pose.rows() - 1).leftCols(3); }
 
 Motion measure(const Eigen::MatrixXd& pose, const std::vector<double>& f0, const std::vector<double>& intensity, const std::vector<int>& seams) {
   Motion m;
