@@ -65,6 +65,14 @@ struct HeadmotionBuildArgs {
   std::string head, torso, forward, units;  // BVH pose files (headmotion/model/bvh.hpp)
 };
 int cmd_headmotion_build(const HeadmotionBuildArgs& a);
+struct HeadmotionEvaluateArgs {
+  std::vector<std::string> clips;  // SPEAKER=AUDIO:POSE
+  std::string scheme = "both", out;
+  double min_piece_s = 10, max_piece_s = 20, block_s = 3;
+  int resamples = 1000, phrases = 0, candidates = 0;
+  std::string head, torso, forward, units;
+};
+int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
 // retime: the time map of a take onto new speech of the same text (retime.cpp).

@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/binary_file.hpp"
+#include "headmotion/model/evaluate.hpp"
 #include "headmotion/model/sources.hpp"
 
 namespace moodflow::app {
@@ -37,6 +39,48 @@ int cmd_headmotion_build(const HeadmotionBuildArgs& a) {
   }
   fmt::print("wrote the head-motion database to {}: {} clips, {} segments{}, {} phrases\n", bundle, clips.size(), db->segments().size(),
              mirror ? " (with mirrored copies)" : "", db->phrases().size());
+  return 0;
+}
+
+int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a) {
+  headmotion::BvhHeadOptions bo{a.head, a.torso, a.forward, a.units};
+  headmotion::EvaluationOptions o;
+  o.min_piece_s = a.min_piece_s, o.max_piece_s = a.max_piece_s, o.block_s = a.block_s, o.resamples = a.resamples;
+  if (a.phrases > 0) o.match.phrases = a.phrases;
+  if (a.candidates > 0) o.match.candidates = a.candidates;
+  std::vector<headmotion::SpeakerClip> pieces;
+  for (const auto& spec : a.clips) {
+    const auto eq = spec.find('=');
+    const auto colon = spec.rfind(':');
+    if (eq == std::string::npos || colon == std::string::npos || colon < eq) {
+      fmt::print(stderr, "moodflow: '{}': expected SPEAKER=AUDIO:POSE\n", spec);
+      return 2;
+    }
+    auto c = headmotion::load_motion_clip(spec.substr(eq + 1, colon - eq - 1), spec.substr(colon + 1), bo);
+    if (!c) {
+      fmt::print(stderr, "moodflow: {}\n", c.status().message());
+      return 1;
+    }
+    for (auto& p : headmotion::cut_into_pieces({spec.substr(0, eq), std::move(*c)}, o)) pieces.push_back(std::move(p));
+  }
+  std::string md = fmt::format("{} pieces of {}-{} s; {} bootstrap resamples of {} s blocks; M = {}, K = {}\n\n", pieces.size(), o.min_piece_s,
+                               o.max_piece_s, o.resamples, o.block_s, o.match.phrases, o.match.candidates);
+  for (const std::string scheme : {"within", "across"}) {
+    if (a.scheme != "both" && a.scheme != scheme) continue;
+    auto e = headmotion::evaluate_head_motion(pieces, scheme, o);
+    if (!e) {
+      fmt::print(stderr, "moodflow: {}\n", e.status().message());
+      return 1;
+    }
+    md += headmotion::evaluation_markdown(*e) + "\n";
+  }
+  fmt::print("{}", md);
+  if (!a.out.empty()) {
+    if (Status st = write_file_atomically(a.out, md, a.out + ": "); !st.is_ok()) {
+      fmt::print(stderr, "moodflow: {}\n", st.message());
+      return 1;
+    }
+  }
   return 0;
 }
 

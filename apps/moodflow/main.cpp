@@ -76,6 +76,23 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
   hb->add_option("--units", hba.units, "BVH: the unit of its positions (default: from the skeleton's height)")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
 
+  moodflow::app::HeadmotionEvaluateArgs hea;
+  auto* he = hm->add_subcommand("evaluate", "Held-out synthesis from speech pooled over clips and speakers, with bootstrap intervals (docs/headmotion.md)");
+  he->add_option("clips", hea.clips, "SPEAKER=AUDIO:POSE clips (POSE: CSV or .bvh)")->required();
+  he->add_option("--scheme", hea.scheme, "within (leave one piece out per speaker), across (leave one speaker out) or both")
+      ->check(CLI::IsMember({"within", "across", "both"}));
+  he->add_option("--piece-min", hea.min_piece_s, "clips longer than --piece-max are cut into pieces of at least this many seconds (10)");
+  he->add_option("--piece-max", hea.max_piece_s, "… and at most this many (20)");
+  he->add_option("--block", hea.block_s, "bootstrap block length, seconds (3)")->check(CLI::Range(0.1, 60.0));
+  he->add_option("--resamples", hea.resamples, "bootstrap resamples (1000)")->check(CLI::Range(10, 100000));
+  he->add_option("--phrases", hea.phrases, "matching: top M phrases (default 10)")->check(CLI::Range(1, 1000));
+  he->add_option("--candidates", hea.candidates, "matching: top K segments (default 10)")->check(CLI::Range(1, 1000));
+  he->add_option("--out", hea.out, "also write the tables to this Markdown file");
+  he->add_option("--head", hea.head, "BVH: the head joint");
+  he->add_option("--torso", hea.torso, "BVH: the torso joint");
+  he->add_option("--forward", hea.forward, "BVH: the forward axis")->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
+  he->add_option("--units", hea.units, "BVH: position units")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
+
   moodflow::app::RetimeArgs rt;
   auto* rtc = app.add_subcommand("retime", "Align a take's speech with the same text spoken again: the time map t_source(t_new), 10 ms");
   rtc->add_option("source", rt.source, "the take's audio (or a video with its audio track)")->required();
@@ -136,6 +153,7 @@ int main(int argc, char** argv) {
   if (*bc) return moodflow::app::cmd_batch(ba);
   if (*anc) return moodflow::app::cmd_animate(an);
   if (*rtc) return moodflow::app::cmd_retime(rt);
+  if (*he) return moodflow::app::cmd_headmotion_evaluate(hea);
   if (*hb) {
     hba.mirror = !hno_mirror;
     return moodflow::app::cmd_headmotion_build(hba);
