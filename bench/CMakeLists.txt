@@ -26,6 +26,9 @@ target_link_libraries(bench_pitch PRIVATE moodflow_headmotion PkgConfig::SNDFILE
 add_executable(bench_headmotion headmotion_bench.cpp)
 target_compile_definitions(bench_headmotion PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(bench_headmotion PRIVATE moodflow_headmotion fmt::fmt)
+add_executable(bench_headmotion_scale headmotion_scale_bench.cpp)
+target_compile_definitions(bench_headmotion_scale PRIVATE MOODFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_headmotion_scale PRIVATE moodflow_headmotion fmt::fmt)
 
 add_executable(bench_retime retime_bench.cpp)
 target_include_directories(bench_retime PRIVATE ${PROJECT_SOURCE_DIR}/nodes)

@@ -117,6 +117,25 @@ TEST(HeadMotionEvaluation, CutsLongClipsInPauses) {
   EXPECT_EQ(pieces[1].clip.clip.name, "take#2");
 }
 
+// The k-d tree's phrase search against the brute-force scan: the same phrases in the same order (ties by index —
+// every mirrored copy ties with its original) for 300 queries, M = 1, 10 and 40, on a database of 40 generated
+// clips (mirrored: 80).
+TEST(HeadMotionDatabase, KdTreeSearchEqualsTheScan) {
+  std::mt19937 g(5);
+  std::vector<MotionClip> clips;
+  for (int k = 0; k < 40; ++k) clips.push_back(generated_clip(g, 100 + 4 * k, 12, true).clip);
+  auto db = MotionDatabase::build(clips);
+  ASSERT_TRUE(db) << db.status().message();
+  ASSERT_GT(db->phrases().size(), 300u);
+  std::normal_distribution<double> n(0, 1);
+  for (int q = 0; q < 300; ++q) {
+    // Queries: a database phrase's own features (exact ties), or one perturbed.
+    Eigen::VectorXd f = db->phrases()[static_cast<std::size_t>(q) % db->phrases().size()].features;
+    if (q % 2) for (Eigen::Index k = 0; k < f.size(); ++k) f[k] += 0.3 * n(g) * std::max(0.1, std::abs(f[k]));
+    for (int m : {1, 10, 40}) ASSERT_EQ(db->top_phrases(f, m), db->top_phrases_by_scan(f, m)) << "query " << q << ", M = " << m;
+  }
+}
+
 // The real data: every shared clip with speech and head motion.
 std::vector<SpeakerClip> shared_pieces(const EvaluationOptions& o) {
   std::vector<SpeakerClip> clips;
@@ -159,7 +178,9 @@ TEST(HeadMotionEvaluation, PooledOverHdtfAndBeat2) {
     // What the data decides (docs/headmotion.md): the real motion of two speakers follows their speech beyond chance;
     // pooled, neither the real motion nor any synthesis is decided above chance (the intervals hold 0).
     for (const auto& r : e->rows) {
-      if (r.label == "Obama" || r.label == "andrew") EXPECT_TRUE(r.real_minus_chance.above_zero()) << r.label;
+      if (r.label == "Obama" || r.label == "andrew") {
+        EXPECT_TRUE(r.real_minus_chance.above_zero()) << r.label;
+      }
     }
     EXPECT_FALSE(e->rows[0].real_minus_chance.above_zero());
     EXPECT_FALSE(e->rows[0].ours_minus_chance.above_zero());

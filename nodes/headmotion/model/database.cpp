@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <numeric>
+#include <queue>
 
 #include "common/bundle_manifest.hpp"
 #include "common/matrix_file.hpp"
@@ -26,6 +27,7 @@ Result<MotionDatabase> MotionDatabase::build(const std::vector<MotionClip>& clip
                                              bool mirror) {
   MotionDatabase db;
   db.so_ = so;
+  std::vector<Segmentation> segs(clips.size());
   for (int pass = 0; pass < (mirror ? 2 : 1); ++pass) {
     for (std::size_t c = 0; c < clips.size(); ++c) {
       const MotionClip& clip = clips[c];
@@ -36,7 +38,8 @@ Result<MotionDatabase> MotionDatabase::build(const std::vector<MotionClip>& clip
       if (!clip.pose.allFinite())
         return invalid_argument("head-motion database: clip '" + clip.name + "' has non-finite poses");
       if (pass == 0) db.clips_.push_back(clip.name);
-      const Segmentation seg = segment_pitch(clean_pitch(clip.f0, so), clip.frame_rate, so);
+      if (pass == 0) segs[c] = segment_pitch(clean_pitch(clip.f0, so), clip.frame_rate, so);
+      const Segmentation& seg = segs[c];
       const int phrase0 = static_cast<int>(db.phrases_.size());
       const int seg0 = static_cast<int>(db.segments_.size());
       for (std::size_t k = 0; k < seg.segments.size(); ++k) {
@@ -113,6 +116,40 @@ void MotionDatabase::finish_statistics() {
   wp_ = n && sp > 0 ? n / sp / 3 : 1;
   wv_ = n && sv > 0 ? n / sv / 3 : 1;
   wa_ = n && sa > 0 ? n / sa / 3 : 1;
+  kd_nodes_.clear();
+  kd_order_.resize(phrases_.size());
+  std::iota(kd_order_.begin(), kd_order_.end(), 0);
+  if (!phrases_.empty()) build_kd(0, static_cast<int>(phrases_.size()));
+}
+
+int MotionDatabase::build_kd(int begin, int end) {
+  constexpr int kLeaf = 8;
+  const int id = static_cast<int>(kd_nodes_.size());
+  kd_nodes_.push_back({begin, end, -1, -1, -1, 0});
+  if (end - begin <= kLeaf) return id;
+  // Split at the median of the dimension with the largest normalised spread.
+  const Eigen::Index dims = phrase_std_.size();
+  int best = 0;
+  double spread = -1;
+  for (Eigen::Index k = 0; k < dims; ++k) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (int i = begin; i < end; ++i) {
+      const double v = phrases_[static_cast<std::size_t>(kd_order_[static_cast<std::size_t>(i)])].features[k];
+      lo = std::min(lo, v), hi = std::max(hi, v);
+    }
+    if ((hi - lo) / phrase_std_[k] > spread) spread = (hi - lo) / phrase_std_[k], best = static_cast<int>(k);
+  }
+  if (!(spread > 0)) return id;  // all equal: a leaf
+  const int mid = (begin + end) / 2;
+  auto key = [&](int p) { return phrases_[static_cast<std::size_t>(p)].features[best]; };
+  std::nth_element(kd_order_.begin() + begin, kd_order_.begin() + mid, kd_order_.begin() + end, [&](int a, int b) { return key(a) < key(b); });
+  const double split = key(kd_order_[static_cast<std::size_t>(mid)]);
+  const int l = build_kd(begin, mid), r = build_kd(mid, end);
+  kd_nodes_[static_cast<std::size_t>(id)].dim = best;
+  kd_nodes_[static_cast<std::size_t>(id)].split = split;
+  kd_nodes_[static_cast<std::size_t>(id)].left = l;
+  kd_nodes_[static_cast<std::size_t>(id)].right = r;
+  return id;
 }
 
 double MotionDatabase::node_cost(const Segment& t, int dbi, const MatchOptions& o) const {
@@ -143,7 +180,7 @@ double MotionDatabase::transition_cost(int from, int to, const MatchOptions& o) 
   return o.w_h * h + o.w_r * r;
 }
 
-std::vector<int> MotionDatabase::top_phrases(const Eigen::VectorXd& f, int m) const {
+std::vector<int> MotionDatabase::top_phrases_by_scan(const Eigen::VectorXd& f, int m) const {
   std::vector<std::pair<double, int>> d;
   for (std::size_t i = 0; i < phrases_.size(); ++i)
     d.emplace_back(((f - phrases_[i].features).cwiseQuotient(phrase_std_)).norm(), static_cast<int>(i));
@@ -152,6 +189,45 @@ std::vector<int> MotionDatabase::top_phrases(const Eigen::VectorXd& f, int m) co
   for (int i = 0; i < std::min<int>(m, static_cast<int>(d.size())); ++i)
     out.push_back(d[static_cast<std::size_t>(i)].second);
   return out;
+}
+
+std::vector<int> MotionDatabase::top_phrases(const Eigen::VectorXd& f, int m) const {
+  if (m <= 0 || kd_nodes_.empty()) return {};
+  // The m best (distance, index) pairs so far, the worst on top; a node is visited unless its lower bound is beyond
+  // the worst kept (ties kept: a phrase at the same distance with a smaller index must still come in).
+  std::priority_queue<std::pair<double, int>> best;
+  const auto visit = [&](const auto& self, int id, double bound) -> void {
+    if (static_cast<int>(best.size()) == m && bound > best.top().first * (1 + 1e-12)) return;
+    const KdNode& n = kd_nodes_[static_cast<std::size_t>(id)];
+    if (n.dim < 0) {
+      for (int i = n.begin; i < n.end; ++i) {
+        const int p = kd_order_[static_cast<std::size_t>(i)];
+        const std::pair<double, int> c{((f - phrases_[static_cast<std::size_t>(p)].features).cwiseQuotient(phrase_std_)).norm(), p};
+        if (static_cast<int>(best.size()) < m) best.push(c);
+        else if (c < best.top()) best.pop(), best.push(c);
+      }
+      return;
+    }
+    const double gap = (f[n.dim] - n.split) / phrase_std_[n.dim];
+    const int near = gap < 0 ? n.left : n.right, far = gap < 0 ? n.right : n.left;
+    self(self, near, bound);
+    // The far side is at least |gap| away in this dimension (and at least `bound` overall).
+    self(self, far, std::max(bound, std::abs(gap)));
+  };
+  visit(visit, 0, 0.0);
+  std::vector<int> out(best.size());
+  for (std::size_t i = best.size(); i-- > 0;) out[i] = best.top().second, best.pop();
+  return out;
+}
+
+std::size_t MotionDatabase::memory_bytes() const {
+  std::size_t b = sizeof(*this);
+  for (const auto& s : segments_)
+    b += sizeof(DbSegment) + static_cast<std::size_t>(s.motion.size() + s.prosody.geometry.size() + s.prosody.contour.size()) * sizeof(double);
+  for (const auto& p : phrases_) b += sizeof(DbPhrase) + static_cast<std::size_t>(p.features.size()) * sizeof(double);
+  b += kd_nodes_.size() * sizeof(KdNode) + kd_order_.size() * sizeof(int);
+  for (const auto& c : clips_) b += sizeof(std::string) + c.capacity();
+  return b;
 }
 
 Status MotionDatabase::save(const std::string& bundle_dir) const {

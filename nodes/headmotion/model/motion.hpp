@@ -77,8 +77,12 @@ class MotionDatabase {
   // Node and transition costs (see above).
   double node_cost(const Segment& test, int db, const MatchOptions& o) const;
   double transition_cost(int from, int to, const MatchOptions& o) const;
-  // The top M phrases for a test phrase's features.
+  // The top M phrases for a test phrase's features (ties by index): through a k-d tree over the normalised phrase
+  // features, exact; top_phrases_by_scan is the brute-force reference it equals.
   std::vector<int> top_phrases(const Eigen::VectorXd& features, int m) const;
+  std::vector<int> top_phrases_by_scan(const Eigen::VectorXd& features, int m) const;
+  // Bytes the database holds (motion, prosody, phrases, index).
+  std::size_t memory_bytes() const;
 
   Status save(const std::string& bundle_dir) const;
   static Result<MotionDatabase> load(const std::string& bundle_dir);
@@ -90,6 +94,14 @@ class MotionDatabase {
   std::vector<DbPhrase> phrases_;
   Eigen::VectorXd phrase_mean_, phrase_std_, geo_std_;
   double contour_scale_ = 1, wp_ = 1, wv_ = 1, wa_ = 1;
+  // The k-d tree: node i splits its phrases kd_order_[begin, end) at dimension dim (−1: a leaf) by value split.
+  struct KdNode {
+    int begin = 0, end = 0, dim = -1, left = -1, right = -1;
+    double split = 0;
+  };
+  std::vector<KdNode> kd_nodes_;
+  std::vector<int> kd_order_;
+  int build_kd(int begin, int end);
   void finish_statistics();
   const DbSegment& segment(int i) const { return segments_[static_cast<std::size_t>(i)]; }
 };
