@@ -8,6 +8,7 @@ moodflow_model_library(moodflow_headmotion
   ${CMAKE_CURRENT_LIST_DIR}/bvh.cpp
   ${CMAKE_CURRENT_LIST_DIR}/database.cpp
   ${CMAKE_CURRENT_LIST_DIR}/evaluate.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/gesture.cpp
   ${CMAKE_CURRENT_LIST_DIR}/trellis.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pitch.cpp
   ${CMAKE_CURRENT_LIST_DIR}/prosody.cpp
