@@ -236,8 +236,10 @@ Result<Evaluation> evaluate_head_motion(const std::vector<SpeakerClip>& pieces, 
 
   // Rows: all pieces, then each speaker's.
   std::vector<std::string> labels{"all"};
-  for (const auto& [s, n] : per_speaker)
+  for (const auto& kv : per_speaker) {
+    const std::string& s = kv.first;  // (not a structured binding: clang 14 cannot capture one)
     if (std::any_of(results.begin(), results.end(), [&](const PieceResult& r) { return r.speaker == s; })) labels.push_back(s);
+  }
   const int nv = static_cast<int>(results[0].y.size());
   const int draws = results[0].random_draws, shifts = results[0].shifts;
   for (const std::string& label : labels) {
