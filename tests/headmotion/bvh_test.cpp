@@ -226,6 +226,9 @@ TEST(HeadMotionBvh, BrokenFilesNameTheLineAndTheJoints) {
   EXPECT_NE(error_of(write("few.bvh", few)).find("few.bvh:25: frame 1: 11 values, the hierarchy has 12"), std::string::npos) << error_of(tmp.path / "few.bvh");
   EXPECT_NE(error_of(write("short.bvh", root + joint + "}\nMOTION\nFrames: 5\nFrame Time: 0.0333\n0 0 0 0 0 0 0 0 0 1 2 3\n")).find("5 frames announced, 1 present"), std::string::npos);
   EXPECT_NE(error_of(write("nomotion.bvh", root + joint + "}\n")).find("no MOTION section"), std::string::npos);
+  // A frame count far beyond the file: the same error, without allocating for the count.
+  EXPECT_NE(error_of(write("count.bvh", root + joint + "}\nMOTION\nFrames: 30000000\nFrame Time: 0.0333\n0 0 0 0 0 0 0 0 0 1 2 3\n"))
+                .find("30000000 frames announced, 1 present"), std::string::npos);
   EXPECT_NE(error_of(write("brace.bvh", root + joint + motion)).find("brace.bvh:"), std::string::npos);
   EXPECT_NE(error_of(write("brace.bvh", root + joint + motion)).find("a '}' is missing"), std::string::npos) << error_of(tmp.path / "brace.bvh");
 }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cstdint>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -278,10 +279,15 @@ Result<BvhFile> read_bvh(const std::string& path) {
   // whole number is taken as that number, so a minute of motion does not drift from its audio (0.6 ms at 0.033333).
   if (const double rate = 1.0 / f.frame_time, whole = std::round(rate); whole >= 1 && std::abs(rate - whole) < 0.01) f.frame_time = 1.0 / whole;
   if (static_cast<double>(frames) * std::max(1, f.channels) > 4e8) return invalid_argument(fmt::format("{}: {} frames × {} channels is too large", path, frames, f.channels));
-  f.values.resize(frames, f.channels);
+  // Rows for the frames the file can hold (a line each), not for what its header announces: a broken count must
+  // not allocate gigabytes before the shortfall is found.
+  const std::streamoff here = ms.tellg();
+  const std::size_t rest = here < 0 ? text.size() : motion + static_cast<std::size_t>(here);
+  const auto lines_left = static_cast<std::int64_t>(std::count(text.begin() + static_cast<std::ptrdiff_t>(std::min(rest, text.size())), text.end(), '\n')) + 1;
+  f.values.resize(static_cast<Eigen::Index>(std::min<std::int64_t>(frames, lines_left)), f.channels);
   f.first_frame_line = line + 1;
   for (int r = 0; r < frames; ++r) {
-    if (!std::getline(ms, l)) return invalid_argument(fmt::format("{}: {} frames announced, {} present", path, frames, r));
+    if (r >= f.values.rows() || !std::getline(ms, l)) return invalid_argument(fmt::format("{}: {} frames announced, {} present", path, frames, r));
     ++line;
     const char* p = l.data();
     const char* e = p + l.size();
