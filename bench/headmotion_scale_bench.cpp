@@ -1,10 +1,10 @@
 // Head-motion database at scale: 2 minutes, 20 minutes and 2 hours of speech with head motion. Nothing that large
 // with real head motion is at hand, so the database is the real clips of ../shared/data (HDTF's seven and BEAT2's
 // take, 3.2 minutes) tiled with perturbations until it holds the size asked: each copy's pitch shifted by up to ±3
-// semitones, its time stretched by 0.85-1.15, its angles scaled by 0.7-1.3 and offset by up to ±5°, its yaw mirrored
-// at random. Reported per size: the build (segmentation, statistics, the k-d tree; pitch analysis not included,
+// semitones, its time stretched by 0.85-1.15, its angles scaled by 0.7-1.3 and offset by up to ±5°, mirrored at
+// random (yaw, roll and x negated). Reported per size: the build (segmentation, statistics, the k-d tree; pitch analysis not included,
 // given separately from its measured rate), the database's bytes and the process's RSS growth, and per test segment
-// (HDTF's clips) the stage-1 phrase search through the k-d tree and by a scan, and the whole streaming step (both
+// (the real clips' own, so in-sample) the stage-1 phrase search through the k-d tree and by a scan, and the whole streaming step (both
 // matching stages and the decoder) at p50/p99. One core (bench/headmotion_scale.sh pins it).
 //
 //   bench_headmotion_scale OUT_MD
@@ -47,7 +47,7 @@ MotionClip perturbed(const MotionClip& c, std::mt19937& g) {
     out.f0[static_cast<std::size_t>(i)] = c.f0[src] * shift;
     out.pose.row(i).head(3) = pose.row(i).head(3) * scale;
     out.pose(i, 0) += offset;
-    out.pose(i, 1) *= mirror, out.pose(i, 2) *= mirror;
+    out.pose(i, 1) *= mirror, out.pose(i, 2) *= mirror, out.pose(i, 3) *= mirror;  // as the database mirrors
   }
   return out;
 }

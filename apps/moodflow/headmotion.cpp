@@ -48,6 +48,10 @@ int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a) {
   o.min_piece_s = a.min_piece_s, o.max_piece_s = a.max_piece_s, o.block_s = a.block_s, o.resamples = a.resamples;
   if (a.phrases > 0) o.match.phrases = a.phrases;
   if (a.candidates > 0) o.match.candidates = a.candidates;
+  if (!(a.max_piece_s >= 5) || !(a.min_piece_s > 0) || a.min_piece_s > a.max_piece_s) {
+    fmt::print(stderr, "moodflow: --piece-min and --piece-max: need 0 < min <= max and max >= 5 s (a cut moves up to 2 s to a pause)\n");
+    return 2;
+  }
   std::vector<headmotion::SpeakerClip> pieces;
   for (const auto& spec : a.clips) {
     const auto eq = spec.find('=');

@@ -45,8 +45,8 @@ Eigen::Matrix3d random_rotation(std::mt19937& g, double max_deg) {
 }
 
 // Generated: a skeleton Hips → Spine → Chest → Neck → Head (+ LeftShoulder/RightShoulder on the chest) facing
-// `forward` (+z, −z, +x or −x) with y up, in centimetres; the hips and the chest turn and lean by up to 60° per
-// frame; the head's angles relative to the chest are known (pitch ±25°, yaw ±40°, roll ±15°, the neck carrying a
+// `forward` (+z, −z, +x or −x) with y up, in centimetres; the hips turn and lean by up to 60° per frame, the spine
+// and the chest by up to 40° each; the head's angles relative to the chest are known (pitch ±25°, yaw ±40°, roll ±15°, the neck carrying a
 // random share of the rotation); every joint's rotation channels in a random order.
 TEST(HeadMotionBvh, HeadRelativeToTheTorsoFromAGenerator) {
   TempDir tmp;

@@ -115,6 +115,17 @@ TEST(HeadMotionEvaluation, CutsLongClipsInPauses) {
   }
   EXPECT_EQ(total, c.clip.clip.f0.size());
   EXPECT_EQ(pieces[1].clip.clip.name, "take#2");
+  // Voiced throughout (no pause to cut in) with short pieces: cuts stay in order, every piece has frames.
+  SpeakerClip v = c;
+  std::fill(v.clip.clip.f0.begin(), v.clip.clip.f0.end(), 150.0);
+  EvaluationOptions o;
+  o.min_piece_s = 3, o.max_piece_s = 5;
+  std::size_t sum = 0;
+  for (const auto& p : cut_into_pieces(v, o)) {
+    ASSERT_GT(p.clip.clip.f0.size(), 0u);
+    sum += p.clip.clip.f0.size();
+  }
+  EXPECT_EQ(sum, v.clip.clip.f0.size());
 }
 
 // The k-d tree's phrase search against the brute-force scan: the same phrases in the same order (ties by index —

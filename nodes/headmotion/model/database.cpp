@@ -325,6 +325,8 @@ Result<MotionDatabase> MotionDatabase::load(const std::string& bundle_dir) {
   for (Eigen::Index i = 0; i < pm->rows(); ++i)
     db.phrases_.push_back({static_cast<int>((*pm)(i, 0)), static_cast<int>((*pm)(i, 1)), pf->row(i).transpose()});
   if (db.segments_.size() < 2) return data_loss("model file '" + file + "': fewer than 2 segments");
+  // Phrases with the 7 features segment_pitch gives (prosody.hpp): the match indexes them by position.
+  if (db.phrases_.empty() || pf->cols() != 7) return data_loss("model file '" + file + "': no phrases, or phrase features not 7 wide");
   db.finish_statistics();
   return db;
 }

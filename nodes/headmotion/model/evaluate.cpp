@@ -72,6 +72,7 @@ struct PieceResult {
   Eigen::MatrixXd x;                  // prosody rows, centred
   std::vector<Eigen::MatrixXd> y;     // real, ours, paper, random draws…, chance shifts… (centred)
   int random_draws = 0, shifts = 0;
+  double frame_rate = 100;
   double accel[4] = {0, 0, 0, 0};     // real, ours, paper, random (first draw), summed over frames
   double accel_frames = 0;
 };
@@ -130,7 +131,7 @@ std::vector<SpeakerClip> cut_into_pieces(const SpeakerClip& c, const EvaluationO
   const double rate = m.frame_rate;
   const int n = static_cast<int>(m.f0.size());
   const double length_s = n / rate;
-  if (length_s <= o.max_piece_s) return {c};
+  if (!(o.max_piece_s > 0) || length_s <= o.max_piece_s) return {c};
   const int count = static_cast<int>(std::ceil(length_s / o.max_piece_s));
   if (length_s / count < o.min_piece_s) return {c};
   // Cuts: in the longest unvoiced run within ±2 s of each target, at its middle.
@@ -149,7 +150,7 @@ std::vector<SpeakerClip> cut_into_pieces(const SpeakerClip& c, const EvaluationO
       if (j - i > best_len) best_len = j - i, best = (i + j) / 2;
       i = j;
     }
-    cuts.push_back(best);
+    cuts.push_back(std::max(best, cuts.back() + 1));  // never before the previous cut
   }
   cuts.push_back(n);
   std::vector<SpeakerClip> out;
@@ -192,7 +193,10 @@ Result<Evaluation> evaluate_head_motion(const std::vector<SpeakerClip>& pieces, 
       continue;
     }
     auto db = MotionDatabase::build(others);
-    if (!db) return Status(db.status().code(), test.clip.clip.name + ": " + db.status().message());
+    if (!db) {
+      ev.skipped.push_back(fmt::format("{}: no database from the other pieces ({})", test.clip.clip.name, db.status().message()));
+      continue;
+    }
     const MotionClip& clip = test.clip.clip;
     const Segmentation seg = segment_pitch(clean_pitch(clip.f0), clip.frame_rate);
     if (seg.segments.empty()) continue;
@@ -204,6 +208,7 @@ Result<Evaluation> evaluate_head_motion(const std::vector<SpeakerClip>& pieces, 
     }
     PieceResult r;
     r.speaker = test.speaker;
+    r.frame_rate = clip.frame_rate;
     r.x = centred(prosody_rows(clip.f0, test.clip.intensity));
     const Eigen::MatrixXd real = rotation_rows(clip.pose);
     const Eigen::MatrixXd ours = rotation_rows(blend_motion(*db, seg, chosen, o.blend));
@@ -253,7 +258,7 @@ Result<Evaluation> evaluate_head_motion(const std::vector<SpeakerClip>& pieces, 
       ++row.pieces;
       row.frames += static_cast<int>(r.x.rows());
       for (int k = 0; k < 4; ++k) acc[k] += r.accel[k];
-      const auto len = std::max<Eigen::Index>(10, static_cast<Eigen::Index>(o.block_s * 100.0));
+      const auto len = std::max<Eigen::Index>(10, static_cast<Eigen::Index>(o.block_s * r.frame_rate));
       for (Eigen::Index b = 0; b < r.x.rows(); b += len) {
         Eigen::Index e = std::min(r.x.rows(), b + len);
         if (r.x.rows() - e < len / 2) e = r.x.rows();  // a short tail joins the last block
@@ -263,7 +268,8 @@ Result<Evaluation> evaluate_head_motion(const std::vector<SpeakerClip>& pieces, 
         if (e == r.x.rows()) break;
       }
     }
-    row.accel_ours = acc[1] / acc[0], row.accel_paper = acc[2] / acc[0], row.accel_random = acc[3] / acc[0];
+    const double real_accel = acc[0] > 0 ? acc[0] : std::nan("");  // a still real head: no ratio
+    row.accel_ours = acc[1] / real_accel, row.accel_paper = acc[2] / real_accel, row.accel_random = acc[3] / real_accel;
     // Per resample: the nine figures.
     auto figures = [&](const std::vector<int>& pick) {
       std::vector<Sums> tot(static_cast<std::size_t>(nv));

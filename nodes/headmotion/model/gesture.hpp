@@ -4,8 +4,8 @@
 // A stretch of motion (rows = frames at `frame_rate`, columns pitch, yaw, roll in degrees, as the database holds it)
 // is a nod when its pitch oscillates and a shake when its yaw does. Each angle is detrended (its least-squares line
 // removed, so a slow drift is no oscillation) and its swings are counted with hysteresis: a swing is a reversal of
-// direction after an excursion of at least `min_swing_deg`, lasting `min_swing_s`-`max_swing_s` (a nod or a shake
-// cycles at about 1.5-5 Hz; slower turns are looks, not gestures). A nod needs at least `min_swings` pitch swings
+// direction after an excursion of at least `min_swing_deg`, lasting `min_swing_s`-`max_swing_s` (two swings make a
+// cycle: 0.08-0.6 s each is about 0.8-6 Hz; slower turns are looks, not gestures). A nod needs at least `min_swings` pitch swings
 // and a pitch range at least `dominance` times the yaw range; a shake the same with the axes exchanged.
 #pragma once
 
