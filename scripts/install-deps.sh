@@ -17,6 +17,8 @@ packages=(
   libsndfile1-dev libsamplerate0-dev portaudio19-dev libasound2-dev libturbojpeg0-dev linux-libc-dev
   # independent references used by the tests (ffprobe) and fixture tools
   ffmpeg sox bc
+  # head motion: keyword spotting (CMU PocketSphinx + its US English model); espeak-ng speaks the tests' words
+  libpocketsphinx-dev pocketsphinx-en-us espeak-ng
   # tracking: dlib (HOG face detector, 68-point shape predictor model: iBUG 300-W, non-commercial use)
   libdlib-dev libdlib-data libblas-dev liblapack-dev libjpeg-dev zlib1g-dev
   # retargeting: glTF 2.0 / VRM rigs (morph-target names)

@@ -5,12 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <limits>
 #include <random>
 
 #include "common/data.hpp"
 #include "headmotion/model/gesture.hpp"
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/sources.hpp"
+#include "headmotion/model/synthesizer.hpp"
 
 namespace moodflow::headmotion {
 namespace {
@@ -74,6 +76,101 @@ TEST(HeadMotionGesture, CountsInTheRealDatabase) {
   for (const auto& s : db->segments()) ++counts[static_cast<int>(classify_gesture(s.motion))];
   std::printf("%zu database segments (no mirrored copies): %d nods, %d shakes, %d neither\n", db->segments().size(), counts[1], counts[2], counts[0]);
   EXPECT_EQ(counts[0] + counts[1] + counts[2], static_cast<int>(db->segments().size()));
+}
+
+}  // namespace
+}  // namespace moodflow::headmotion
+
+namespace moodflow::headmotion {
+namespace {
+
+// A generated clip: syllables (120-300 ms voiced, rising-falling f0) with pauses; the head drifts slowly and, on a
+// share of the syllables, nods (pitch) or shakes (yaw) two cycles at 2.5 Hz, 4°, from the syllable's onset.
+MotionClip gesturing_clip(std::mt19937& g, double seconds, double share) {
+  std::uniform_real_distribution<double> syl(12, 30), pause(6, 40), u(0, 1);
+  MotionClip c;
+  const int n = static_cast<int>(seconds * 100);
+  std::vector<std::pair<int, int>> gestures;  // onset, 1 nod / 2 shake
+  while (static_cast<int>(c.f0.size()) < n) {
+    const int v = static_cast<int>(syl(g)), p = static_cast<int>(pause(g));
+    const double base = 120 * std::pow(2.0, (u(g) - 0.5) * 6 / 12);
+    const double r = u(g);
+    if (r < share) gestures.emplace_back(static_cast<int>(c.f0.size()), 1);
+    else if (r < 2 * share) gestures.emplace_back(static_cast<int>(c.f0.size()), 2);
+    for (int i = 0; i < v; ++i) c.f0.push_back(base * std::pow(2.0, 2 * std::sin(M_PI * i / v) / 12));
+    for (int i = 0; i < p; ++i) c.f0.push_back(0);
+  }
+  c.f0.resize(static_cast<std::size_t>(n));
+  c.pose = Eigen::MatrixXd::Zero(n, 6);
+  for (int i = 0; i < n; ++i) c.pose(i, 0) = 3 * std::sin(0.3 * i / 100.0), c.pose(i, 1) = 5 * std::sin(0.2 * i / 100.0);
+  for (const auto& [at, kind] : gestures)
+    for (int i = 0; i < 80 && at + i < n; ++i) c.pose(at + i, kind == 1 ? 0 : 1) += 4 * std::sin(2 * M_PI * 2.5 * i / 100.0);
+  return c;
+}
+
+// Keywords bias the streaming decoder toward the database's nods and shakes: on a database of generated clips whose
+// segments nod or shake on a known share, a test speech with 10 affirmations and 10 negations at known segments.
+// With the default bias the segment at each keyword is a segment of its gesture (classify_gesture's label) nearly
+// always; without it, about as often as such segments are in the database.
+TEST(HeadMotionGesture, KeywordsBiasTheDecoderTowardNodsAndShakes) {
+  std::mt19937 g(21);
+  std::vector<MotionClip> clips;
+  for (int k = 0; k < 6; ++k) clips.push_back(gesturing_clip(g, 20, 0.12));
+  auto db = MotionDatabase::build(clips);
+  ASSERT_TRUE(db);
+  const MotionClip test = gesturing_clip(g, 30, 0);
+  const Segmentation seg = segment_pitch(clean_pitch(test.f0), 100.0);
+  ASSERT_GT(seg.segments.size(), 40u);
+  // Keywords over the voiced run of every 2nd segment from the 4th, alternating nod and shake.
+  std::vector<std::tuple<std::int64_t, std::int64_t, Gesture>> spoken;
+  for (std::size_t k = 3; k < seg.segments.size() && spoken.size() < 20; k += 2) {
+    const auto& s = seg.segments[k];
+    spoken.emplace_back(s.begin, s.voiced_end - 1, spoken.size() % 2 ? Gesture::kShake : Gesture::kNod);
+  }
+  ASSERT_EQ(spoken.size(), 20u);
+  double share_in_db = 0;
+  for (double bias : {0.0, 0.7}) {
+    SynthesisOptions o;
+    o.gesture_bias = bias;
+    o.log_committed = true;
+    StreamingSynthesizer synth(*db, o);
+    std::vector<PoseRow> poses;
+    // Each keyword is given when its word has been heard (its last frame), before the pitch that follows.
+    std::size_t next = 0;
+    for (std::size_t i = 0; i < test.f0.size(); ++i) {
+      while (next < spoken.size() && std::get<1>(spoken[next]) <= static_cast<std::int64_t>(i)) {
+        synth.keyword(std::get<0>(spoken[next]), std::get<1>(spoken[next]), std::get<2>(spoken[next]));
+        ++next;
+      }
+      synth.push(test.f0[i], poses);
+    }
+    synth.finish(poses);
+    EXPECT_EQ(static_cast<double>(poses.size()), std::floor(test.f0.size() * 0.3)) << bias;
+    int nods = 0, shakes = 0;
+    for (Gesture x : synth.gestures()) nods += x == Gesture::kNod, shakes += x == Gesture::kShake;
+    share_in_db = static_cast<double>(nods + shakes) / static_cast<double>(synth.gestures().size());
+    int matched = 0, total = 0;
+    // The committed segment under each keyword's first frame (the streaming segmentation is per phrase, so its
+    // boundaries need not be the whole utterance's).
+    const auto& cs = synth.committed();
+    for (const auto& [first, last, want] : spoken) {
+      for (std::size_t i = 0; i < cs.size(); ++i) {
+        const std::int64_t end = i + 1 < cs.size() ? cs[i + 1].first : std::numeric_limits<std::int64_t>::max();
+        if (first < cs[i].first || first >= end) continue;
+        ++total;
+        matched += synth.gestures()[static_cast<std::size_t>(cs[i].db)] == want;
+      }
+    }
+    ASSERT_EQ(total, 20) << bias;
+    const double rate = static_cast<double>(matched) / total;
+    std::printf("bias %.1f: %d of %d keyword segments got a segment of their gesture (%.2f; nods and shakes are %.2f of the database: %d nods, %d shakes of %zu)\n",
+                bias, matched, total, rate, share_in_db, nods, shakes, synth.gestures().size());
+    if (bias > 0) {
+      EXPECT_GE(rate, 0.9);
+    } else {
+      EXPECT_LE(rate, 0.5);
+    }
+  }
 }
 
 }  // namespace

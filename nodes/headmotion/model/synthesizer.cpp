@@ -10,7 +10,52 @@ namespace moodflow::headmotion {
 
 StreamingSynthesizer::StreamingSynthesizer(const MotionDatabase& db, const SynthesisOptions& o)
     : db_(db), o_(o), so_(db.segment_options()) {
+  gestures_.reserve(db.segments().size());
+  for (std::size_t i = 0; i < db.segments().size(); ++i) {
+    gestures_.push_back(classify_gesture(db.segments()[i].motion));
+    if (gestures_.back() == Gesture::kNod) nods_.push_back(static_cast<int>(i));
+    if (gestures_.back() == Gesture::kShake) shakes_.push_back(static_cast<int>(i));
+  }
   new_phrase();
+}
+
+void StreamingSynthesizer::keyword(std::int64_t first, std::int64_t last, Gesture g) {
+  if (g == Gesture::kNone || o_.gesture_bias <= 0) return;
+  keywords_.push_back({first, std::max(first, last), g});
+}
+
+// The stage of a segment starting at pitch frame `first`, biased toward the gesture of a keyword it overlaps (or
+// follows within gesture_after_s).
+Stage StreamingSynthesizer::biased(const Segment& s, std::int64_t first, Stage stage, Gesture& which) const {
+  which = Gesture::kNone;
+  const std::int64_t last = first + s.length() - 1;
+  const auto after = static_cast<std::int64_t>(std::lround(o_.gesture_after_s * 100));
+  for (const Spoken& k : keywords_)
+    if (first <= k.last + after && last >= k.first) which = k.g;
+  if (which == Gesture::kNone) return stage;
+  const std::vector<int>& pool = which == Gesture::kNod ? nods_ : shakes_;
+  if (pool.empty()) {
+    which = Gesture::kNone;
+    return stage;
+  }
+  // The gesture's segments nearest in node cost join the stage.
+  std::vector<std::pair<double, int>> near;
+  near.reserve(pool.size());
+  for (int d : pool) near.emplace_back(db_.node_cost(s, d, o_.match), d);
+  const std::size_t keep = std::min(near.size(), static_cast<std::size_t>(std::max(0, o_.gesture_candidates)));
+  std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(keep), near.end());
+  for (std::size_t i = 0; i < keep; ++i) {
+    if (std::find(stage.db.begin(), stage.db.end(), near[i].second) != stage.db.end()) continue;
+    stage.db.push_back(near[i].second);
+    stage.cost.push_back(near[i].first);
+  }
+  // The transition cost decides most choices (R alone is 0-2, H averages 1), so a weight on the node cost alone
+  // would not move the path: a gesture candidate also gains gesture_bias × kGestureGain.
+  constexpr double kGestureGain = 3.0;
+  const double b = std::min(1.0, o_.gesture_bias);
+  for (std::size_t i = 0; i < stage.db.size(); ++i)
+    if (gestures_[static_cast<std::size_t>(stage.db[i])] == which) stage.cost[i] = (1 - b) * stage.cost[i] - b * kGestureGain;
+  return stage;
 }
 
 void StreamingSynthesizer::push(double f0, std::vector<PoseRow>& out) {
@@ -34,6 +79,7 @@ void StreamingSynthesizer::finish(std::vector<PoseRow>& out) { step(true, out); 
 
 void StreamingSynthesizer::new_phrase() {
   phrase_start_ = frames_;
+  while (!keywords_.empty() && keywords_.front().last + 100 < frames_) keywords_.pop_front();
   f0_.clear();
   trailing_ = 0;
   last_voiced_ = false;
@@ -57,9 +103,10 @@ void StreamingSynthesizer::step(bool end, std::vector<PoseRow>& out) {
     const Segment& s = seg.segments[static_cast<std::size_t>(k)];
     if (!phrase_end && s.end > n - so_.max_gap - 2) break;  // cleaning may still change around its end
     // Stage: candidates from the top M phrases of the phrase so far.
-    const Stage stage = match_segment(db_, s, seg.phrases.back().features, o_.match);
+    Gesture which = Gesture::kNone;
+    const Stage stage = biased(s, phrase_start_ + s.begin, match_segment(db_, s, seg.phrases.back().features, o_.match), which);
     if (stage.db.empty()) break;
-    pending_.push_back({phrase_start_ + s.begin, s.length()});
+    pending_.push_back({phrase_start_ + s.begin, s.length(), which});
     append(decoder_->push(stage));
     pushed_ = k + 1;
   }
@@ -77,8 +124,9 @@ void StreamingSynthesizer::step(bool end, std::vector<PoseRow>& out) {
 
 void StreamingSynthesizer::append(const std::vector<int>& committed) {
   for (int dbi : committed) {
-    const auto [begin, len] = pending_.front();
+    const auto [begin, len, which] = pending_.front();
     pending_.pop_front();
+    if (o_.log_committed) committed_.push_back({begin, dbi, which});
     const Eigen::MatrixXd& m = db_.segments()[static_cast<std::size_t>(dbi)].motion;
     while (static_cast<std::int64_t>(track_.size()) < begin)
       track_.push_back(track_.empty() ? PoseRow(m.row(0)) : track_.back());
