@@ -5,6 +5,7 @@ target_link_libraries(moodflow_nodes PUBLIC moodflow_headmotion)
 
 moodflow_add_nodes(
   head_motion.cpp
+  keyword_spotter.cpp
   pitch_tracker.cpp
   pose_select.cpp
 )

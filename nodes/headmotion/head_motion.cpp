@@ -8,6 +8,7 @@
 // them is committed.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <optional>
 
 #include "headmotion/model/synthesizer.hpp"
@@ -25,6 +26,7 @@ class HeadMotionNode final : public Node {
       "(paper Eq. 10-15).";
   static constexpr NodeTraits kTraits{.holds_back = true};
   static constexpr In<PitchSample> kPitch{"pitch", "pitch_tracker's frames (10 ms)"};
+  static constexpr In<SpokenKeyword> kKeywords{"keywords", "keyword_spotter's affirmations and negations (optional)", PortFlags::kOptional};
   static constexpr Out<HeadPose> kPose{"pose",
                                        "synthesised head pose (degrees; translation in the database's units) at fps"};
   static constexpr Param<Path> kPerformer{"performer", Required{}, "performer bundle with a [headmotion] database"};
@@ -43,7 +45,10 @@ class HeadMotionNode final : public Node {
   static constexpr Param<double> kNatural{
       "natural_within", 0.2, Range{0, 10},
       "a segment this close in relative length plays at its own speed (0: always resample)"};
-  MOODFLOW_NODE_SPEC(kPitch, kPose, kPerformer, kFps, kPhrases, kCandidates, kBeam, kLag, kB, kC, kSettle, kNatural);
+  static constexpr Param<double> kGestureBias{"gesture_bias", 0.7, Range{0, 1},
+                                              "with keywords: how strongly a segment under one takes a nod or a shake (0: not at all)"};
+  MOODFLOW_NODE_SPEC(kPitch, kKeywords, kPose, kPerformer, kFps, kPhrases, kCandidates, kBeam, kLag, kB, kC, kSettle, kNatural,
+                     kGestureBias);
 
   Status open(OpenContext& ctx) override {
     auto db = headmotion::MotionDatabase::load(ctx.param(kPerformer));
@@ -60,18 +65,27 @@ class HeadMotionNode final : public Node {
     o.fps = ctx.param(kFps);
     o.blend.settle_s = ctx.param(kSettle) / 1000.0;
     o.blend.natural_within = ctx.param(kNatural);
+    o.gesture_bias = ctx.param(kGestureBias);
     fps_ = o.fps;
     synth_.emplace(*db_, o);
     return Status::ok();
   }
 
   Status process(ProcessContext& ctx) override {
+    // Input sets come in time order (exact sync): a keyword at its word's start, before the pitch frames that end
+    // the segment it falls in, so the segment's match sees it.
+    if (const SpokenKeyword* k = ctx.get(kKeywords)) keywords_.push_back(*k);
     const PitchSample* p = ctx.get(kPitch);
     if (p == nullptr) return Status::ok();
     if (!have_origin_) {
       origin_ = ctx.timestamp();
       have_origin_ = true;
     }
+    for (const SpokenKeyword& k : keywords_) {
+      auto frame = [&](Timestamp t) { return static_cast<std::int64_t>(std::floor(ts::to_seconds(t - origin_) * 100.0)); };
+      synth_->keyword(frame(k.start), frame(k.end), k.gesture == 1 ? headmotion::Gesture::kNod : k.gesture == 2 ? headmotion::Gesture::kShake : headmotion::Gesture::kNone);
+    }
+    keywords_.clear();
     synth_->push(p->f0, poses_);
     emit(ctx);
     return Status::ok();
@@ -101,6 +115,7 @@ class HeadMotionNode final : public Node {
   std::optional<headmotion::MotionDatabase> db_;
   std::optional<headmotion::StreamingSynthesizer> synth_;
   std::vector<headmotion::PoseRow> poses_;  // made ready by the last call (reused)
+  std::vector<SpokenKeyword> keywords_;     // arrived, not yet given to the synthesizer
   double fps_ = 30;
   Timestamp origin_ = 0;
   bool have_origin_ = false;

@@ -7,12 +7,16 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <unistd.h>
 
 #include "common/data.hpp"
 #include "headmotion/model/gesture.hpp"
 #include "headmotion/model/motion.hpp"
 #include "headmotion/model/sources.hpp"
 #include "headmotion/model/synthesizer.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/prosody.hpp"
 
 namespace moodflow::headmotion {
 namespace {
@@ -171,6 +175,72 @@ TEST(HeadMotionGesture, KeywordsBiasTheDecoderTowardNodsAndShakes) {
       EXPECT_LE(rate, 0.5);
     }
   }
+}
+
+}  // namespace
+}  // namespace moodflow::headmotion
+
+namespace moodflow::headmotion {
+namespace {
+
+// The same through the head_motion node with its keywords input: pitch packets and SpokenKeyword packets in time
+// order; the poses it emits (30 fps) in the 0.8 s from each keyword's start are classified (classify_gesture at
+// 30 fps) with the bias and without it.
+TEST(HeadMotionNode, KeywordsInputGivesNodsAndShakes) {
+  std::mt19937 g(21);
+  std::vector<MotionClip> clips;
+  for (int k = 0; k < 6; ++k) clips.push_back(gesturing_clip(g, 20, 0.12));
+  auto db = MotionDatabase::build(clips);
+  ASSERT_TRUE(db);
+  const std::filesystem::path bundle = std::filesystem::temp_directory_path() / ("moodflow_kwnode_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(bundle);
+  ASSERT_TRUE(db->save(bundle.string()).is_ok());
+  const MotionClip test = gesturing_clip(g, 30, 0);
+  const Segmentation seg = segment_pitch(clean_pitch(test.f0), 100.0);
+  std::vector<SpokenKeyword> spoken;
+  for (std::size_t k = 3; k < seg.segments.size() && spoken.size() < 20; k += 2) {
+    SpokenKeyword w;
+    std::snprintf(w.word, sizeof w.word, "%s", spoken.size() % 2 ? "no" : "yes");
+    w.gesture = spoken.size() % 2 ? 2 : 1;
+    w.start = ts::from_seconds(seg.segments[k].begin / 100.0);
+    w.end = ts::from_seconds((seg.segments[k].voiced_end - 1) / 100.0);
+    spoken.push_back(w);
+  }
+  ASSERT_EQ(spoken.size(), 20u);
+  int matched[2] = {0, 0};
+  for (int run = 0; run < 2; ++run) {
+    auto hm = testing::NodeHarness::create("head_motion", "performer = \"" + bundle.string() + "\"\ngesture_bias = " + (run ? "0.7" : "0.0"));
+    ASSERT_TRUE(hm) << hm.status().message();
+    ASSERT_TRUE((*hm)->open().is_ok());
+    std::size_t next = 0;
+    for (std::size_t i = 0; i < test.f0.size(); ++i) {
+      const Timestamp t = ts::from_seconds(static_cast<double>(i) / 100.0);
+      while (next < spoken.size() && spoken[next].start <= t) (*hm)->push("keywords", Packet::make<SpokenKeyword>(spoken[next].start, spoken[next])), ++next;
+      PitchSample p;
+      p.f0 = static_cast<float>(test.f0[i]);
+      p.frame = static_cast<std::int64_t>(i);
+      (*hm)->push("pitch", Packet::make<PitchSample>(t, p));
+      ASSERT_TRUE((*hm)->run().is_ok());
+    }
+    ASSERT_TRUE((*hm)->finish().is_ok());
+    const auto poses = (*hm)->output("pose");
+    ASSERT_GT(poses.size(), 800u);
+    GestureOptions go;
+    go.frame_rate = 30;
+    for (const auto& w : spoken) {
+      const auto first = static_cast<std::size_t>(std::lround(ts::to_seconds(w.start) * 30));
+      Eigen::MatrixXd m(24, 6);
+      for (int i = 0; i < 24; ++i) {
+        const auto& h = poses[std::min(poses.size() - 1, first + static_cast<std::size_t>(i))].get<HeadPose>();
+        m.row(i) << h.pitch_deg, h.yaw_deg, h.roll_deg, 0, 0, 0;
+      }
+      matched[run] += static_cast<int>(classify_gesture(m, go)) == w.gesture;
+    }
+  }
+  std::printf("poses in the 0.8 s after a keyword classified as its gesture: %d of 20 without the bias, %d of 20 with it\n", matched[0], matched[1]);
+  EXPECT_GE(matched[1], 14);  // measured 16 of 20 (4 without the bias)
+  EXPECT_LE(matched[0], 6);
+  std::filesystem::remove_all(bundle);
 }
 
 }  // namespace

@@ -13,6 +13,9 @@
 #include <filesystem>
 
 #include "headmotion/model/keywords.hpp"
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/media.hpp"
+#include "moodflow/types/prosody.hpp"
 
 namespace moodflow::headmotion {
 namespace {
@@ -163,6 +166,55 @@ TEST(KeywordSpotting, RefusesWordsOutsideTheDictionaryAndBadRates) {
   auto m = KeywordSpotter::create(16000, o);
   ASSERT_FALSE(m);
   EXPECT_NE(m.status().message().find("pocketsphinx-en-us"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace moodflow::headmotion
+
+namespace moodflow::headmotion {
+namespace {
+
+// The keyword_spotter node: the espeak-ng sentences in 20 ms blocks give the library's hits as SpokenKeyword packets,
+// stamped at their starts in order, each inside the audio, with the output's bound never past a later packet.
+TEST(KeywordSpotterNode, EmitsTheSpottersHitsAtTheirStarts) {
+  if (!have_espeak()) GTEST_SKIP() << "needs espeak-ng (scripts/install-deps.sh installs it)";
+  const Spoken sp = speak({kSentences.begin(), kSentences.begin() + 8}, "en-gb");
+  std::vector<KeywordHit> want;
+  {
+    auto k = KeywordSpotter::create(sp.rate);
+    ASSERT_TRUE(k);
+    const std::size_t block = static_cast<std::size_t>(0.02 * sp.rate);
+    for (std::size_t i = 0; i < sp.samples.size(); i += block) ASSERT_TRUE((*k)->push(sp.samples.data() + i, std::min(block, sp.samples.size() - i), want).is_ok());
+    ASSERT_TRUE((*k)->finish(want).is_ok());
+  }
+  ASSERT_GT(want.size(), 2u);
+  auto node = testing::NodeHarness::create("keyword_spotter");
+  ASSERT_TRUE(node) << node.status().message();
+  ASSERT_TRUE((*node)->open().is_ok());
+  const auto block = static_cast<std::int64_t>(0.02 * sp.rate);
+  const Timestamp t0 = ts::from_seconds(5.0);  // a stream that does not start at 0
+  for (std::int64_t at = 0; at < static_cast<std::int64_t>(sp.samples.size()); at += block) {
+    AudioBlock a;
+    a.sample_rate = static_cast<int>(sp.rate);
+    a.first_sample = at;
+    const auto n = std::min<std::int64_t>(block, static_cast<std::int64_t>(sp.samples.size()) - at);
+    a.samples.assign(sp.samples.begin() + at, sp.samples.begin() + at + n);
+    (*node)->push("audio", Packet::make<AudioBlock>(t0 + ts::from_seconds(static_cast<double>(at) / sp.rate), std::move(a)));
+    const Status st = (*node)->run();
+    ASSERT_TRUE(st.is_ok()) << st.message();
+  }
+  ASSERT_TRUE((*node)->finish().is_ok());
+  const auto got = (*node)->output("keywords");
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const auto& k = got[i].get<SpokenKeyword>();
+    EXPECT_EQ(std::string(k.word), want[i].word);
+    EXPECT_EQ(k.gesture, want[i].gesture == Gesture::kNod ? 1 : 2);
+    EXPECT_NEAR(ts::to_seconds(k.start - t0), want[i].start_s, 1e-5);
+    EXPECT_GE(got[i].timestamp(), k.start);
+    if (i > 0) EXPECT_GE(got[i].timestamp(), got[i - 1].timestamp());
+    EXPECT_LE(ts::to_seconds(k.end - t0), static_cast<double>(sp.samples.size()) / sp.rate + 1e-6);
+  }
 }
 
 }  // namespace

@@ -12,6 +12,15 @@ struct PitchSample {
   std::int64_t frame = 0;
 };
 
+// A spoken affirmation or negation (keyword_spotter), stamped at the word's start (or at its spotter's bound, if
+// later); plain struct.
+struct SpokenKeyword {
+  char word[16] = {};       // as listed ("yes", "no", …), NUL-terminated
+  int gesture = 0;          // 1: a nod (affirmation), 2: a shake (negation)
+  Timestamp start = 0, end = 0;  // the word on the audio's time base
+};
+
 }  // namespace moodflow
 
 MOODFLOW_PACKET_TYPE(moodflow::PitchSample, "PitchSample");
+MOODFLOW_PACKET_TYPE(moodflow::SpokenKeyword, "SpokenKeyword");
