@@ -5,7 +5,8 @@
 // many of its reports are not in the transcript, and what both cost (one core). The transcript is itself a
 // recogniser's guess, so the figures say how the two agree, not how either matches what was said.
 //
-//   bench_keywords OUT_MD
+//   bench_keywords OUT_MD                      the table (and OUT_MD.tsv: the transcript's keywords, file/time/word)
+//   bench_keywords OUT_MD SCALE TSV            thresholds × SCALE, against the transcript cached in TSV (no recognition)
 #include <fmt/format.h>
 #include <pocketsphinx.h>
 #include <samplerate.h>
@@ -15,6 +16,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <cstdlib>
 #include <map>
 
 #include "headmotion/model/keywords.hpp"
@@ -93,7 +95,16 @@ std::vector<Word> transcribe(const std::vector<float>& s, int rate) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) return 2;
+  if (argc != 2 && argc != 4) return 2;
+  const double scale = argc == 4 ? std::atof(argv[2]) : 1.0;
+  std::map<std::string, std::vector<Word>> cached;
+  if (argc == 4) {
+    std::ifstream in(argv[3]);
+    std::string f, w;
+    double t;
+    while (in >> f >> t >> w) cached[f].push_back({w, t});
+  }
+  std::string tsv;
   const fs::path data = fs::path(MOODFLOW_SOURCE_DIR) / ".." / "shared" / "data";
   if (!fs::exists(data / "speech")) {
     std::fprintf(stderr, "needs ../shared/data/speech: not present\n");
@@ -107,7 +118,10 @@ int main(int argc, char** argv) {
     std::sort(v.begin(), v.end());
     for (const auto& p : v) files.emplace_back(set, p);
   }
-  const auto keywords = default_keywords();
+  auto keywords = default_keywords();
+  for (auto& k : keywords) k.threshold *= scale;
+  KeywordOptions ko;
+  ko.keywords = keywords;
   auto gesture_of = [&](const std::string& w) {
     for (const auto& k : keywords)
       if (k.word == w) return k.gesture;
@@ -128,10 +142,10 @@ int main(int argc, char** argv) {
     Tally t;
     t.seconds = static_cast<double>(s.size()) / rate;
     auto t0 = std::chrono::steady_clock::now();
-    const auto words = transcribe(s, rate);
+    const auto words = argc == 4 ? cached[p.filename().string()] : transcribe(s, rate);
     t.lm_cpu = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     t0 = std::chrono::steady_clock::now();
-    auto k = KeywordSpotter::create(rate);
+    auto k = KeywordSpotter::create(rate, ko);
     if (!k) {
       std::fprintf(stderr, "%s\n", k.status().message().c_str());
       return 1;
@@ -149,6 +163,7 @@ int main(int argc, char** argv) {
       const Gesture g = gesture_of(w.w);
       if (g == Gesture::kNone) continue;
       ++t.in_transcript, ++t.per_word[w.w];
+      tsv += fmt::format("{} {:.2f} {}\n", p.filename().string(), w.t, w.w);
       detail += fmt::format("{} {:.2f} s '{}'", p.filename().string(), w.t, w.w);
       for (std::size_t h = 0; h < hits.size(); ++h) {
         if (used[h] || hits[h].gesture != g || std::abs(hits[h].start_s - w.t) > 0.5) continue;
@@ -178,6 +193,7 @@ int main(int argc, char** argv) {
   row("**all**", all);
   md += "\nKeywords in the transcript, and whether the spotter found them:\n\n~~~\n" + detail + "~~~\n";
   std::ofstream(argv[1]) << md;
+  if (argc == 2) std::ofstream(std::string(argv[1]) + ".tsv") << tsv;
   std::fputs(md.c_str(), stdout);
   return 0;
 }

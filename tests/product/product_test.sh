@@ -247,4 +247,17 @@ if [ "$set_" != mead ]; then
     grep -q "most likely not the take's text" "$tmp/anim_other.log" || { cat "$tmp/anim_other.log"; fail "animate onto another text: no warning"; }
   fi
 fi
+# Nods and shakes from the words: graphs/head_motion_keywords.toml on speech that says them (espeak-ng), with this
+# bundle's head-motion database: it runs to the end, the spotter reports words, and the BVH has a pose per 1/30 s.
+if [ "$set_" = shipped ] && command -v espeak-ng > /dev/null; then
+  espeak-ng -v en-us -s 150 -w "$tmp/words.wav" "Yes, I think that is right. No, I would never do that. Yeah, exactly." 2> /dev/null
+  "$mf" run graphs/head_motion_keywords.toml --arg "performer=$p" --set "speech.path=$tmp/words.wav" --set "poses.path=$tmp/words.bvh" \
+    --report "$tmp/words.json" > "$tmp/words.log" 2>&1 || { cat "$tmp/words.log"; fail "head_motion_keywords.toml"; }
+  spotted=$(python3 -c 'import json,sys; print(next(n["emitted"] for n in json.load(open(sys.argv[1]))["nodes"] if n["id"] == "words"))' "$tmp/words.json")
+  dur=$(ffprobe -v error -show_entries format=duration -of csv=p=0 "$tmp/words.wav")
+  bframes=$(awk '/^Frames:/ { print $2 }' "$tmp/words.bvh")
+  echo "keywords: $spotted spotted in ${dur} s of espeak-ng speech; $bframes poses"
+  [ "${spotted:-0}" -ge 2 ] || fail "head_motion_keywords: ${spotted:-no} keywords spotted"
+  awk -v f="${bframes:-0}" -v d="$dur" 'BEGIN { exit !(f >= 30 * d - 45 && f <= 30 * d + 2) }' || fail "head_motion_keywords: $bframes poses for $dur s"
+fi
 finish_checks "product end to end ($set_)"
