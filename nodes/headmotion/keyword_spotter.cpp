@@ -27,11 +27,14 @@ class KeywordSpotterNode final : public Node {
                                       "PocketSphinx model folder (en-us/ and cmudict-en-us.dict; Debian pocketsphinx-en-us)"};
   static constexpr Param<double> kMaxWord{"max_word_ms", 1000.0, Range{200, 5000},
                                           "longest keyword: how far the output's bound trails the audio"};
-  MOODFLOW_NODE_SPEC(kAudio, kWords, kModel, kMaxWord);
+  static constexpr Param<double> kScale{"threshold_scale", 1.0, Range{1e-10, 1e20},
+                                        "multiplies every keyword's PocketSphinx threshold: larger reports fewer words (docs/headmotion.md)"};
+  MOODFLOW_NODE_SPEC(kAudio, kWords, kModel, kMaxWord, kScale);
 
   Status open(OpenContext& ctx) override {
     o_.model_dir = ctx.param(kModel);
     o_.max_word_s = ctx.param(kMaxWord) / 1000.0;
+    for (auto& k : o_.keywords) k.threshold *= ctx.param(kScale);
     id_ = ctx.node_id();
     return Status::ok();
   }
