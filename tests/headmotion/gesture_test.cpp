@@ -90,7 +90,7 @@ namespace {
 
 // A generated clip: syllables (120-300 ms voiced, rising-falling f0) with pauses; the head drifts slowly and, on a
 // share of the syllables, nods (pitch) or shakes (yaw) two cycles at 2.5 Hz, 4°, from the syllable's onset.
-MotionClip gesturing_clip(std::mt19937& g, double seconds, double share) {
+MotionClip gesturing_clip(std::mt19937& g, double seconds, double share, std::vector<std::pair<int, int>>* onsets = nullptr) {
   std::uniform_real_distribution<double> syl(12, 30), pause(6, 40), u(0, 1);
   MotionClip c;
   const int n = static_cast<int>(seconds * 100);
@@ -109,7 +109,39 @@ MotionClip gesturing_clip(std::mt19937& g, double seconds, double share) {
   for (int i = 0; i < n; ++i) c.pose(i, 0) = 3 * std::sin(0.3 * i / 100.0), c.pose(i, 1) = 5 * std::sin(0.2 * i / 100.0);
   for (const auto& [at, kind] : gestures)
     for (int i = 0; i < 80 && at + i < n; ++i) c.pose(at + i, kind == 1 ? 0 : 1) += 4 * std::sin(2 * M_PI * 2.5 * i / 100.0);
+  if (onsets != nullptr) *onsets = gestures;
   return c;
+}
+
+// The labels on a database itself: generated clips whose syllables nod or shake from their onset on a known 12% each
+// (the truth: 0.8 s of oscillation from there), segmented as the database is; a segment that holds at least 0.3 s of
+// a gesture is that gesture.
+TEST(HeadMotionGesture, LabelsTheDatabasesOwnSegments) {
+  std::mt19937 g(33);
+  std::vector<MotionClip> clips;
+  std::vector<std::vector<std::pair<int, int>>> truth(6);
+  for (int k = 0; k < 6; ++k) clips.push_back(gesturing_clip(g, 20, 0.12, &truth[static_cast<std::size_t>(k)]));
+  auto db = MotionDatabase::build(clips, {}, false);
+  ASSERT_TRUE(db);
+  int confusion[3][3] = {};
+  for (const auto& s : db->segments()) {
+    int want = 0;
+    for (const auto& [at, kind] : truth[static_cast<std::size_t>(s.clip)])
+      if (std::min(at + 80, s.prosody.end) - std::max(at, s.prosody.begin) >= 30) want = kind;
+    ++confusion[want][static_cast<int>(classify_gesture(s.motion))];
+  }
+  std::printf("database segments, truth \\ label: none nod shake\n");
+  for (int t = 0; t < 3; ++t) std::printf("%-5s %4d %4d %4d\n", gesture_name(static_cast<Gesture>(t)), confusion[t][0], confusion[t][1], confusion[t][2]);
+  for (int k = 1; k <= 2; ++k) {
+    const double labelled = confusion[0][k] + confusion[1][k] + confusion[2][k];
+    const double real = confusion[k][0] + confusion[k][1] + confusion[k][2];
+    const double precision = confusion[k][k] / std::max(1.0, labelled), recall = confusion[k][k] / std::max(1.0, real);
+    std::printf("%s: precision %.3f, recall %.3f (%d segments)\n", gesture_name(static_cast<Gesture>(k)), precision, recall, static_cast<int>(real));
+    // Measured: nods 0.696 / 0.941, shakes 0.708 / 0.979. The labels that miss are segments holding the tail of a
+    // gesture (under 0.3 s of it): a part of a cycle swings twice too.
+    EXPECT_GE(precision, 0.6) << gesture_name(static_cast<Gesture>(k));
+    EXPECT_GE(recall, 0.9) << gesture_name(static_cast<Gesture>(k));
+  }
 }
 
 // Keywords bias the streaming decoder toward the database's nods and shakes: on a database of generated clips whose
