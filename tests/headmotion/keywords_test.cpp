@@ -212,7 +212,9 @@ TEST(KeywordSpotterNode, EmitsTheSpottersHitsAtTheirStarts) {
     EXPECT_EQ(k.gesture, want[i].gesture == Gesture::kNod ? 1 : 2);
     EXPECT_NEAR(ts::to_seconds(k.start - t0), want[i].start_s, 1e-5);
     EXPECT_GE(got[i].timestamp(), k.start);
-    if (i > 0) EXPECT_GE(got[i].timestamp(), got[i - 1].timestamp());
+    if (i > 0) {
+      EXPECT_GT(got[i].timestamp(), got[i - 1].timestamp());
+    }
     EXPECT_LE(ts::to_seconds(k.end - t0), static_cast<double>(sp.samples.size()) / sp.rate + 1e-6);
   }
 }
