@@ -10,7 +10,6 @@
 #include <fmt/format.h>
 #include <pocketsphinx.h>
 #include <samplerate.h>
-#include <sndfile.h>
 
 #include <chrono>
 #include <cstdio>
@@ -20,27 +19,12 @@
 #include <map>
 
 #include "headmotion/model/keywords.hpp"
+#include "io/model/av_reader.hpp"
 
 using namespace moodflow::headmotion;
 namespace fs = std::filesystem;
 
 namespace {
-
-std::vector<float> mono(const fs::path& p, int& rate) {
-  SF_INFO info{};
-  SNDFILE* f = sf_open(p.c_str(), SFM_READ, &info);
-  if (f == nullptr) return {};
-  std::vector<float> inter(static_cast<std::size_t>(info.frames * info.channels)), out(static_cast<std::size_t>(info.frames));
-  sf_readf_float(f, inter.data(), info.frames);
-  sf_close(f);
-  for (sf_count_t i = 0; i < info.frames; ++i) {
-    float s = 0;
-    for (int c = 0; c < info.channels; ++c) s += inter[static_cast<std::size_t>(i * info.channels + c)];
-    out[static_cast<std::size_t>(i)] = s / static_cast<float>(info.channels);
-  }
-  rate = info.samplerate;
-  return out;
-}
 
 struct Word {
   std::string w;
@@ -136,9 +120,10 @@ int main(int argc, char** argv) {
   Tally all;
   std::string detail;
   for (const auto& [set, p] : files) {
-    int rate = 0;
-    const auto s = mono(p, rate);
-    if (s.empty() || rate < 8000) continue;
+    auto audio = moodflow::media::decode_audio_track(p.string());
+    if (!audio || audio->samples.empty() || audio->rate < 8000) continue;
+    const std::vector<float>& s = audio->samples;
+    const int rate = audio->rate;
     Tally t;
     t.seconds = static_cast<double>(s.size()) / rate;
     auto t0 = std::chrono::steady_clock::now();

@@ -58,11 +58,15 @@ int cmd_keymorphs_suggest(const std::string& bundle, const std::string& neutral,
 // keymorphs check: 0 consistent, 3 with a report of the disagreeing entries, 1 on error.
 int cmd_keymorphs_check(const std::string& bundle, double threshold);
 // headmotion build: the head-motion database from AUDIO:POSE_CSV pairs into BUNDLE.
+// How BVH pose files are read (headmotion/model/bvh.hpp's BvhHeadOptions), for headmotion build and evaluate.
+struct BvhPoseArgs {
+  std::string head, torso, forward, units;
+};
 struct HeadmotionBuildArgs {
   std::string bundle;
   std::vector<std::string> pairs;
   bool mirror = true;
-  std::string head, torso, forward, units;  // BVH pose files (headmotion/model/bvh.hpp)
+  BvhPoseArgs bvh;
 };
 int cmd_headmotion_build(const HeadmotionBuildArgs& a);
 struct HeadmotionEvaluateArgs {
@@ -70,7 +74,7 @@ struct HeadmotionEvaluateArgs {
   std::string scheme = "both", out;
   double min_piece_s = 10, max_piece_s = 20, block_s = 3;
   int resamples = 1000, phrases = 0, candidates = 0;
-  std::string head, torso, forward, units;
+  BvhPoseArgs bvh;
 };
 int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a);
 // train: a performer bundle from a training file (see train.cpp for its format).

@@ -8,11 +8,16 @@
 #include "headmotion/model/sources.hpp"
 
 namespace moodflow::app {
+namespace {
+
+headmotion::BvhHeadOptions bvh_options(const BvhPoseArgs& a) { return {a.head, a.torso, a.forward, a.units}; }
+
+}  // namespace
 
 int cmd_headmotion_build(const HeadmotionBuildArgs& a) {
   const std::string& bundle = a.bundle;
   const bool mirror = a.mirror;
-  headmotion::BvhHeadOptions bo{a.head, a.torso, a.forward, a.units};
+  const headmotion::BvhHeadOptions bo = bvh_options(a.bvh);
   std::vector<headmotion::MotionClip> clips;
   for (const auto& p : a.pairs) {
     const auto colon = p.rfind(':');
@@ -43,7 +48,7 @@ int cmd_headmotion_build(const HeadmotionBuildArgs& a) {
 }
 
 int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a) {
-  headmotion::BvhHeadOptions bo{a.head, a.torso, a.forward, a.units};
+  const headmotion::BvhHeadOptions bo = bvh_options(a.bvh);
   headmotion::EvaluationOptions o;
   o.min_piece_s = a.min_piece_s, o.max_piece_s = a.max_piece_s, o.block_s = a.block_s, o.resamples = a.resamples;
   if (a.phrases > 0) o.match.phrases = a.phrases;

@@ -70,11 +70,15 @@ int main(int argc, char** argv) {
   hb->add_option("--out", hba.bundle, "performer bundle directory")->required();
   hb->add_option("pairs", hba.pairs, "AUDIO:POSE pairs (POSE: CSV frame,time_s,pitch_deg,yaw_deg,roll_deg,tx,ty,tz, or .bvh)")->required();
   hb->add_flag("--no-mirror", hno_mirror, "do not add mirrored copies (yaw and roll negated)");
-  hb->add_option("--head", hba.head, "BVH: the head joint (default: the joint named Head, else Neck)");
-  hb->add_option("--torso", hba.torso, "BVH: the joint the head is read relative to (default: the nearest spine/chest ancestor)");
-  hb->add_option("--forward", hba.forward, "BVH: the skeleton's forward axis (default: from its left/right joints, else +z)")
-      ->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
-  hb->add_option("--units", hba.units, "BVH: the unit of its positions (default: from the skeleton's height)")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
+  // How BVH pose files are read (headmotion/model/bvh.hpp), the same for build and evaluate.
+  const auto add_bvh_options = [](CLI::App* c, moodflow::app::BvhPoseArgs& o) {
+    c->add_option("--head", o.head, "BVH: the head joint (default: the joint named Head, else Neck)");
+    c->add_option("--torso", o.torso, "BVH: the joint the head is read relative to (default: the nearest spine/chest ancestor)");
+    c->add_option("--forward", o.forward, "BVH: the skeleton's forward axis (default: from its left/right joints, else +z)")
+        ->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
+    c->add_option("--units", o.units, "BVH: the unit of its positions (default: from the skeleton's height)")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
+  };
+  add_bvh_options(hb, hba.bvh);
 
   moodflow::app::HeadmotionEvaluateArgs hea;
   auto* he = hm->add_subcommand("evaluate", "Held-out synthesis from speech pooled over clips and speakers, with bootstrap intervals (docs/headmotion.md)");
@@ -88,10 +92,7 @@ int main(int argc, char** argv) {
   he->add_option("--phrases", hea.phrases, "matching: top M phrases (default 10)")->check(CLI::Range(1, 1000));
   he->add_option("--candidates", hea.candidates, "matching: top K segments (default 10)")->check(CLI::Range(1, 1000));
   he->add_option("--out", hea.out, "also write the tables to this Markdown file");
-  he->add_option("--head", hea.head, "BVH: the head joint");
-  he->add_option("--torso", hea.torso, "BVH: the torso joint");
-  he->add_option("--forward", hea.forward, "BVH: the forward axis")->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}));
-  he->add_option("--units", hea.units, "BVH: position units")->check(CLI::IsMember({"m", "cm", "mm", "in"}));
+  add_bvh_options(he, hea.bvh);
 
   moodflow::app::RetimeArgs rt;
   auto* rtc = app.add_subcommand("retime", "Align a take's speech with the same text spoken again: the time map t_source(t_new), 10 ms");

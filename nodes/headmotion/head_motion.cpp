@@ -68,6 +68,7 @@ class HeadMotionNode final : public Node {
     o.gesture_bias = ctx.param(kGestureBias);
     fps_ = o.fps;
     synth_.emplace(*db_, o);
+    keywords_.reserve(16);
     return Status::ok();
   }
 
@@ -83,7 +84,8 @@ class HeadMotionNode final : public Node {
     }
     for (const SpokenKeyword& k : keywords_) {
       auto frame = [&](Timestamp t) { return static_cast<std::int64_t>(std::floor(ts::to_seconds(t - origin_) * 100.0)); };
-      synth_->keyword(frame(k.start), frame(k.end), k.gesture == 1 ? headmotion::Gesture::kNod : k.gesture == 2 ? headmotion::Gesture::kShake : headmotion::Gesture::kNone);
+      const auto g = k.gesture == 1 || k.gesture == 2 ? static_cast<headmotion::Gesture>(k.gesture) : headmotion::Gesture::kNone;
+      synth_->keyword(frame(k.start), frame(k.end), g);
     }
     keywords_.clear();
     synth_->push(p->f0, poses_);

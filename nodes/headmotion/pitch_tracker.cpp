@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "headmotion/model/pitch.hpp"
+#include "headmotion/mono_audio_input.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/media.hpp"
 #include "moodflow/types/prosody.hpp"
@@ -49,42 +50,20 @@ class PitchTrackerNode final : public Node {
   Status process(ProcessContext& ctx) override {
     const AudioBlock* a = ctx.get(kAudio);
     if (a == nullptr) return Status::ok();
+    if (Status st = input_.take(*a, ctx.timestamp(), id_, gap_, mono_); !st.is_ok()) return st;
     if (!tracker_) {
-      auto t = headmotion::PitchTracker::create(a->sample_rate, o_);
+      auto t = headmotion::PitchTracker::create(input_.rate(), o_);
       if (!t) return t.status();
       tracker_.emplace(std::move(*t));
-      rate_ = a->sample_rate;
-      origin_ = ctx.timestamp() - ts::from_seconds(static_cast<double>(a->first_sample) / rate_);
-      next_sample_ = a->first_sample;
-    } else if (a->sample_rate != rate_) {
-      return invalid_argument(fmt::format("audio at {:.3f} s has sample rate {} Hz, the stream started at {} Hz",
-                                          ts::to_seconds(ctx.timestamp()), a->sample_rate, rate_));
     }
     out_.clear();
-    if (a->first_sample != next_sample_) {
-      const std::int64_t gap = a->first_sample - next_sample_;
-      if (gap < 0 || gap > 60 * static_cast<std::int64_t>(rate_)) {
-        return invalid_argument(fmt::format("{}: audio at {:.3f} s starts at sample {}, the last block ended at {}: not one stream", id_,
-                                            ts::to_seconds(ctx.timestamp()), a->first_sample, next_sample_));
-      }
+    if (!gap_.empty()) {
       // Samples lost on the way (a device's input overflow): silence in their place keeps every pitch frame at its
       // time on the stream's clock.
-      if (gaps_++ == 0)
-        log_.warn(fmt::format("{} samples ({:.3f} s) missing before {:.3f} s: analysed as silence (counting further gaps)", static_cast<long long>(gap), static_cast<double>(gap) / rate_, ts::to_seconds(ctx.timestamp())));
-      mono_.assign(static_cast<std::size_t>(gap), 0.0f);
-      tracker_->push(mono_.data(), mono_.size(), out_);
-    }
-    const std::int64_t frames = a->frames();
-    next_sample_ = a->first_sample + frames;
-    mono_.resize(static_cast<std::size_t>(frames));
-    for (std::int64_t i = 0; i < frames; ++i) {
-      float s = 0;
-      for (int c = 0; c < a->channels; ++c) s += a->samples[static_cast<std::size_t>(i * a->channels + c)];
-      if (!std::isfinite(s)) {
-        return invalid_argument(fmt::format("{}: a non-finite audio sample (NaN or inf) at {:.3f} s", id_,
-                                            ts::to_seconds(ctx.timestamp()) + static_cast<double>(i) / rate_));
-      }
-      mono_[static_cast<std::size_t>(i)] = s / static_cast<float>(a->channels);
+      if (input_.gaps() == 1)
+        log_.warn(fmt::format("{} samples ({:.3f} s) missing before {:.3f} s: analysed as silence (counting further gaps)",
+                              gap_.size(), static_cast<double>(gap_.size()) / input_.rate(), ts::to_seconds(ctx.timestamp())));
+      tracker_->push(gap_.data(), gap_.size(), out_);
     }
     tracker_->push(mono_.data(), mono_.size(), out_);
     publish(ctx);
@@ -109,20 +88,17 @@ class PitchTrackerNode final : public Node {
       w->strength = static_cast<float>(f.strength);
       w->intensity = static_cast<float>(f.intensity);
       w->frame = frame_++;
-      ctx.emit_at(kPitch, std::move(w), origin_ + ts::from_seconds(f.time));
+      ctx.emit_at(kPitch, std::move(w), input_.origin() + ts::from_seconds(f.time));
     }
-    if (tracker_) ctx.advance(kPitch, origin_ + ts::from_seconds(tracker_->next_time()));
+    if (tracker_) ctx.advance(kPitch, input_.origin() + ts::from_seconds(tracker_->next_time()));
   }
 
   headmotion::PitchOptions o_;
   std::optional<headmotion::PitchTracker> tracker_;
-  int rate_ = 0;
   std::string id_;
-  std::int64_t next_sample_ = 0;  // the sample index the next block should start at
-  int gaps_ = 0;                  // gaps in the sample indices (filled with silence)
-  Timestamp origin_ = 0;
+  MonoAudioInput input_;
   std::int64_t frame_ = 0;
-  std::vector<float> mono_;
+  std::vector<float> mono_, gap_;
   std::vector<headmotion::PitchFrame> out_;
   PacketPool<PitchSample> pool_;
 };

@@ -82,11 +82,6 @@ TEST(HeadMotionGesture, CountsInTheRealDatabase) {
   EXPECT_EQ(counts[0] + counts[1] + counts[2], static_cast<int>(db->segments().size()));
 }
 
-}  // namespace
-}  // namespace moodflow::headmotion
-
-namespace moodflow::headmotion {
-namespace {
 
 // A generated clip: syllables (120-300 ms voiced, rising-falling f0) with pauses; the head drifts slowly and, on a
 // share of the syllables, nods (pitch) or shakes (yaw) two cycles at 2.5 Hz, 4°, from the syllable's onset.
@@ -148,21 +143,40 @@ TEST(HeadMotionGesture, LabelsTheDatabasesOwnSegments) {
 // segments nod or shake on a known share, a test speech with 10 affirmations and 10 negations at known segments.
 // With the default bias the segment at each keyword is a segment of its gesture (classify_gesture's label) nearly
 // always; without it, about as often as such segments are in the database.
-TEST(HeadMotionGesture, KeywordsBiasTheDecoderTowardNodsAndShakes) {
+// What both keyword tests use: a database of six generated clips that nod or shake on 12% of their syllables each,
+// a 30 s test speech without gestures, and 20 keywords over the voiced run of every 2nd segment from the 4th,
+// alternating nod and shake, as pitch frames [first, last].
+struct KeywordScene {
+  MotionDatabase db;
+  MotionClip test;
+  std::vector<std::tuple<std::int64_t, std::int64_t, Gesture>> spoken;
+  std::size_t segments = 0;  // the test speech's
+};
+
+KeywordScene keyword_scene() {
   std::mt19937 g(21);
   std::vector<MotionClip> clips;
   for (int k = 0; k < 6; ++k) clips.push_back(gesturing_clip(g, 20, 0.12));
+  KeywordScene scene;
   auto db = MotionDatabase::build(clips);
-  ASSERT_TRUE(db);
-  const MotionClip test = gesturing_clip(g, 30, 0);
-  const Segmentation seg = segment_pitch(clean_pitch(test.f0), 100.0);
-  ASSERT_GT(seg.segments.size(), 40u);
-  // Keywords over the voiced run of every 2nd segment from the 4th, alternating nod and shake.
-  std::vector<std::tuple<std::int64_t, std::int64_t, Gesture>> spoken;
-  for (std::size_t k = 3; k < seg.segments.size() && spoken.size() < 20; k += 2) {
+  EXPECT_TRUE(db);
+  if (db) scene.db = std::move(*db);
+  scene.test = gesturing_clip(g, 30, 0);
+  const Segmentation seg = segment_pitch(clean_pitch(scene.test.f0), 100.0);
+  scene.segments = seg.segments.size();
+  for (std::size_t k = 3; k < seg.segments.size() && scene.spoken.size() < 20; k += 2) {
     const auto& s = seg.segments[k];
-    spoken.emplace_back(s.begin, s.voiced_end - 1, spoken.size() % 2 ? Gesture::kShake : Gesture::kNod);
+    scene.spoken.emplace_back(s.begin, s.voiced_end - 1, scene.spoken.size() % 2 ? Gesture::kShake : Gesture::kNod);
   }
+  return scene;
+}
+
+TEST(HeadMotionGesture, KeywordsBiasTheDecoderTowardNodsAndShakes) {
+  const KeywordScene scene = keyword_scene();
+  const MotionDatabase* db = &scene.db;
+  const MotionClip& test = scene.test;
+  const auto& spoken = scene.spoken;
+  ASSERT_GT(scene.segments, 40u);
   ASSERT_EQ(spoken.size(), 20u);
   double share_in_db = 0;
   for (double bias : {0.0, 0.7}) {
@@ -209,33 +223,23 @@ TEST(HeadMotionGesture, KeywordsBiasTheDecoderTowardNodsAndShakes) {
   }
 }
 
-}  // namespace
-}  // namespace moodflow::headmotion
-
-namespace moodflow::headmotion {
-namespace {
 
 // The same through the head_motion node with its keywords input: pitch packets and SpokenKeyword packets in time
 // order; the poses it emits (30 fps) in the 0.8 s from each keyword's start are classified (classify_gesture at
 // 30 fps) with the bias and without it.
 TEST(HeadMotionNode, KeywordsInputGivesNodsAndShakes) {
-  std::mt19937 g(21);
-  std::vector<MotionClip> clips;
-  for (int k = 0; k < 6; ++k) clips.push_back(gesturing_clip(g, 20, 0.12));
-  auto db = MotionDatabase::build(clips);
-  ASSERT_TRUE(db);
+  const KeywordScene scene = keyword_scene();
+  const MotionClip& test = scene.test;
   const std::filesystem::path bundle = std::filesystem::temp_directory_path() / ("moodflow_kwnode_" + std::to_string(::getpid()));
   std::filesystem::remove_all(bundle);
-  ASSERT_TRUE(db->save(bundle.string()).is_ok());
-  const MotionClip test = gesturing_clip(g, 30, 0);
-  const Segmentation seg = segment_pitch(clean_pitch(test.f0), 100.0);
+  ASSERT_TRUE(scene.db.save(bundle.string()).is_ok());
   std::vector<SpokenKeyword> spoken;
-  for (std::size_t k = 3; k < seg.segments.size() && spoken.size() < 20; k += 2) {
+  for (const auto& [first, last, gesture] : scene.spoken) {
     SpokenKeyword w;
-    std::snprintf(w.word, sizeof w.word, "%s", spoken.size() % 2 ? "no" : "yes");
-    w.gesture = spoken.size() % 2 ? 2 : 1;
-    w.start = ts::from_seconds(seg.segments[k].begin / 100.0);
-    w.end = ts::from_seconds((seg.segments[k].voiced_end - 1) / 100.0);
+    std::snprintf(w.word, sizeof w.word, "%s", gesture == Gesture::kShake ? "no" : "yes");
+    w.gesture = gesture == Gesture::kShake ? 2 : 1;
+    w.start = ts::from_seconds(static_cast<double>(first) / 100.0);
+    w.end = ts::from_seconds(static_cast<double>(last) / 100.0);
     spoken.push_back(w);
   }
   ASSERT_EQ(spoken.size(), 20u);

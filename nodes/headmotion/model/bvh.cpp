@@ -251,11 +251,19 @@ Result<BvhFile> read_bvh(const std::string& path) {
 
   // The motion: line by line.
   int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(motion), '\n'));
-  std::istringstream ms(text.substr(motion));
+  // Lines of the motion section, read in place (no copy of the file's largest part).
+  std::size_t pos = motion;
   std::string l;
-  std::getline(ms, l);  // MOTION
+  auto next_line = [&](std::string& out) {
+    if (pos >= text.size()) return false;
+    const std::size_t e = std::min(text.find('\n', pos), text.size());
+    out.assign(text, pos, e - pos);
+    pos = e + 1;
+    return true;
+  };
+  next_line(l);  // MOTION
   int frames = -1;
-  while (std::getline(ms, l)) {
+  while (next_line(l)) {
     ++line;
     std::string_view v(l);
     while (!v.empty() && std::isspace(static_cast<unsigned char>(v.front()))) v.remove_prefix(1);
@@ -281,13 +289,12 @@ Result<BvhFile> read_bvh(const std::string& path) {
   if (static_cast<double>(frames) * std::max(1, f.channels) > 4e8) return invalid_argument(fmt::format("{}: {} frames × {} channels is too large", path, frames, f.channels));
   // Rows for the frames the file can hold (a line each), not for what its header announces: a broken count must
   // not allocate gigabytes before the shortfall is found.
-  const std::streamoff here = ms.tellg();
-  const std::size_t rest = here < 0 ? text.size() : motion + static_cast<std::size_t>(here);
+  const std::size_t rest = pos;
   const auto lines_left = static_cast<std::int64_t>(std::count(text.begin() + static_cast<std::ptrdiff_t>(std::min(rest, text.size())), text.end(), '\n')) + 1;
   f.values.resize(static_cast<Eigen::Index>(std::min<std::int64_t>(frames, lines_left)), f.channels);
   f.first_frame_line = line + 1;
   for (int r = 0; r < frames; ++r) {
-    if (r >= f.values.rows() || !std::getline(ms, l)) return invalid_argument(fmt::format("{}: {} frames announced, {} present", path, frames, r));
+    if (r >= f.values.rows() || !next_line(l)) return invalid_argument(fmt::format("{}: {} frames announced, {} present", path, frames, r));
     ++line;
     const char* p = l.data();
     const char* e = p + l.size();

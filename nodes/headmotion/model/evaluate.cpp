@@ -19,10 +19,11 @@ using MatX = Eigen::Matrix<double, kX, kX>;
 using MatY = Eigen::Matrix<double, kY, kY>;
 using MatXY = Eigen::Matrix<double, kX, kY>;
 
-double cca_from(const MatX& sxx0, const MatY& syy0, const MatXY& sxy) {
-  const MatX sxx = sxx0 + 1e-9 * MatX::Identity();
-  const MatY syy = syy0 + 1e-9 * MatY::Identity();
-  const Eigen::Matrix<double, kX, kX> m = sxx.llt().solve(sxy) * syy.llt().solve(sxy.transpose());
+// The first canonical correlation from covariances (a ridge of 1e-9 keeps constant columns solvable).
+double cca_of(const Eigen::MatrixXd& sxx0, const Eigen::MatrixXd& syy0, const Eigen::MatrixXd& sxy) {
+  const Eigen::MatrixXd sxx = sxx0 + 1e-9 * Eigen::MatrixXd::Identity(sxx0.rows(), sxx0.cols());
+  const Eigen::MatrixXd syy = syy0 + 1e-9 * Eigen::MatrixXd::Identity(syy0.rows(), syy0.cols());
+  const Eigen::MatrixXd m = sxx.llt().solve(sxy) * syy.llt().solve(sxy.transpose());
   return std::sqrt(std::max(0.0, m.eigenvalues().real().maxCoeff()));
 }
 
@@ -42,7 +43,7 @@ struct Sums {
     const MatX cx = (xx - sx * sx.transpose() / n) / (n - 1);
     const MatY cy = (yy - sy * sy.transpose() / n) / (n - 1);
     const MatXY cxy = (xy - sx * sy.transpose() / n) / (n - 1);
-    return cca_from(cx, cy, cxy);
+    return cca_of(cx, cy, cxy);
   }
 };
 
@@ -102,11 +103,7 @@ std::vector<double> intensity_slice(const std::vector<double>& v, int b, int e) 
 double first_canonical_correlation(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
   const Eigen::MatrixXd xc = x.rowwise() - x.colwise().mean(), yc = y.rowwise() - y.colwise().mean();
   const double n = static_cast<double>(x.rows() - 1);
-  const Eigen::MatrixXd sxx = xc.transpose() * xc / n + 1e-9 * Eigen::MatrixXd::Identity(x.cols(), x.cols());
-  const Eigen::MatrixXd syy = yc.transpose() * yc / n + 1e-9 * Eigen::MatrixXd::Identity(y.cols(), y.cols());
-  const Eigen::MatrixXd sxy = xc.transpose() * yc / n;
-  const Eigen::MatrixXd m = sxx.llt().solve(sxy) * syy.llt().solve(sxy.transpose());
-  return std::sqrt(std::max(0.0, m.eigenvalues().real().maxCoeff()));
+  return cca_of(xc.transpose() * xc / n, yc.transpose() * yc / n, xc.transpose() * yc / n);
 }
 
 Eigen::MatrixXd prosody_rows(const std::vector<double>& f0, const std::vector<double>& intensity) {

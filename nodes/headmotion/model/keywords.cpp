@@ -27,6 +27,7 @@ struct KeywordSpotter::Impl {
   SRC_STATE* src = nullptr;
   std::string list_path;
   std::vector<float> in16;       // resampled, not yet decoded
+  std::vector<float> out16;      // libsamplerate's output buffer (reused)
   std::vector<int16_t> pcm;
   std::int64_t decoded = 0;      // 16 kHz samples given to the decoder
   double pushed = 0, settled = 0;
@@ -53,6 +54,39 @@ struct KeywordSpotter::Impl {
     h.start_s = std::clamp(sf * 0.01, lo, h.end_s);
     return h;
   }
+  // The words of the decoder's hypothesis, if it has one.
+  bool collect(std::vector<KeywordHit>& out) const {
+    int32 score = 0;
+    if (ps_get_hyp(ps, &score) == nullptr) return false;
+    for (ps_seg_t* g = ps_seg_iter(ps); g != nullptr; g = ps_seg_next(g)) {
+      int sf = 0, ef = 0;
+      ps_seg_frames(g, &sf, &ef);
+      out.push_back(hit(ps_seg_word(g), sf, ef));
+    }
+    return true;
+  }
+  // Resamples n samples (end: and flushes the resampler) onto in16.
+  Status resample(const float* samples, std::size_t n, bool end) {
+    const double ratio = 16000.0 / rate;
+    out16.resize(std::max<std::size_t>(4096, static_cast<std::size_t>(static_cast<double>(n) * ratio) + 64));
+    SRC_DATA d{};
+    float none = 0;
+    d.data_in = n > 0 ? samples : &none;
+    d.input_frames = static_cast<long>(n);
+    d.end_of_input = end ? 1 : 0;
+    d.src_ratio = ratio;
+    for (;;) {
+      d.data_out = out16.data();
+      d.output_frames = static_cast<long>(out16.size());
+      if (int e = src_process(src, &d); e != 0) return internal_error(std::string("libsamplerate: ") + src_strerror(e));
+      in16.insert(in16.end(), out16.begin(), out16.begin() + d.output_frames_gen);
+      d.data_in += d.input_frames_used;
+      d.input_frames -= d.input_frames_used;
+      if (d.output_frames_gen == 0 && (end || d.input_frames_used == 0)) break;  // flushed, or no progress
+      if (!end && d.input_frames <= 0) break;
+    }
+    return Status::ok();
+  }
   // Decodes what is buffered; a hit restarts the utterance (kws mode reports each keyword once that way).
   Status decode(std::vector<KeywordHit>& out, bool last) {
     const std::size_t block = 160;  // 10 ms
@@ -63,13 +97,7 @@ struct KeywordSpotter::Impl {
       for (std::size_t i = 0; i < n; ++i) pcm[i] = static_cast<int16_t>(std::lround(std::clamp(in16[at + i], -1.0f, 1.0f) * 32767.0f));
       if (ps_process_raw(ps, pcm.data(), n, FALSE, FALSE) < 0) return internal_error("pocketsphinx: decoding failed");
       decoded += static_cast<std::int64_t>(n);
-      int32 score = 0;
-      if (ps_get_hyp(ps, &score) != nullptr) {
-        for (ps_seg_t* g = ps_seg_iter(ps); g != nullptr; g = ps_seg_next(g)) {
-          int sf = 0, ef = 0;
-          ps_seg_frames(g, &sf, &ef);
-          out.push_back(hit(ps_seg_word(g), sf, ef));
-        }
+      if (collect(out)) {
         ps_end_utt(ps);
         ps_start_utt(ps);
       }
@@ -132,49 +160,16 @@ Result<std::unique_ptr<KeywordSpotter>> KeywordSpotter::create(double sample_rat
 Status KeywordSpotter::push(const float* samples, std::size_t n, std::vector<KeywordHit>& out) {
   Impl& m = *impl_;
   m.pushed += static_cast<double>(n) / m.rate;
-  const double ratio = 16000.0 / m.rate;
-  std::vector<float> buf(static_cast<std::size_t>(static_cast<double>(n) * ratio) + 64);
-  SRC_DATA d{};
-  d.data_in = samples;
-  d.input_frames = static_cast<long>(n);
-  d.src_ratio = ratio;
-  while (d.input_frames > 0) {
-    d.data_out = buf.data();
-    d.output_frames = static_cast<long>(buf.size());
-    if (int e = src_process(m.src, &d); e != 0) return internal_error(std::string("libsamplerate: ") + src_strerror(e));
-    m.in16.insert(m.in16.end(), buf.begin(), buf.begin() + d.output_frames_gen);
-    d.data_in += d.input_frames_used;
-    d.input_frames -= d.input_frames_used;
-    if (d.input_frames_used == 0 && d.output_frames_gen == 0) break;
-  }
+  if (Status st = m.resample(samples, n, false); !st.is_ok()) return st;
   return m.decode(out, false);
 }
 
 Status KeywordSpotter::finish(std::vector<KeywordHit>& out) {
   Impl& m = *impl_;
-  std::vector<float> buf(4096);
-  SRC_DATA d{};
-  float none = 0;
-  d.data_in = &none;
-  d.input_frames = 0;
-  d.end_of_input = 1;
-  d.src_ratio = 16000.0 / m.rate;
-  do {
-    d.data_out = buf.data();
-    d.output_frames = static_cast<long>(buf.size());
-    if (int e = src_process(m.src, &d); e != 0) return internal_error(std::string("libsamplerate: ") + src_strerror(e));
-    m.in16.insert(m.in16.end(), buf.begin(), buf.begin() + d.output_frames_gen);
-  } while (d.output_frames_gen > 0);
+  if (Status st = m.resample(nullptr, 0, true); !st.is_ok()) return st;
   if (Status st = m.decode(out, true); !st.is_ok()) return st;
   ps_end_utt(m.ps);
-  int32 score = 0;
-  if (ps_get_hyp(m.ps, &score) != nullptr) {
-    for (ps_seg_t* g = ps_seg_iter(m.ps); g != nullptr; g = ps_seg_next(g)) {
-      int sf = 0, ef = 0;
-      ps_seg_frames(g, &sf, &ef);
-      out.push_back(m.hit(ps_seg_word(g), sf, ef));
-    }
-  }
+  m.collect(out);
   return Status::ok();
 }
 

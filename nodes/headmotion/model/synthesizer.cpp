@@ -26,7 +26,7 @@ void StreamingSynthesizer::keyword(std::int64_t first, std::int64_t last, Gestur
 
 // The stage of a segment starting at pitch frame `first`, biased toward the gesture of a keyword it overlaps (or
 // follows within gesture_after_s).
-Stage StreamingSynthesizer::biased(const Segment& s, std::int64_t first, Stage stage, Gesture& which) const {
+Stage StreamingSynthesizer::biased(const Segment& s, std::int64_t first, Stage stage, Gesture& which) {
   which = Gesture::kNone;
   const std::int64_t last = first + s.length() - 1;
   const auto after = static_cast<std::int64_t>(std::lround(o_.gesture_after_s * 100));
@@ -39,8 +39,8 @@ Stage StreamingSynthesizer::biased(const Segment& s, std::int64_t first, Stage s
     return stage;
   }
   // The gesture's segments nearest in node cost join the stage.
-  std::vector<std::pair<double, int>> near;
-  near.reserve(pool.size());
+  std::vector<std::pair<double, int>>& near = near_;  // reused: no allocation once it has grown
+  near.clear();
   for (int d : pool) near.emplace_back(db_.node_cost(s, d, o_.match), d);
   const std::size_t keep = std::min(near.size(), static_cast<std::size_t>(std::max(0, o_.gesture_candidates)));
   std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(keep), near.end());

@@ -87,7 +87,8 @@ class StreamingSynthesizer {
     Gesture biased = Gesture::kNone;
   };
   std::deque<Pending> pending_;  // pushed, not yet committed
-  Stage biased(const Segment& s, std::int64_t first, Stage stage, Gesture& which) const;
+  Stage biased(const Segment& s, std::int64_t first, Stage stage, Gesture& which);
+  std::vector<std::pair<double, int>> near_;  // biased()'s candidates by node cost
   std::vector<Gesture> gestures_;
   std::vector<int> nods_, shakes_;
   struct Spoken {
