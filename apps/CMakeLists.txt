@@ -20,7 +20,7 @@ target_include_directories(moodflow_batch PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 target_link_libraries(moodflow_batch PUBLIC moodflow_engine fmt::fmt nlohmann_json::nlohmann_json PRIVATE moodflow_common ${CSV_LIBRARY})
 
 add_executable(moodflow moodflow/main.cpp moodflow/batch.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
-               moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp)
+               moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp moodflow/view.cpp)
 target_compile_definitions(moodflow PRIVATE MOODFLOW_GRAPHS_DIR="${PROJECT_SOURCE_DIR}/graphs")
 find_package(tomlplusplus REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)

@@ -25,6 +25,8 @@ struct ContextAccess {
     c.connected_ = std::move(inputs);
     c.out_connected_ = std::move(outputs);
   }
+  static void set_live_stats(OpenContext& c, std::shared_ptr<LiveStats> live) { c.live_ = std::move(live); }
+  static bool live_stats_wanted(const OpenContext& c) noexcept { return c.live_wanted_; }
 };
 
 // Runs `f` (a node method returning Status) with exceptions turned into the node's error.

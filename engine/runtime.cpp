@@ -12,6 +12,7 @@ namespace detail {
 
 void Runtime::open_all() {
   const std::string dir = std::filesystem::path(g_.path).parent_path().string();
+  auto live = opt_.stats ? std::make_shared<LiveStats>() : nullptr;
   for (int i : g_.topo_order) {
     NodeRt* c = nodes_[static_cast<std::size_t>(i)].get();
     Status st = guarded([&] {
@@ -21,13 +22,21 @@ void Runtime::open_all() {
       for (const auto& s : c->sync) in_conn.push_back(s.connected);
       for (const auto& t : c->targets) out_conn.push_back(!t.empty());
       ContextAccess::set_connected(oc, std::move(in_conn), std::move(out_conn));
-      return c->node->open(oc);
+      ContextAccess::set_live_stats(oc, live);
+      Status s = c->node->open(oc);
+      if (ContextAccess::live_stats_wanted(oc)) live_stats_ = live;
+      return s;
     });
     c->opened = true;  // close() is called on every node whose open() was called
     if (!st.is_ok()) {
       record_error(c, st, ts::kUnset, "open");
       return;
     }
+  }
+  if (live_stats_) {
+    std::vector<LiveStats::Row> rows;
+    for (const auto& c : nodes_) rows.push_back({c->gn.id, c->gn.spec->type, c->gn.spec->is_source(), c->gn.spec->outputs.empty(), {}});
+    live_stats_->init(std::move(rows));
   }
 }
 
@@ -63,8 +72,13 @@ RunReport Runtime::run() {
     }
     {
       std::unique_lock lk(done_mu_);
+      std::int64_t figures_at = monotonic_now_ns();
       while (finished_count_.load() < static_cast<int>(nodes_.size())) {
         done_cv_.wait_for(lk, kInterruptPoll);
+        if (live_stats_ && monotonic_now_ns() >= figures_at) {
+          for (auto& c : nodes_) c->figures_due.store(true, std::memory_order_relaxed);
+          figures_at = monotonic_now_ns() + kLiveStatsPeriodNs;
+        }
         if (finished_count_.load() == static_cast<int>(nodes_.size())) break;
         if (opt_.interrupt != nullptr && opt_.interrupt->load() && !stop_requested()) {
           rep.interrupted = true;

@@ -204,6 +204,28 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
   }
   if (tracing_ && tls_trace != nullptr && t1 != 0)
     tls_trace->add({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
+  if (c->figures_due.load(std::memory_order_relaxed)) [[unlikely]] take_figures(c);
+}
+
+void Runtime::take_figures(NodeRt* c) {
+  c->figures_due.store(false, std::memory_order_relaxed);
+  const std::int64_t ticks = now() - t_start_;
+  const double unit = ticks > 0 ? static_cast<double>(monotonic_now_ns() - t_start_ns_) / static_cast<double>(ticks) : 1.0;
+  const NodeStats& s = c->stats;
+  auto ns = [unit](std::int64_t v) { return static_cast<std::int64_t>(static_cast<double>(v) * unit); };
+  NodeFigures f;
+  f.calls = s.calls;
+  f.emitted = s.emitted;
+  f.dropped = s.dropped + s.source_drops;
+  f.errors_dropped = s.errors_dropped;
+  f.max_queue_depth = s.max_queue_depth;
+  f.compute_p50_ns = ns(s.compute_ns.quantile(0.5));
+  f.compute_p99_ns = ns(s.compute_ns.quantile(0.99));
+  f.wait_p50_ns = ns(s.wait_ns.quantile(0.5));
+  f.wait_p99_ns = ns(s.wait_ns.quantile(0.99));
+  f.latency_p50_ns = s.latency_ns.quantile(0.5);  // recorded in ns
+  f.latency_p99_ns = s.latency_ns.quantile(0.99);
+  live_stats_->set(static_cast<std::size_t>(c->index), f);
 }
 
 void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {

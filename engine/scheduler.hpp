@@ -51,6 +51,8 @@ constexpr std::int64_t kPaceSliceNs = 20'000'000;
 constexpr auto kBackPressurePoll = std::chrono::milliseconds(5);
 // run() checks for an interrupt this often while the graph runs.
 constexpr auto kInterruptPoll = std::chrono::milliseconds(20);
+// Live statistics (LiveStats) are refreshed this often.
+constexpr std::int64_t kLiveStatsPeriodNs = 500'000'000;
 
 // A node's scheduling state: idle; scheduled or running; running and notified again (so it runs once more).
 enum class RunState : int { kIdle, kScheduled, kRunAgain };
@@ -82,6 +84,7 @@ struct NodeRt final : EmitSink {
   bool opened = false;
   bool finished = false;  // touched only by the thread running the node
   NodeStats stats;
+  std::atomic<bool> figures_due{false};  // live statistics: take this node's figures after its next call
 
   // Inputs: one queue per connected input (null when unconnected), drained into the sync state that forms
   // input sets.
@@ -127,6 +130,8 @@ class Runtime {
   [[gnu::always_inline]] inline bool try_hold(NodeRt* producer, NodeRt* c);  // deliver()'s, in scheduler.cpp
   void publish(NodeRt* c);
   void record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call = true);
+  // Live statistics (a node asked for them at open): the figures of `c`, on the thread that runs it.
+  void take_figures(NodeRt* c);
   void handle_error(NodeRt* c, Status st, Timestamp t, const char* phase);
   void finish_node(NodeRt* c, bool call_finish);
   void worker_loop(int i);
@@ -206,6 +211,7 @@ class Runtime {
   std::mutex err_mu_;
   std::vector<NodeError> errors_;
   TraceBuffers traces_;
+  std::shared_ptr<LiveStats> live_stats_;  // null unless a node asked for them
   std::int64_t t_start_ = 0, t_active_ = 0, t_done_ = 0;  // ticks
   std::int64_t t_start_ns_ = 0;
   double unit_ns_ = 1.0;  // ns per tick, measured over the run

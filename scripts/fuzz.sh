@@ -10,7 +10,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:-1000000}; shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(graph model_file bundle track_file vmc)
+[ ${#targets[@]} -gt 0 ] || targets=(graph model_file bundle track_file vmc web_request)
 cmake --preset fuzz > /dev/null || exit 1
 cmake --build --preset fuzz -j "$(nproc)" --target "${targets[@]/%/_fuzzer}" > /dev/null || exit 1
 status=0
@@ -40,7 +40,7 @@ for t in "${targets[@]}"; do
   echo "$t: ${execs:-?} executions in $secs s: $result"
 done
 # The table: every target's latest run (this one's and earlier ones' for targets not run now).
-for t in graph model_file bundle track_file vmc; do [ -f "build/fuzz/$t.result" ] && rows+=("$(cat "build/fuzz/$t.result")"); done
+for t in graph model_file bundle track_file vmc web_request; do [ -f "build/fuzz/$t.result" ] && rows+=("$(cat "build/fuzz/$t.result")"); done
 {
   echo "libFuzzer, ASan + UBSan + LeakSanitizer, up to $runs runs per target (-timeout=10 -malloc_limit_mb=1024), $(nproc) cores, $(date -u +%F)."
   echo

@@ -31,6 +31,9 @@ packages=(
   liblo-dev liblo-tools
   # the pitch reference (Praat itself)
   praat
+  # the viewer and live monitor: their web server (Boost.Beast, header-only, in libboost-dev); the browser their
+  # tests drive headless (Debian's Chromium, through puppeteer-core from npm)
+  libboost-dev chromium
 )
 
 # The glTF validator (npm gltf-validator, scripts/setup-tools.sh) runs on Node.js: Debian's, unless the machine

@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 libs=("$@")
 [ ${#libs[@]} -gt 0 ] || libs=(moodflow_common moodflow_face moodflow_landmarks moodflow_bilinear moodflow_shader
-                               moodflow_retarget moodflow_headmotion moodflow_retime moodflow_output moodflow_media)
+                               moodflow_retarget moodflow_headmotion moodflow_retime moodflow_output moodflow_web moodflow_media)
 # The trees compile the same sources with the same flags as the main build: let ccache reuse them across folders.
 export CCACHE_NOHASHDIR=1
 mkdir -p build/standalone

@@ -77,6 +77,12 @@ struct HeadmotionEvaluateArgs {
   BvhPoseArgs bvh;
 };
 int cmd_headmotion_evaluate(const HeadmotionEvaluateArgs& a);
+// view: a glTF/VRM animation (with its speech) in the browser, served on 127.0.0.1 until Ctrl-C.
+struct ViewArgs {
+  std::string file, audio, bind = "127.0.0.1";
+  int port = 0;
+};
+int cmd_view(const ViewArgs& a);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
 // retime: the time map of a take onto new speech of the same text (retime.cpp).

@@ -114,6 +114,13 @@ int main(int argc, char** argv) {
   anc->add_option("--graph", an.graph, "a changed copy of graphs/animate.toml");
   anc->add_option("--band", an.band, "DTW band on normalised time (default 0.25)")->check(CLI::Range(0.01, 1.0));
 
+  moodflow::app::ViewArgs va;
+  auto* vw = app.add_subcommand("view", "Play a glTF/VRM animation on its model in the browser, with its speech (prints the URL)");
+  vw->add_option("file", va.file, "the animation: .glb, .gltf or .vrm (gltf_export's, moodflow animate's)")->required();
+  vw->add_option("--audio", va.audio, "the speech to play in sync (any audio or video file)");
+  vw->add_option("--port", va.port, "TCP port (default: a free one)")->check(CLI::Range(0, 65535));
+  vw->add_option("--bind", va.bind, "address to listen on (default 127.0.0.1; anything else is said)");
+
   moodflow::app::BatchArgs ba;
   auto* bc = app.add_subcommand("batch", "Run a graph once per take (replay), N at a time, resumable; here or as a Slurm job array");
   bc->add_option("graph", ba.graph, "graph file: declares the arguments `input` (the take) and `out` (its folder)")->required();
@@ -153,6 +160,7 @@ int main(int argc, char** argv) {
   if (*tr) return moodflow::app::cmd_train(tfile, tout);
   if (*bc) return moodflow::app::cmd_batch(ba);
   if (*anc) return moodflow::app::cmd_animate(an);
+  if (*vw) return moodflow::app::cmd_view(va);
   if (*rtc) return moodflow::app::cmd_retime(rt);
   if (*he) return moodflow::app::cmd_headmotion_evaluate(hea);
   if (*hb) {

@@ -178,6 +178,8 @@ class NodeLog {
 [[noreturn]] void undeclared(std::string_view what, std::string_view name, std::string_view type);
 
 // What a node sees in open(): its validated parameters and where it sits in the graph.
+class LiveStats;  // stats.hpp
+
 class OpenContext {
  public:
   OpenContext(const NodeSpec& spec, const std::vector<ParamValue>& values, std::string node_id, RunMode mode,
@@ -209,6 +211,13 @@ class OpenContext {
     const int i = spec_.output_index(&p);
     return i >= 0 && static_cast<std::size_t>(i) < out_connected_.size() && out_connected_[static_cast<std::size_t>(i)];
   }
+  // The run's statistics while it runs (stats.hpp's LiveStats), refreshed from now on; nullptr outside a run (the
+  // test harness) or with statistics off.
+  std::shared_ptr<const LiveStats> live_stats() const {
+    if (live_ == nullptr) return nullptr;
+    live_wanted_ = true;
+    return live_;
+  }
 
  private:
   friend struct detail::ContextAccess;
@@ -224,6 +233,8 @@ class OpenContext {
   std::string graph_dir_;
   std::vector<bool> connected_;
   std::vector<bool> out_connected_;
+  std::shared_ptr<LiveStats> live_;
+  mutable bool live_wanted_ = false;
 };
 
 // Where emitted packets go: the runtime's edges, or a test harness's buffers.
@@ -316,6 +327,9 @@ class ProcessContext {
     auto& o = outs_[static_cast<std::size_t>(i)];
     if (bound > o.bound) o.bound = bound;
   }
+  // The monotonic time (ns, clock.hpp) the input set entered the graph (its source's capture or emission time); 0
+  // when unknown. A sink's end-to-end latency is monotonic_now_ns() - entry_ns().
+  std::int64_t entry_ns() const noexcept { return entry_ns_; }
   // Sources: the monotonic time (ns) the next emitted packets entered the world (e.g. a driver's capture
   // timestamp); defaults to the time of emission.
   void set_entry_ns(std::int64_t ns) noexcept { entry_ns_ = ns; }

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -66,6 +67,55 @@ struct RunStats {
   std::uint64_t trace_events_lost = 0;
   // A fixed-width table, one row per node.
   std::string table() const;
+};
+
+// A node's figures as a running graph shows them (web_monitor): what the --stats table prints, taken while it runs.
+struct NodeFigures {
+  std::uint64_t calls = 0, emitted = 0;
+  std::uint64_t dropped = 0;         // on its input queues + at its in-flight limit (a source)
+  std::uint64_t errors_dropped = 0;  // input sets dropped by on_error = "drop"
+  std::int64_t max_queue_depth = 0;
+  std::int64_t compute_p50_ns = 0, compute_p99_ns = 0;
+  std::int64_t wait_p50_ns = 0, wait_p99_ns = 0;
+  std::int64_t latency_p50_ns = 0, latency_p99_ns = 0;  // sinks
+};
+
+// The statistics of a running graph, for a node that shows them while it runs. A node asks for them at open
+// (OpenContext::live_stats()); the runtime then refreshes them about twice a second. Each node's figures are taken
+// by the thread that runs the node, after one of its calls (the histograms are never read while written), so a node
+// that has not run since keeps its last figures. A run in which no node asked costs one relaxed load per call.
+class LiveStats {
+ public:
+  struct Row {
+    std::string id, type;
+    bool is_source = false, is_sink = false;
+    NodeFigures figures;
+  };
+  // Every node, in the graph's order, and how many refreshes have been taken so far.
+  std::vector<Row> rows() const {
+    std::lock_guard lk(mu_);
+    return rows_;
+  }
+  std::uint64_t version() const {
+    std::lock_guard lk(mu_);
+    return version_;
+  }
+
+  // The runtime's side.
+  void init(std::vector<Row> rows) {
+    std::lock_guard lk(mu_);
+    rows_ = std::move(rows);
+  }
+  void set(std::size_t i, const NodeFigures& f) noexcept {
+    std::lock_guard lk(mu_);
+    if (i < rows_.size()) rows_[i].figures = f;
+    version_++;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<Row> rows_;
+  std::uint64_t version_ = 0;
 };
 
 }  // namespace moodflow

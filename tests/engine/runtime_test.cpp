@@ -302,6 +302,43 @@ TEST(Runtime, LiveDropPoliciesCountEveryDrop) {
   }
 }
 
+// Live statistics (LiveStats, what web_monitor shows): a node that asks for them at open sees them refreshed while
+// the graph runs (about twice a second): the source's calls grow from refresh to refresh, never past its final count,
+// and the last figures seen trail the run's final count by at most one refresh period (100 calls a second).
+TEST(Runtime, LiveStatisticsAreRefreshedWhileTheGraphRuns) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(R"(
+mode = "paced"
+[[node]]
+id = "src"
+type = "synthetic_source"
+rate = 100
+count = 200
+[[node]]
+id = "watch"
+type = "test_live_stats"
+key = "live"
+watch = "src"
+in = { in = "src.out" }
+)"), {});
+  ASSERT_TRUE(rep.errors.empty());
+  const auto seen = TestStore::get().records("live");
+  ASSERT_EQ(seen.size(), 200u);
+  std::uint64_t src_calls = 0;
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == "src") src_calls = n.calls;
+  }
+  std::set<std::uint64_t> distinct;
+  for (std::size_t i = 0; i < seen.size(); ++i) {
+    distinct.insert(seen[i].value);
+    if (i > 0) EXPECT_GE(seen[i].value, seen[i - 1].value) << "packet " << i;
+  }
+  EXPECT_LE(seen.back().value, src_calls);
+  EXPECT_GE(distinct.size(), 3u) << "refreshed during the 2 s run";
+  EXPECT_GE(seen.back().value + 60, src_calls);
+  EXPECT_GE(seen.back().index, 3u);
+}
+
 TEST(Runtime, ReplayBackPressureBoundsQueuesAndIsLossless) {
   TestStore::get().clear();
   Graph g = load(R"(

@@ -5,6 +5,7 @@
 
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
+#include "moodflow/stats.hpp"
 #include "moodflow/types/blob.hpp"
 
 namespace moodflow::test {
@@ -143,6 +144,34 @@ class TestRecord final : public Node {
   std::int64_t cost_ = 0;
 };
 MOODFLOW_REGISTER_NODE(test_record, TestRecord);
+
+// Asks for the live statistics at open; records, per packet, the calls the live figures show for node `watch`
+// (value) and the refreshes taken so far (index), under `key`.
+class TestLiveStats final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: reads the live statistics while the graph runs";
+  static constexpr In<AnyPacket> kIn{"in", "any"};
+  static constexpr Param<std::string> kKey{"key", Required{}, "TestStore key"};
+  static constexpr Param<std::string> kWatch{"watch", Required{}, "the node whose figures are recorded"};
+  MOODFLOW_NODE_SPEC(kIn, kKey, kWatch);
+  Status open(OpenContext& ctx) override {
+    key_ = ctx.param(kKey);
+    watch_ = ctx.param(kWatch);
+    live_ = ctx.live_stats();
+    return live_ ? Status::ok() : internal_error("no live statistics");
+  }
+  Status process(ProcessContext& ctx) override {
+    for (const auto& r : live_->rows()) {
+      if (r.id == watch_) TestStore::get().add(key_, {ctx.timestamp(), r.figures.calls, live_->version()});
+    }
+    return Status::ok();
+  }
+
+ private:
+  std::string key_, watch_;
+  std::shared_ptr<const LiveStats> live_;
+};
+MOODFLOW_REGISTER_NODE(test_live_stats, TestLiveStats);
 
 // Forwards packets; at timestamps >= fail_at it returns an error, throws, or (open) fails to open.
 class TestFail final : public Node {

@@ -260,4 +260,12 @@ if [ "$set_" = shipped ] && command -v espeak-ng > /dev/null; then
   [ "${spotted:-0}" -ge 2 ] || fail "head_motion_keywords: ${spotted:-no} keywords spotted"
   awk -v f="${bframes:-0}" -v d="$dur" 'BEGIN { exit !(f >= 30 * d - 45 && f <= 30 * d + 2) }' || fail "head_motion_keywords: $bframes poses for $dur s"
 fi
+# The viewer and the live monitor in a real browser (tests/web/web_checks.sh): the happy take's replay, and the live
+# graph with its monitor through a restart.
+if [ "$set_" = shipped ]; then
+  source tests/web/web_checks.sh
+  speech=$tmp/clips/happy.wav
+  [ -f "$speech" ] || speech=$data/hdtf/wav/Obama_clip1.wav
+  web_checks "$mf" "$p" "$tmp/replay_happy.glb" "$tmp/replay_happy.csv" "$speech" "${video[happy]}" "$port"
+fi
 finish_checks "product end to end ($set_)"
