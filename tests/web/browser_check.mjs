@@ -27,8 +27,8 @@ async function browser() {
     executablePath: chromium(),
     headless: true,
     args: ['--no-sandbox', '--disable-dev-shm-usage', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-           '--autoplay-policy=no-user-gesture-required', '--window-size=1200,760'],
-    defaultViewport: { width: 1200, height: 760 },
+           '--autoplay-policy=no-user-gesture-required', '--window-size=1280,860'],
+    defaultViewport: { width: 1280, height: 860 },
   });
 }
 

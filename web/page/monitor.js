@@ -49,7 +49,7 @@ function summary() {
 
 function onStats(st) {
   m.stats = st;
-  const head = ['node', 'calls', 'compute p50/p99 µs', 'queue p50/p99 µs', 'drops', 'latency p50/p99 ms'];
+  const head = ['node', 'calls', 'compute µs', 'queue µs', 'drops', 'latency ms'];
   const rows = [head, ...st.nodes.map((n) => [n.id, n.calls, `${fmt(n.compute_us[0], 0)} / ${fmt(n.compute_us[1], 0)}`,
     `${fmt(n.wait_us[0], 0)} / ${fmt(n.wait_us[1], 0)}`, n.dropped, n.latency_ms ? `${fmt(n.latency_ms[0], 1)} / ${fmt(n.latency_ms[1], 1)}` : ''])];
   $('nodes').replaceChildren(...rows.map((r, i) => {
