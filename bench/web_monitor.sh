@@ -19,17 +19,34 @@ ffmpeg -v error -i "$video" -vn -ac 1 -ar 16000 "$tmp/speech.wav"
 port=$((42000 + $$ % 10000))
 token=bench$$
 client() {  # client read|stall: a WebSocket client of the monitor, until killed
-  node -e '
+  if [ "$1" = stall ]; then
+    # A stalled tab: the upgrade, then nothing read, with a small receive buffer (a raw socket: a WebSocket library
+    # still reads its socket when paused).
+    exec python3 -c '
+import socket, sys, time
+port, token = int(sys.argv[1]), sys.argv[2]
+while True:
+    s = socket.socket()
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    try:
+        s.connect(("127.0.0.1", port))
+    except OSError:
+        time.sleep(0.2); continue
+    s.sendall((f"GET /ws?token={token} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
+               "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+               "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n").encode())
+    time.sleep(3600)' "$port" "$token"
+  fi
+  exec node -e '
     const { createRequire } = require("node:module");
     const WebSocket = createRequire(process.argv[1] + "/web/package.json")("ws");
-    const [, , port, token, mode] = process.argv;
+    const [, , port, token] = process.argv;
     const go = () => {
       const ws = new WebSocket(`ws://127.0.0.1:${port}/ws?token=${token}`, { headers: { Origin: `http://127.0.0.1:${port}` } });
-      ws.on("open", () => { if (mode === "stall") ws._socket.pause(); });
       ws.on("error", () => {});
       ws.on("close", () => setTimeout(go, 200));
     };
-    go();' "$PWD" "$port" "$token" "$1"
+    go();' "$PWD" "$port" "$token"
 }
 echo "| round | watching | VMC latency p50/p99/max (µs) | tracker compute p50/p99/max (µs) | frames dropped | monitor: sent / skipped |" > "$tmp/table"
 echo "|---|---|---|---|---|---|" >> "$tmp/table"
@@ -41,7 +58,7 @@ for r in $(seq "$rounds"); do
       --set cam.loop=true --set "cam.duration=$secs" --set mic.type=audio_file --set "mic.path=$tmp/speech.wav" --set preview.window=false \
       --set vmc.port=9 --set "monitor.port=$port" --set "monitor.token=$token" --arg "performer=$bundle" --set "csv.path=$tmp/live.csv" \
       > "$tmp/run.log" 2>&1 || { cat "$tmp/run.log"; exit 1; }
-    [ -n "$cpid" ] && { kill "$cpid"; wait "$cpid" 2> /dev/null || true; }
+    if [ -n "$cpid" ]; then kill "$cpid" 2> /dev/null || echo "the $mode client had stopped"; wait "$cpid" 2> /dev/null || true; fi
     # --stats rows: id type calls emitted compute(p50/p99/max) wait(...) depth drops latency(p50/p99/max)
     vmc=$(awk '$1 == "vmc" { print $NF }' "$tmp/run.log")
     trk=$(awk '$1 == "track" { print $5 }' "$tmp/run.log")

@@ -33,7 +33,8 @@ namespace {
 constexpr std::size_t kHeaderLimit = 8 * 1024;
 constexpr std::size_t kMessageLimit = 4 * 1024;  // what a client may send on the WebSocket (nothing is read from it)
 constexpr auto kRequestTimeout = std::chrono::seconds(30);
-constexpr std::size_t kStreams = 4;  // latest-only streams per client (state, stats, ...)
+constexpr std::size_t kStreams = 4;
+constexpr int kSendBuffer = 32 * 1024;  // per WebSocket client (the kernel doubles it)  // latest-only streams per client (state, stats, ...)
 
 bool ieq(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;
@@ -256,6 +257,10 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   template <class Request>
   void start(const Request& req) {
     beast::get_lowest_layer(ws_).expires_never();
+    // A small send buffer: a tab that stops reading holds a few messages in the kernel, not seconds of old states
+    // (the kernel's default grows to megabytes), so what it gets when it reads again is the newest.
+    beast::error_code ec;
+    beast::get_lowest_layer(ws_).socket().set_option(net::socket_base::send_buffer_size(kSendBuffer), ec);
     // A client that answers no ping for 20 s (a stopped browser) is closed.
     auto timeouts = websocket::stream_base::timeout::suggested(beast::role_type::server);
     timeouts.idle_timeout = std::chrono::seconds(20);
