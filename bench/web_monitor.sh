@@ -17,7 +17,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 ffmpeg -v error -i "$video" -vn -ac 1 -ar 16000 "$tmp/speech.wav"
 port=$((42000 + $$ % 10000))
-token=bench$$
+token=$(head -c 16 /dev/urandom | od -An -tx1 | tr -d " \n")
 client() {  # client read|stall: a WebSocket client of the monitor, until killed
   if [ "$1" = stall ]; then
     # A stalled tab: the upgrade, then nothing read, with a small receive buffer (a raw socket: a WebSocket library

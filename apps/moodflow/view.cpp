@@ -8,7 +8,6 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <thread>
-#include <unistd.h>
 
 #include "commands.hpp"
 #include "io/model/audio_reader.hpp"
@@ -39,15 +38,15 @@ Status check_self_contained(const std::string& path, const std::string& bytes) {
 Result<web::Asset> speech_wav(const std::string& path) {
   auto audio = media::decode_audio_track(path);
   if (!audio) return audio.status();
-  const std::string tmp = (fs::temp_directory_path() / fmt::format("moodflow_view_{}.wav", ::getpid())).string();
+  auto dir = web::PrivateDir::create();
+  if (!dir) return dir.status();
+  const std::string tmp = dir->file("speech.wav");
   auto w = media::WavWriter::open(tmp, audio->rate, 1, false);
   if (!w) return w.status();
   Status st = (*w)->write(audio->samples.data(), static_cast<std::int64_t>(audio->samples.size()));
   if (st.is_ok()) st = (*w)->close();
-  auto asset = st.is_ok() ? web::file_asset(tmp, "audio/wav") : Result<web::Asset>(st);
-  std::error_code ec;
-  fs::remove(tmp, ec);
-  return asset;
+  if (!st.is_ok()) return st;
+  return web::file_asset(tmp, "audio/wav");
 }
 
 }  // namespace

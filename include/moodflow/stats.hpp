@@ -91,7 +91,7 @@ class LiveStats {
     bool is_source = false, is_sink = false;
     NodeFigures figures;
   };
-  // Every node, in the graph's order, and how many refreshes have been taken so far.
+  // Every node, in the graph's order; and how many node figures have been taken so far (it grows with each refresh).
   std::vector<Row> rows() const {
     std::lock_guard lk(mu_);
     return rows_;

@@ -9,10 +9,8 @@
 #include <fmt/format.h>
 
 #include <cmath>
-#include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <unistd.h>
 
 #include "moodflow/clock.hpp"
 #include "moodflow/registry.hpp"
@@ -35,12 +33,12 @@ Result<std::pair<web::Asset, std::string>> character_glb(const std::string& rig)
   track.times = {0.0f};
   track.weights.assign(track.channels.size(), 0.0f);
   track.rotations = {{0.0f, 0.0f, 0.0f, 1.0f}};
-  const std::string tmp = (std::filesystem::temp_directory_path() / fmt::format("moodflow_monitor_{}.glb", ::getpid())).string();
+  auto dir = web::PrivateDir::create();
+  if (!dir) return dir.status();
+  const std::string tmp = dir->file("character.glb");
   auto sum = output::write_gltf_animation(track, rig, tmp, "rest");
   if (!sum) return sum.status();
   auto asset = web::file_asset(tmp, "model/gltf-binary");
-  std::error_code ec;
-  std::filesystem::remove(tmp, ec);
   if (!asset) return asset.status();
   return std::pair{std::move(*asset), sum->head_node};
 }
@@ -55,7 +53,7 @@ class WebMonitor final : public Node {
   static constexpr Param<std::int64_t> kPort{"port", 8710, Range{0, 65535}, "TCP port (0: a free one); the URL is printed at open"};
   static constexpr Param<std::string> kBind{"bind", "127.0.0.1", "address to listen on (anything but the loopback is said at open)"};
   static constexpr Param<std::string> kCharacter{"rig", "", "the character shown (.glb/.gltf/.vrm); \"\" or \"arkit\": the reference head"};
-  static constexpr Param<std::string> kToken{"token", "", "the URL's token (\"\": a random one per run)"};
+  static constexpr Param<std::string> kToken{"token", "", "the URL's token (16+ letters, digits, - or _); \"\": this user's, kept across runs"};
   MOODFLOW_NODE_SPEC(kRig, kPose, kExpr, kPort, kBind, kCharacter, kToken);
 
   Status open(OpenContext& ctx) override {
@@ -77,6 +75,12 @@ class WebMonitor final : public Node {
     o.bind = ctx.param(kBind);
     o.port = static_cast<int>(ctx.param(kPort));
     o.token = ctx.param(kToken);
+    if (!o.token.empty() && !web::valid_token(o.token))
+      return invalid_argument("web_monitor: token must be 16 or more letters, digits, '-' or '_'");
+    if (o.token.empty()) {
+      o.token = web::user_token();  // kept across runs, so that an open page follows the next one
+      if (o.token.empty()) log_.warn("cannot keep a token under ~/.local/state/moodflow: this run's URL has its own");
+    }
     o.on_tick = [this](const web::Counters& c) { return tick(c); };
     o.greeting = [this] { return greeting(); };
     auto server = web::Server::start(*site, o);
@@ -122,6 +126,8 @@ class WebMonitor final : public Node {
     return Status::ok();
   }
 
+  ~WebMonitor() override { server_.reset(); }  // its thread calls tick(), which reads the members below
+
   Status close() override {
     if (server_) {
       const web::Counters c = server_->counters();
@@ -152,29 +158,34 @@ class WebMonitor final : public Node {
 
   std::shared_ptr<const std::string> greeting() const {
     nlohmann::json j{{"type", "hello"}, {"run", run_}, {"node", id_}, {"head_node", head_node_}, {"model", "/model.glb"}};
-    return std::make_shared<const std::string>(j.dump());
+    return std::make_shared<const std::string>(dump(j));
   }
+
+  // Channel and expression names that are not UTF-8 are written with U+FFFD, not an exception.
+  static std::string dump(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
 
   // On the server's thread: the newest frame and, twice a second, the statistics, as messages (streams 0 and 1).
   std::vector<std::shared_ptr<const std::string>> tick(const web::Counters& c) {
     std::vector<std::shared_ptr<const std::string>> out(2);
     if (c.clients == 0) return out;
-    State s;
+    State& s = snap_;  // copied into the same vectors every time: no allocation under the lock in steady state
+    bool fresh = false;
     {
       std::lock_guard lk(mu_);
       if (state_.seq != sent_seq_) {
         s = state_;
         sent_seq_ = state_.seq;
+        fresh = true;
       }
     }
-    if (s.seq != 0) {
+    if (fresh) {
       nlohmann::json j{{"type", "state"}, {"run", run_}, {"seq", s.seq}, {"t", s.t}, {"frame", s.frame},
                        {"latency_ms", s.latency_ns >= 0 ? nlohmann::json(static_cast<double>(s.latency_ns) / 1e6) : nlohmann::json(nullptr)}};
       if (s.names) j["channels"] = {{"valid", s.channels_valid}, {"names", *s.names}, {"values", finite(s.values)}};
       if (s.pose.valid)
         j["head"] = {{"pitch", s.pose.pitch_deg}, {"yaw", s.pose.yaw_deg}, {"roll", s.pose.roll_deg}, {"q", {s.q[0], s.q[1], s.q[2], s.q[3]}}};
       if (s.expressions) j["expression"] = {{"valid", s.expression_valid}, {"names", *s.expressions}, {"alpha", finite(s.alpha)}};
-      out[0] = std::make_shared<const std::string>(j.dump());
+      out[0] = std::make_shared<const std::string>(dump(j));
     }
     const std::int64_t now = monotonic_now_ns();
     if (now >= stats_at_) {
@@ -204,17 +215,18 @@ class WebMonitor final : public Node {
     }
     j["nodes"] = std::move(nodes);
     j["dropped"] = dropped;
-    return std::make_shared<const std::string>(j.dump());
+    return std::make_shared<const std::string>(dump(j));
   }
 
   NodeLog log_;
   std::string id_, run_, head_node_;
   std::shared_ptr<const LiveStats> live_;
-  std::unique_ptr<web::Server> server_;
   mutable std::mutex mu_;
   State state_;
+  State snap_;                  // the server thread's copy of state_
   std::uint64_t sent_seq_ = 0;  // the server thread's
   std::int64_t stats_at_ = 0;   // the server thread's
+  std::unique_ptr<web::Server> server_;  // last: destroyed (its thread joined) before what tick() reads
 };
 
 }  // namespace

@@ -331,7 +331,9 @@ in = { in = "src.out" }
   std::set<std::uint64_t> distinct;
   for (std::size_t i = 0; i < seen.size(); ++i) {
     distinct.insert(seen[i].value);
-    if (i > 0) EXPECT_GE(seen[i].value, seen[i - 1].value) << "packet " << i;
+    if (i > 0) {
+      EXPECT_GE(seen[i].value, seen[i - 1].value) << "packet " << i;
+    }
   }
   EXPECT_LE(seen.back().value, src_calls);
   EXPECT_GE(distinct.size(), 3u) << "refreshed during the 2 s run";

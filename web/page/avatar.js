@@ -37,6 +37,7 @@ export class Avatar {
     this.head = null;
     this.headRest = new THREE.Quaternion();
     this.gltf = null;
+    this.root = null;
     this.resize();
     window.addEventListener('resize', () => this.resize());
   }
@@ -49,7 +50,14 @@ export class Avatar {
     this.camera.updateProjectionMatrix();
   }
 
+  // Loads the character (replacing the one shown, if any).
   async load(url, headName) {
+    if (this.root) {
+      this.scene.remove(this.root);
+      this.meshes = [];
+      this.targets.clear();
+      this.head = null;
+    }
     const res = await fetch(url, { credentials: 'same-origin' });
     if (!res.ok) throw new Error(`${url}: HTTP ${res.status}`);
     const bytes = await res.arrayBuffer();
@@ -58,6 +66,7 @@ export class Avatar {
     const gltf = await loader.parseAsync(bytes, '');
     this.gltf = gltf;
     const root = gltf.userData.vrm ? gltf.userData.vrm.scene : gltf.scene;
+    this.root = root;
     this.scene.add(root);
     root.traverse((o) => {
       if (o.isMesh && o.morphTargetDictionary) {

@@ -1,6 +1,8 @@
 // moodflow's live monitor (the web_monitor node): the avatar driven by the newest frame's channels and head pose,
 // α per expression, the strongest channels, and the run's per-node statistics. The WebSocket reconnects by itself
-// (every second) when the graph stops, so a page left open follows the next run on the same port. For tests,
+// (every second) when the graph stops, so a page left open follows the next run on the same port and token (the
+// user's token is kept across runs; a port in use moves the monitor, and then the page cannot follow). A new run
+// brings its own character (its `rig` may differ): the page loads it again. For tests,
 // window.moodflowMonitor has: connected, run (the run's id), runs (every run id seen), connections, state (the last
 // frame's message), stats (the last statistics message), influences().
 import { Avatar, drawBars } from '/avatar.js';
@@ -9,7 +11,7 @@ const $ = (id) => document.getElementById(id);
 const avatar = new Avatar($('canvas'));
 const m = { connected: false, run: null, runs: [], connections: 0, state: null, stats: null, frames: 0, influences: () => avatar.influences(), grid: (nx, ny) => avatar.grid(nx, ny) };
 window.moodflowMonitor = m;
-let loaded = null;  // the model's load, once per run
+let loadedRun = null;  // the run whose character is shown
 
 function kv(el, pairs) {
   el.replaceChildren(...pairs.flatMap(([k, v]) => {
@@ -43,7 +45,7 @@ function summary() {
     ['latency', s && s.latency_ms !== null ? `${fmt(s.latency_ms, 1)} ms` : '–'],
     ['dropped frames', st ? String(st.dropped) : '–'],
     ['pages watching', st ? String(st.monitor.clients) : '–'],
-    ['skipped for this page', st ? String(st.monitor.dropped) : '–'],
+    ['messages skipped (all pages)', st ? String(st.monitor.dropped) : '–'],
   ]);
 }
 
@@ -75,7 +77,10 @@ function connect() {
       m.run = msg.run;
       if (!m.runs.includes(msg.run)) m.runs.push(msg.run);
       $('title').textContent = `moodflow monitor · ${msg.node}`;
-      if (!loaded) loaded = avatar.load(msg.model, msg.head_node).catch((err) => { $('error').textContent = String(err); });
+      if (loadedRun !== msg.run) {
+        loadedRun = msg.run;
+        avatar.load(msg.model, msg.head_node).catch((err) => { $('error').textContent = String(err); });
+      }
     } else if (msg.type === 'state') {
       onState(msg);
     } else if (msg.type === 'stats') {

@@ -16,7 +16,10 @@ function time() { return playing ? Math.min(duration, clock() - startedAt) : off
 
 function apply(t) {
   if (!mixer) return;
-  mixer.setTime(t);
+  // A LoopOnce action that reached its end pauses itself (three.js), and a paused one would stay at 0 after a seek.
+  action.paused = false;
+  action.enabled = true;
+  mixer.setTime(Math.min(t, duration));
   $('timeline').value = duration ? t / duration : 0;
   $('clock').textContent = `${t.toFixed(2)} / ${duration.toFixed(2)} s`;
   drawBars($('bars'), avatar.strongest(10));

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <atomic>
+#include <cstdio>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
@@ -34,7 +35,8 @@ constexpr std::size_t kHeaderLimit = 8 * 1024;
 constexpr std::size_t kMessageLimit = 4 * 1024;  // what a client may send on the WebSocket (nothing is read from it)
 constexpr auto kRequestTimeout = std::chrono::seconds(30);
 constexpr std::size_t kStreams = 4;
-constexpr int kSendBuffer = 32 * 1024;  // per WebSocket client (the kernel doubles it)  // latest-only streams per client (state, stats, ...)
+constexpr int kSendBuffer = 32 * 1024;  // per WebSocket client (the kernel doubles it)
+constexpr int kMaxConnections = 64;     // HTTP and WebSocket connections at once; more are closed at accept  // latest-only streams per client (state, stats, ...)
 
 bool ieq(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;
@@ -226,14 +228,18 @@ Decision decide_raw(std::string_view bytes, const Policy& policy) {
 class WsSession;
 
 struct Server::Impl {
-  Impl(Site s, Options o) : site(std::move(s)), opt(std::move(o)), acceptor(ioc), timer(ioc) {}
+  Impl(Site s, Options o) : site(std::move(s)), opt(std::move(o)), acceptor(ioc), timer(ioc), backoff(ioc) {}
 
+  // Declared before the io_context, so that the sessions it destroys last can still count themselves out.
+  std::atomic<int> open_connections{0};  // HTTP and WebSocket connections now (capped: kMaxConnections)
   Site site;
   Options opt;
   Policy policy;
   net::io_context ioc;
   tcp::acceptor acceptor;
   net::steady_timer timer;
+  net::steady_timer backoff;  // after a failed accept
+  std::atomic<bool> tick_error_said{false};
   std::thread thread;
   std::set<std::shared_ptr<WsSession>> sessions;  // the I/O thread's
   mutable std::mutex mu;
@@ -252,7 +258,8 @@ struct Server::Impl {
 
 class WsSession : public std::enable_shared_from_this<WsSession> {
  public:
-  WsSession(tcp::socket&& socket, Server::Impl* srv) : ws_(std::move(socket)), srv_(srv) {}
+  WsSession(tcp::socket&& socket, Server::Impl* srv) : ws_(std::move(socket)), srv_(srv) { srv_->open_connections++; }
+  ~WsSession() { srv_->open_connections--; }
 
   template <class Request>
   void start(const Request& req) {
@@ -271,7 +278,11 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
       if (ec) return;
       self->srv_->add(self);
       if (self->srv_->opt.greeting) {
-        if (auto g = self->srv_->opt.greeting()) self->send(kStreams - 1, std::move(g));
+        try {
+          if (auto g = self->srv_->opt.greeting()) self->send(kStreams - 1, std::move(g));
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "warning: web server: no greeting: %s\n", e.what());
+        }
       }
       self->read();
     });
@@ -308,9 +319,12 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
         return;
       }
       self->srv_->count(&Counters::sent);
-      for (auto& p : self->pending_) {
-        if (p) {
-          self->write(std::exchange(p, nullptr));
+      // Round robin over the streams, so that a busy one (the frames) cannot starve the others (the statistics).
+      for (std::size_t k = 1; k <= kStreams; ++k) {
+        const std::size_t i = (self->last_ + k) % kStreams;
+        if (self->pending_[i]) {
+          self->last_ = i;
+          self->write(std::exchange(self->pending_[i], nullptr));
           return;
         }
       }
@@ -331,13 +345,15 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   Server::Impl* srv_;
   beast::flat_buffer buffer_;
   std::array<std::shared_ptr<const std::string>, kStreams> pending_;
+  std::size_t last_ = 0;  // the stream written last
   bool writing_ = false;
   bool closed_ = false;
 };
 
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(tcp::socket&& socket, Server::Impl* srv) : stream_(std::move(socket)), srv_(srv) {}
+  HttpSession(tcp::socket&& socket, Server::Impl* srv) : stream_(std::move(socket)), srv_(srv) { srv_->open_connections++; }
+  ~HttpSession() { srv_->open_connections--; }
 
   void read() {
     parser_.emplace();
@@ -409,7 +425,19 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 void Server::Impl::accept() {
   acceptor.async_accept([this](beast::error_code ec, tcp::socket socket) {
     if (!acceptor.is_open()) return;
-    if (!ec) std::make_shared<HttpSession>(std::move(socket), this)->read();
+    if (ec) {
+      // Out of descriptors (EMFILE), say: wait a little instead of failing again at once in a loop.
+      backoff.expires_after(std::chrono::milliseconds(100));
+      backoff.async_wait([this](beast::error_code) { accept(); });
+      return;
+    }
+    if (open_connections.load() >= kMaxConnections) {
+      beast::error_code ignored;
+      socket.close(ignored);  // over the cap: this connection only
+      count(&Counters::refused);
+    } else {
+      std::make_shared<HttpSession>(std::move(socket), this)->read();
+    }
     accept();
   });
 }
@@ -423,7 +451,13 @@ void Server::Impl::tick() {
       std::lock_guard lk(mu);
       now = counts;
     }
-    const auto messages = opt.on_tick(now);
+    std::vector<std::shared_ptr<const std::string>> messages;
+    try {
+      messages = opt.on_tick(now);
+    } catch (const std::exception& e) {
+      // The owner's formatting failed (memory, say): this tick sends nothing; the server and the graph go on.
+      if (!tick_error_said.exchange(true)) std::fprintf(stderr, "warning: web server: a tick failed: %s\n", e.what());
+    }
     for (std::size_t i = 0; i < messages.size() && i + 1 < kStreams; ++i) {
       if (messages[i]) broadcast(i, messages[i]);
     }
@@ -484,6 +518,7 @@ Server::~Server() {
     beast::error_code ec;
     impl->acceptor.close(ec);
     impl->timer.cancel();
+    impl->backoff.cancel();
     for (const auto& s : impl->sessions) s->close();
     impl->sessions.clear();
     closed.set_value();

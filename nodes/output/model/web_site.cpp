@@ -3,8 +3,14 @@
 
 #include <fmt/format.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <system_error>
 
 namespace moodflow::web {
@@ -64,6 +70,47 @@ Result<Site> page_site(Page page) {
     site.assets.emplace(url, std::move(*a));
   }
   return site;
+}
+
+Result<PrivateDir> PrivateDir::create() {
+  std::string tmpl = (fs::temp_directory_path() / "moodflow-XXXXXX").string();
+  if (::mkdtemp(tmpl.data()) == nullptr) return io_error(fmt::format("cannot make a private folder like {}", tmpl));
+  return PrivateDir(tmpl);
+}
+
+PrivateDir::~PrivateDir() {
+  if (path_.empty()) return;
+  std::error_code ec;
+  fs::remove_all(path_, ec);
+}
+
+bool valid_token(const std::string& t) {
+  return t.size() >= 16 && std::all_of(t.begin(), t.end(), [](unsigned char c) { return std::isalnum(c) || c == '-' || c == '_'; });
+}
+
+std::string user_token() {
+  fs::path dir;
+  if (const char* x = std::getenv("XDG_STATE_HOME"); x != nullptr && *x == '/') {
+    dir = fs::path(x) / "moodflow";
+  } else if (const char* h = std::getenv("HOME"); h != nullptr && *h == '/') {
+    dir = fs::path(h) / ".local" / "state" / "moodflow";
+  } else {
+    return "";
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  const fs::path file = dir / "monitor_token";
+  {
+    std::ifstream in(file);
+    std::string t;
+    if (in >> t && valid_token(t)) return t;
+  }
+  const std::string t = random_token();
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0600);
+  if (fd < 0) return "";
+  const bool ok = ::write(fd, t.data(), t.size()) == static_cast<ssize_t>(t.size());
+  ::close(fd);
+  return ok ? t : "";
 }
 
 }  // namespace moodflow::web
