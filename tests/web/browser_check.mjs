@@ -135,7 +135,9 @@ async function view(url, csvFile, shots) {
     }
     grids[label] = await page.evaluate((a, b) => window.moodflowView.grid(a, b), nx, ny);
     await page.screenshot({ path: path.join(shots, `view_${label}.png`) });
-    // The timeline scrubbed to the same time from elsewhere gives the same weights.
+    // The timeline scrubbed to the same time from elsewhere, the end included (where the clip stops), gives the same
+    // weights.
+    await page.evaluate(() => window.moodflowView.seek(window.moodflowView.duration));
     await page.evaluate((s) => window.moodflowView.seek(s), t > 0.5 ? 0 : 1);
     await page.evaluate((s) => window.moodflowView.seek(s), t);
     const again = await page.evaluate(() => window.moodflowView.influences());
