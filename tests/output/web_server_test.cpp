@@ -230,5 +230,33 @@ TEST(WebServer, EachWebSocketClientGetsTheNewestMessageAndAStalledOneHoldsUpNoth
   EXPECT_ANY_THROW(WsClient(port, "nope"));
 }
 
+// A slow client and two streams: a big message every tick on stream 0 (the frames) and a small one on stream 1 (the
+// statistics). Written in turn, so the busy stream cannot starve the other.
+TEST(WebServer, ASlowClientStillGetsEveryStream) {
+  Options o;
+  o.token = kToken;
+  o.tick = std::chrono::milliseconds(5);
+  std::atomic<int> n{0};
+  o.on_tick = [&](const Counters& c) {
+    std::vector<std::shared_ptr<const std::string>> out(2);
+    if (c.clients == 0) return out;
+    const int k = ++n;
+    out[0] = std::make_shared<const std::string>("f" + std::to_string(k) + std::string(256 * 1024, 'x'));
+    out[1] = std::make_shared<const std::string>("s" + std::to_string(k));
+    return out;
+  };
+  auto srv = Server::start(small_site(true), o);
+  ASSERT_TRUE(srv) << srv.status().message();
+  WsClient slow((*srv)->port(), kToken, 16 * 1024);
+  int frames = 0, stats = 0;
+  for (int i = 0; i < 40; ++i) {
+    const std::string m = slow.read();
+    (m[0] == 'f' ? frames : stats)++;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_GE(stats, 10) << frames << " frame messages";
+  EXPECT_GE(frames, 10) << stats << " statistics messages";
+}
+
 }  // namespace
 }  // namespace moodflow::web
