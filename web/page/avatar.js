@@ -6,7 +6,7 @@
 import * as THREE from 'three';
 import { GLTFLoader } from '/lib/jsm/loaders/GLTFLoader.js';
 import { OrbitControls } from '/lib/jsm/controls/OrbitControls.js';
-import { VRMLoaderPlugin } from '/lib/three-vrm.module.js';
+import { VRMLoaderPlugin, VRMUtils } from '/lib/three-vrm.module.js';
 
 // moodflow's channel_key (nodes/common/rig.cpp).
 export function channelKey(name) {
@@ -63,9 +63,18 @@ export class Avatar {
     const bytes = await res.arrayBuffer();
     const loader = new GLTFLoader();
     loader.register((parser) => new VRMLoaderPlugin(parser));
-    const gltf = await loader.parseAsync(bytes, '');
+    let gltf;
+    try {
+      gltf = await loader.parseAsync(bytes, '');
+    } catch (e) {
+      // A VRM extension three-vrm cannot read (a partial humanoid, say): the file is still a glTF; show it as one.
+      console.warn(`read without its VRM extension: ${e}`);
+      gltf = await new GLTFLoader().parseAsync(bytes, '');
+    }
     this.gltf = gltf;
     const root = gltf.userData.vrm ? gltf.userData.vrm.scene : gltf.scene;
+    // A VRM 0.x character faces -z; turn it to the camera (as three-vrm's examples do). VRM 1.0 faces +z already.
+    if (gltf.userData.vrm) VRMUtils.rotateVRM0(gltf.userData.vrm);
     this.root = root;
     this.scene.add(root);
     root.traverse((o) => {
