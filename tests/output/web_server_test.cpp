@@ -12,7 +12,15 @@
 #include <chrono>
 #include <string>
 #include <thread>
+#include <unistd.h>
 
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "moodflow/testing/harness.hpp"
+#include "moodflow/types/expression.hpp"
+#include "moodflow/types/face.hpp"
+#include "moodflow/types/rig.hpp"
 #include "output/model/web_server.hpp"
 
 namespace moodflow::web {
@@ -256,6 +264,61 @@ TEST(WebServer, ASlowClientStillGetsEveryStream) {
   }
   EXPECT_GE(stats, 10) << frames << " frame messages";
   EXPECT_GE(frames, 10) << stats << " statistics messages";
+}
+
+// web_monitor through the harness while a page-like client reads: the greeting names the character's head node; each
+// state message is one frame's, whole (its channel values, head pose and α all of the frame it names, while the
+// node is fed from another thread), frames only move forward, and close() ends the client's connection.
+TEST(WebMonitor, APageGetsWholeFramesInOrder) {
+  const int port = 43000 + ::getpid() % 10000;
+  auto h = testing::NodeHarness::create("web_monitor", fmt::format("port = {}\ntoken = \"{}\"", port, kToken));
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  WsClient page(port, kToken);
+  const auto hello = nlohmann::json::parse(page.read());
+  EXPECT_EQ(hello["type"], "hello");
+  EXPECT_EQ(hello["head_node"], "Head");
+  auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "eyeBlinkLeft"});
+  auto exprs = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"neutral", "happy"});
+  std::atomic<bool> done{false};
+  std::thread feed([&] {
+    for (int i = 1; i <= 300; ++i) {
+      RigFrame r;
+      r.valid = true;
+      r.names = names;
+      r.frame_index = i;
+      r.values = {static_cast<float>(i) / 1000.0f, 0.5f};
+      ExpressionEstimate e;
+      e.valid = true;
+      e.names = exprs;
+      e.alpha = {1.0f - static_cast<float>(i) / 1000.0f, static_cast<float>(i) / 1000.0f};
+      const Timestamp t = i * 10000;
+      (*h)->push("channels", Packet::make<RigFrame>(t, std::move(r)));
+      (*h)->push("pose", Packet::make<HeadPose>(t, HeadPose{true, static_cast<double>(i), 0, 0, 0, 0, 0}));
+      (*h)->push("expression", Packet::make<ExpressionEstimate>(t, std::move(e)));
+      if (!(*h)->run().is_ok()) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    done = true;
+  });
+  int states = 0;
+  std::int64_t last = 0;
+  while (!done || states == 0) {
+    const auto m = nlohmann::json::parse(page.read());
+    if (m["type"] != "state") continue;
+    const std::int64_t f = m["frame"];
+    EXPECT_GT(f, last);
+    last = f;
+    EXPECT_NEAR(m["channels"]["values"][0].get<double>(), f / 1000.0, 1e-5) << "frame " << f;
+    EXPECT_NEAR(m["head"]["pitch"].get<double>(), static_cast<double>(f), 1e-9) << "frame " << f;
+    EXPECT_NEAR(m["expression"]["alpha"][1].get<double>(), f / 1000.0, 1e-5) << "frame " << f;
+    states++;
+  }
+  feed.join();
+  EXPECT_GE(states, 10);
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_TRUE((*h)->close().is_ok());
+  EXPECT_ANY_THROW(for (int i = 0; i < 1000; ++i) page.read()) << "the page's connection ends at close";
 }
 
 }  // namespace
