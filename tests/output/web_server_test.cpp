@@ -176,6 +176,38 @@ TEST(WebServer, ServesTheSiteAndRefusesOverRealSockets) {
   EXPECT_NE(again.status().message().find("cannot listen on 127.0.0.1:" + std::to_string(port)), std::string::npos) << again.status().message();
 }
 
+// At most 64 connections at once: the 65th is closed at accept (and counted as refused); the ones before it stay
+// open and are answered.
+TEST(WebServer, ConnectionsOverTheCapAreClosedAtAccept) {
+  Options o;
+  o.token = kToken;
+  auto srv = Server::start(small_site(), o);
+  ASSERT_TRUE(srv) << srv.status().message();
+  const int port = (*srv)->port();
+  net::io_context io;
+  std::vector<std::unique_ptr<tcp::socket>> held;
+  for (int i = 0; i < 64; ++i) {
+    held.push_back(std::make_unique<tcp::socket>(io));
+    held.back()->connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the server has accepted them
+  tcp::socket extra(io);
+  extra.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+  char c;
+  beast::error_code ec;
+  extra.read_some(net::buffer(&c, 1), ec);
+  EXPECT_EQ(ec, net::error::eof) << "the 65th connection is closed: " << ec.message();
+  // One of the 64 is still served.
+  http::request<http::empty_body> req{http::verb::get, "/?token=" + kToken, 11};
+  req.set(http::field::host, "127.0.0.1:" + std::to_string(port));
+  http::write(*held.front(), req);
+  beast::flat_buffer b;
+  http::response<http::string_body> res;
+  http::read(*held.front(), b, res);
+  EXPECT_EQ(res.result_int(), 200);
+  EXPECT_EQ((*srv)->counters().refused, 1u);
+}
+
 // A WebSocket client on the server's /ws.
 struct WsClient {
   net::io_context io;
