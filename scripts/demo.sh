@@ -36,3 +36,6 @@ echo "  replay_head.bvh         the head motion synthesised from its speech (BVH
 echo "  replay_preview.mp4      the preview: input with landmarks, the driven face, alpha and channel bars"
 echo "  halfway_happy/video.mkv the neutral take re-rendered halfway happy (paper Fig. 2)"
 echo "  trace.json              the engine demo's Chrome trace (https://ui.perfetto.dev)"
+echo
+echo "see the animation on the avatar, with its speech, in the browser:"
+echo "  $mf view $out/replay.glb --audio $out/clips/happy.wav"
