@@ -94,7 +94,7 @@ int cmd_view(const ViewArgs& a) {
     fmt::print(stderr, "moodflow view: {}\n", server.status().message());
     return 1;
   }
-  if (a.bind != "127.0.0.1" && a.bind != "localhost" && a.bind != "::1")
+  if (!web::is_loopback(a.bind))
     fmt::print(stderr, "moodflow view: listening on {}, not only on this machine: whoever reaches it with the token sees the file\n", a.bind);
   fmt::print("{}\n", (*server)->url());
   std::fflush(stdout);

@@ -25,7 +25,7 @@
 namespace moodflow {
 namespace {
 
-// The page's character as a .glb in memory: `rig` (or the reference head) through the glTF writer with one frame,
+// The page's character as a .glb in memory: `rig` (or the reference head) through the glTF encoder with one frame,
 // so the page finds the morph targets and head node exactly as gltf_export's files have them.
 Result<std::pair<web::Asset, std::string>> character_glb(const std::string& rig) {
   output::AnimationTrack track;
@@ -33,14 +33,9 @@ Result<std::pair<web::Asset, std::string>> character_glb(const std::string& rig)
   track.times = {0.0f};
   track.weights.assign(track.channels.size(), 0.0f);
   track.rotations = {{0.0f, 0.0f, 0.0f, 1.0f}};
-  auto dir = web::PrivateDir::create();
-  if (!dir) return dir.status();
-  const std::string tmp = dir->file("character.glb");
-  auto sum = output::write_gltf_animation(track, rig, tmp, "rest");
-  if (!sum) return sum.status();
-  auto asset = web::file_asset(tmp, "model/gltf-binary");
-  if (!asset) return asset.status();
-  return std::pair{std::move(*asset), sum->head_node};
+  auto enc = output::encode_gltf_animation(track, rig, true, "rest", rig.empty() ? "the monitor's character" : rig);
+  if (!enc) return enc.status();
+  return std::pair{web::Asset{"model/gltf-binary", std::make_shared<const std::string>(std::move(enc->bytes))}, enc->summary.head_node};
 }
 
 class WebMonitor final : public Node {
@@ -92,9 +87,8 @@ class WebMonitor final : public Node {
     }
     if (!server) return server.status();
     server_ = std::move(*server);
-    const std::string bind = ctx.param(kBind);
-    if (bind != "127.0.0.1" && bind != "localhost" && bind != "::1")
-      log_.warn(fmt::format("listening on {} port {}, not only on this machine: whoever reaches it with the token sees the monitor", bind, server_->port()));
+    if (!web::is_loopback(ctx.param(kBind)))
+      log_.warn(fmt::format("listening on {} port {}, not only on this machine: whoever reaches it with the token sees the monitor", ctx.param(kBind), server_->port()));
     log_.info(fmt::format("live monitor: {}", server_->url()));
     return Status::ok();
   }
@@ -111,22 +105,17 @@ class WebMonitor final : public Node {
     if (r != nullptr) {
       state_.channels_valid = r->valid;
       state_.frame = r->frame_index;
-      if (r->names) state_.names = r->names;
+      if (r->names && r->names != state_.names) state_.names = r->names;  // shared by every packet: rarely new
       state_.values.assign(r->values.begin(), r->values.end());
     }
-    if (p != nullptr) {
-      state_.pose = *p;
-      state_.q = output::head_rotation(p->pitch_deg, p->yaw_deg, p->roll_deg);
-    }
+    if (p != nullptr) state_.pose = *p;
     if (e != nullptr) {
       state_.expression_valid = e->valid;
-      if (e->names) state_.expressions = e->names;
+      if (e->names && e->names != state_.expressions) state_.expressions = e->names;
       state_.alpha.assign(e->alpha.begin(), e->alpha.end());
     }
     return Status::ok();
   }
-
-  ~WebMonitor() override { server_.reset(); }  // its thread calls tick(), which reads the members below
 
   Status close() override {
     if (server_) {
@@ -147,7 +136,6 @@ class WebMonitor final : public Node {
     std::shared_ptr<const std::vector<std::string>> names, expressions;
     std::vector<float> values, alpha;
     HeadPose pose;
-    std::array<float, 4> q{0, 0, 0, 1};
   };
 
   static nlohmann::json finite(const std::vector<float>& v) {
@@ -182,14 +170,16 @@ class WebMonitor final : public Node {
       nlohmann::json j{{"type", "state"}, {"run", run_}, {"seq", s.seq}, {"t", s.t}, {"frame", s.frame},
                        {"latency_ms", s.latency_ns >= 0 ? nlohmann::json(static_cast<double>(s.latency_ns) / 1e6) : nlohmann::json(nullptr)}};
       if (s.names) j["channels"] = {{"valid", s.channels_valid}, {"names", *s.names}, {"values", finite(s.values)}};
-      if (s.pose.valid)
-        j["head"] = {{"pitch", s.pose.pitch_deg}, {"yaw", s.pose.yaw_deg}, {"roll", s.pose.roll_deg}, {"q", {s.q[0], s.q[1], s.q[2], s.q[3]}}};
+      if (s.pose.valid) {
+        const auto q = output::head_rotation(s.pose.pitch_deg, s.pose.yaw_deg, s.pose.roll_deg);
+        j["head"] = {{"pitch", s.pose.pitch_deg}, {"yaw", s.pose.yaw_deg}, {"roll", s.pose.roll_deg}, {"q", {q[0], q[1], q[2], q[3]}}};
+      }
       if (s.expressions) j["expression"] = {{"valid", s.expression_valid}, {"names", *s.expressions}, {"alpha", finite(s.alpha)}};
       out[0] = std::make_shared<const std::string>(dump(j));
     }
-    const std::int64_t now = monotonic_now_ns();
-    if (now >= stats_at_) {
-      stats_at_ = now + 500'000'000;
+    // The statistics whenever the runtime has refreshed them (twice a second).
+    if (live_ && live_->version() != stats_version_) {
+      stats_version_ = live_->version();
       out[1] = stats_message(c);
     }
     return out;
@@ -225,7 +215,7 @@ class WebMonitor final : public Node {
   State state_;
   State snap_;                  // the server thread's copy of state_
   std::uint64_t sent_seq_ = 0;  // the server thread's
-  std::int64_t stats_at_ = 0;   // the server thread's
+  std::uint64_t stats_version_ = 0;  // the server thread's: the LiveStats version last sent
   std::unique_ptr<web::Server> server_;  // last: destroyed (its thread joined) before what tick() reads
 };
 

@@ -41,6 +41,28 @@ Site small_site(bool ws = false) {
   return s;
 }
 
+// The loopback address on `port`.
+tcp::endpoint local(int port) { return {net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)}; }
+
+// Options with the tests' token.
+Options with_token() {
+  Options o;
+  o.token = kToken;
+  return o;
+}
+
+// One GET on an open connection (any stream: a socket, a beast::tcp_stream): the response.
+template <class Stream>
+http::response<http::string_body> get_on(Stream& s, int port, const std::string& target, const std::string& host = "") {
+  http::request<http::empty_body> req{http::verb::get, target, 11};
+  req.set(http::field::host, host.empty() ? "127.0.0.1:" + std::to_string(port) : host);
+  http::write(s, req);
+  beast::flat_buffer b;
+  http::response<http::string_body> res;
+  http::read(s, b, res);
+  return res;
+}
+
 struct Case {
   const char* what;
   std::string method, target, host, origin, cookie;
@@ -118,20 +140,14 @@ TEST(WebServer, RawRequestsParseWithTheServersLimits) {
 std::pair<int, std::string> get(int port, const std::string& target, const std::string& host = "") {
   net::io_context io;
   beast::tcp_stream s(io);
-  s.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
-  http::request<http::empty_body> req{http::verb::get, target, 11};
-  req.set(http::field::host, host.empty() ? "127.0.0.1:" + std::to_string(port) : host);
-  http::write(s, req);
-  beast::flat_buffer b;
-  http::response<http::string_body> res;
-  http::read(s, b, res);
+  s.connect(local(port));
+  const auto res = get_on(s, port, target, host);
   auto it = res.find(http::field::set_cookie);
   return {res.result_int(), it == res.end() ? "" : std::string(it->value())};
 }
 
 TEST(WebServer, ServesTheSiteAndRefusesOverRealSockets) {
-  Options o;
-  o.token = kToken;
+  Options o = with_token();
   auto srv = Server::start(small_site(), o);
   ASSERT_TRUE(srv) << srv.status().message();
   const int port = (*srv)->port();
@@ -147,22 +163,17 @@ TEST(WebServer, ServesTheSiteAndRefusesOverRealSockets) {
   // A malformed request closes its own connection; a connection opened before it still works afterwards.
   net::io_context io;
   beast::tcp_stream keep(io);
-  keep.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+  keep.connect(local(port));
   {
     beast::tcp_stream bad(io);
-    bad.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+    bad.connect(local(port));
     net::write(bad, net::buffer(std::string("\x01\x02 NOT HTTP\r\n\r\n")));
     char c;
     beast::error_code ec;
     bad.socket().read_some(net::buffer(&c, 1), ec);
     EXPECT_TRUE(ec) << "the malformed request's connection stays open";
   }
-  http::request<http::empty_body> req{http::verb::get, "/lib/a.js?token=" + kToken, 11};
-  req.set(http::field::host, "127.0.0.1:" + std::to_string(port));
-  http::write(keep, req);
-  beast::flat_buffer b;
-  http::response<http::string_body> res;
-  http::read(keep, b, res);
+  const auto res = get_on(keep, port, "/lib/a.js?token=" + kToken);
   EXPECT_EQ(res.result_int(), 200);
   EXPECT_EQ(res.body(), "export {}");
   const Counters c = (*srv)->counters();
@@ -179,8 +190,7 @@ TEST(WebServer, ServesTheSiteAndRefusesOverRealSockets) {
 // At most 64 connections at once: the 65th is closed at accept (and counted as refused); the ones before it stay
 // open and are answered.
 TEST(WebServer, ConnectionsOverTheCapAreClosedAtAccept) {
-  Options o;
-  o.token = kToken;
+  Options o = with_token();
   auto srv = Server::start(small_site(), o);
   ASSERT_TRUE(srv) << srv.status().message();
   const int port = (*srv)->port();
@@ -188,23 +198,17 @@ TEST(WebServer, ConnectionsOverTheCapAreClosedAtAccept) {
   std::vector<std::unique_ptr<tcp::socket>> held;
   for (int i = 0; i < 64; ++i) {
     held.push_back(std::make_unique<tcp::socket>(io));
-    held.back()->connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+    held.back()->connect(local(port));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the server has accepted them
   tcp::socket extra(io);
-  extra.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+  extra.connect(local(port));
   char c;
   beast::error_code ec;
   extra.read_some(net::buffer(&c, 1), ec);
   EXPECT_EQ(ec, net::error::eof) << "the 65th connection is closed: " << ec.message();
   // One of the 64 is still served.
-  http::request<http::empty_body> req{http::verb::get, "/?token=" + kToken, 11};
-  req.set(http::field::host, "127.0.0.1:" + std::to_string(port));
-  http::write(*held.front(), req);
-  beast::flat_buffer b;
-  http::response<http::string_body> res;
-  http::read(*held.front(), b, res);
-  EXPECT_EQ(res.result_int(), 200);
+  EXPECT_EQ(get_on(*held.front(), port, "/?token=" + kToken).result_int(), 200);
   EXPECT_EQ((*srv)->counters().refused, 1u);
 }
 
@@ -215,7 +219,7 @@ struct WsClient {
   WsClient(int port, const std::string& token, int receive_buffer = 0) {
     ws.next_layer().open(tcp::v4());
     if (receive_buffer > 0) ws.next_layer().set_option(net::socket_base::receive_buffer_size(receive_buffer));
-    ws.next_layer().connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)));
+    ws.next_layer().connect(local(port));
     ws.set_option(beast::websocket::stream_base::decorator([port](beast::websocket::request_type& r) {
       r.set(http::field::origin, "http://127.0.0.1:" + std::to_string(port));
     }));
@@ -230,8 +234,7 @@ struct WsClient {
 
 TEST(WebServer, EachWebSocketClientGetsTheNewestMessageAndAStalledOneHoldsUpNothing) {
   std::atomic<int> ticks{0};
-  Options o;
-  o.token = kToken;
+  Options o = with_token();
   o.tick = std::chrono::milliseconds(5);
   // Every tick a 64 KiB message numbered by the tick: a client that does not read fills its socket in a few.
   o.on_tick = [&](const Counters& c) {
@@ -273,8 +276,7 @@ TEST(WebServer, EachWebSocketClientGetsTheNewestMessageAndAStalledOneHoldsUpNoth
 // A slow client and two streams: a big message every tick on stream 0 (the frames) and a small one on stream 1 (the
 // statistics). Written in turn, so the busy stream cannot starve the other.
 TEST(WebServer, ASlowClientStillGetsEveryStream) {
-  Options o;
-  o.token = kToken;
+  Options o = with_token();
   o.tick = std::chrono::milliseconds(5);
   std::atomic<int> n{0};
   o.on_tick = [&](const Counters& c) {

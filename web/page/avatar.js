@@ -197,3 +197,13 @@ export function drawBars(el, pairs) {
     return row;
   }));
 }
+
+// Name/value rows into `el` (a two-column grid): pairs [[name, text], ...].
+export function drawPairs(el, pairs) {
+  el.replaceChildren(...pairs.flatMap(([k, v]) => {
+    const a = document.createElement('span'), b = document.createElement('span');
+    a.textContent = k;
+    b.textContent = v;
+    return [a, b];
+  }));
+}

@@ -5,22 +5,13 @@
 // brings its own character (its `rig` may differ): the page loads it again. For tests,
 // window.moodflowMonitor has: connected, run (the run's id), runs (every run id seen), connections, state (the last
 // frame's message), stats (the last statistics message), influences().
-import { Avatar, drawBars } from '/avatar.js';
+import { Avatar, drawBars, drawPairs as kv } from '/avatar.js';
 
 const $ = (id) => document.getElementById(id);
 const avatar = new Avatar($('canvas'));
 const m = { connected: false, run: null, runs: [], connections: 0, state: null, stats: null, frames: 0, influences: () => avatar.influences(), grid: (nx, ny) => avatar.grid(nx, ny) };
 window.moodflowMonitor = m;
 let loadedRun = null;  // the run whose character is shown
-
-function kv(el, pairs) {
-  el.replaceChildren(...pairs.flatMap(([k, v]) => {
-    const a = document.createElement('span'), b = document.createElement('span');
-    a.textContent = k;
-    b.textContent = v;
-    return [a, b];
-  }));
-}
 
 const fmt = (v, d = 2) => (v === null || v === undefined ? '–' : Number(v).toFixed(d));
 

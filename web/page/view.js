@@ -2,7 +2,7 @@
 // Audio (the animation's clock is the sound's while it plays), play/pause, a timeline to scrub, the strongest
 // channels and the head pose. `?t=SECONDS` opens it paused at that time. For tests and scripts, window.moodflowView
 // has: ready (a promise), time(), duration, seek(t), play(), pause(), influences(), headAngles().
-import { Avatar, drawBars } from '/avatar.js';
+import { Avatar, drawBars, drawPairs } from '/avatar.js';
 import * as THREE from 'three';
 
 const $ = (id) => document.getElementById(id);
@@ -24,12 +24,7 @@ function apply(t) {
   $('clock').textContent = `${t.toFixed(2)} / ${duration.toFixed(2)} s`;
   drawBars($('bars'), avatar.strongest(10));
   const h = avatar.headAngles();
-  $('head').replaceChildren(...(h ? ['pitch', 'yaw', 'roll'].flatMap((k) => {
-    const a = document.createElement('span'), b = document.createElement('span');
-    a.textContent = k;
-    b.textContent = `${h[k].toFixed(1)}°`;
-    return [a, b];
-  }) : [document.createTextNode('no head node')]));
+  drawPairs($('head'), h ? ['pitch', 'yaw', 'roll'].map((k) => [k, `${h[k].toFixed(1)}°`]) : [['head', 'no head node']]);
 }
 
 function play() {

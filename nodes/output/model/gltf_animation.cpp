@@ -286,6 +286,12 @@ std::array<double, 4> qmul(const std::array<double, 4>& a, const std::array<doub
           a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3], a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2]};
 }
 
+// .glb and .vrm files are binary glTF; .gltf is JSON.
+bool is_binary_name(const std::string& p) {
+  auto ends = [&p](const char* e) { return p.size() >= std::strlen(e) && p.compare(p.size() - std::strlen(e), std::string::npos, e) == 0; };
+  return ends(".glb") || ends(".vrm");
+}
+
 bool no_image_load(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) { return true; }
 bool no_image_write(const std::string*, const std::string*, const tinygltf::Image*, bool, std::string*, void*) { return false; }
 
@@ -307,6 +313,14 @@ std::vector<std::string> reference_head_targets() {
 
 Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const std::string& rig_path, const std::string& out_path,
                                            const std::string& name) {
+  auto enc = encode_gltf_animation(track, rig_path, is_binary_name(out_path), name, out_path);
+  if (!enc) return enc.status();
+  if (Status st = write_file_atomically(out_path, enc->bytes, out_path + ": "); !st.is_ok()) return st;
+  return enc->summary;
+}
+
+Result<EncodedAnimation> encode_gltf_animation(const AnimationTrack& track, const std::string& rig_path, bool binary,
+                                               const std::string& name, const std::string& out_path) {
   const std::size_t frames = track.times.size(), nc = track.channels.size();
   if (frames == 0) return invalid_argument(out_path + ": no frames to write");
   if (track.weights.size() != frames * nc) return invalid_argument(out_path + ": weights do not match frames × channels");
@@ -318,13 +332,11 @@ Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const st
   gltf.SetImageLoader(no_image_load, nullptr);
   gltf.SetImageWriter(no_image_write, nullptr);
   int head = -1;
-  auto ends = [](const std::string& s, const char* e) { return s.size() >= std::strlen(e) && s.compare(s.size() - std::strlen(e), std::string::npos, e) == 0; };
   if (rig_path.empty()) {
     build_reference_head(m, head);
   } else {
     std::string err, warn;
-    const bool bin = ends(rig_path, ".glb") || ends(rig_path, ".vrm");
-    if (!(bin ? gltf.LoadBinaryFromFile(&m, &err, &warn, rig_path) : gltf.LoadASCIIFromFile(&m, &err, &warn, rig_path)))
+    if (!(is_binary_name(rig_path) ? gltf.LoadBinaryFromFile(&m, &err, &warn, rig_path) : gltf.LoadASCIIFromFile(&m, &err, &warn, rig_path)))
       return invalid_argument(rig_path + ": not a readable glTF/VRM file: " + (err.empty() ? warn : err));
     head = find_head(m);
   }
@@ -386,11 +398,9 @@ Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const st
   if (anim.channels.empty()) return invalid_argument((rig_path.empty() ? out_path : rig_path) + ": the character has no morph targets and no head node to animate");
   m.animations.push_back(anim);
   if (m.buffers.size() == 1) m.buffers[0].uri.clear();
-  const bool bin = ends(out_path, ".glb") || ends(out_path, ".vrm");
   std::ostringstream os;
-  if (!gltf.WriteGltfSceneToStream(&m, os, !bin, bin)) return io_error(out_path + ": cannot encode the glTF file");
-  if (Status st = write_file_atomically(out_path, os.str(), out_path + ": "); !st.is_ok()) return st;
-  return sum;
+  if (!gltf.WriteGltfSceneToStream(&m, os, !binary, binary)) return io_error(out_path + ": cannot encode the glTF file");
+  return EncodedAnimation{std::move(os).str(), std::move(sum)};
 }
 
 }  // namespace moodflow::output

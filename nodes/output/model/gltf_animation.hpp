@@ -41,6 +41,15 @@ struct ExportSummary {
 Result<ExportSummary> write_gltf_animation(const AnimationTrack& track, const std::string& rig_path, const std::string& out_path,
                                            const std::string& name = "moodflow");
 
+// The same, encoded in memory (a .glb when `binary`, else a .gltf with its buffer embedded); `out_path` only names
+// the output in errors. (The live monitor serves its character this way.)
+struct EncodedAnimation {
+  std::string bytes;
+  ExportSummary summary;
+};
+Result<EncodedAnimation> encode_gltf_animation(const AnimationTrack& track, const std::string& rig_path, bool binary,
+                                               const std::string& name = "moodflow", const std::string& out_path = "glTF");
+
 // The names of the morph targets the reference head has (ARKit's 52, in ARKit's order).
 std::vector<std::string> reference_head_targets();
 

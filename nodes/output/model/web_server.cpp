@@ -128,10 +128,12 @@ std::string random_token() {
   return t;
 }
 
+bool is_loopback(const std::string& bind) { return bind == "127.0.0.1" || bind == "localhost" || bind == "::1"; }
+
 std::vector<std::string> accepted_hosts(const std::string& bind, int port) {
   if (bind == "0.0.0.0" || bind == "::") return {};
   std::vector<std::string> h;
-  if (bind == "127.0.0.1" || bind == "localhost" || bind == "::1") {
+  if (is_loopback(bind)) {
     for (const char* name : {"127.0.0.1", "localhost", "[::1]"}) h.push_back(fmt::format("{}:{}", name, port));
   } else {
     h.push_back(fmt::format("{}:{}", bind.find(':') != std::string::npos ? "[" + bind + "]" : bind, port));

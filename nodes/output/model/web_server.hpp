@@ -71,6 +71,8 @@ Decision decide_raw(std::string_view bytes, const Policy& policy);
 std::string cookie_name(int port);
 // 128 random bits as 32 hex digits (std::random_device: the kernel's getrandom).
 std::string random_token();
+// Is `bind` this machine's loopback (127.0.0.1, localhost, ::1)? Anything else is said at start.
+bool is_loopback(const std::string& bind);
 // The Host values a server bound to `bind` on `port` accepts (see Policy::hosts).
 std::vector<std::string> accepted_hosts(const std::string& bind, int port);
 
