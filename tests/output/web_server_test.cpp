@@ -10,6 +10,7 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 #include <chrono>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <unistd.h>
@@ -225,9 +226,29 @@ struct WsClient {
     }));
     ws.handshake("127.0.0.1:" + std::to_string(port), "/ws?token=" + token);
   }
-  std::string read() {
+  // The next message. A closed connection throws beast::system_error; no message within `limit` throws ReadTimeout
+  // (and closes the connection), so that a test waiting for a message that never comes fails instead of hanging.
+  struct ReadTimeout : std::runtime_error {
+    ReadTimeout() : std::runtime_error("no WebSocket message within the time limit") {}
+  };
+  std::string read(std::chrono::milliseconds limit = std::chrono::seconds(10)) {
     beast::flat_buffer b;
-    ws.read(b);
+    beast::error_code ec;
+    bool done = false;
+    ws.async_read(b, [&](beast::error_code e, std::size_t) {
+      ec = e;
+      done = true;
+    });
+    io.restart();
+    io.run_for(limit);
+    if (!done) {
+      beast::error_code ignored;
+      ws.next_layer().close(ignored);
+      io.restart();
+      io.run();
+      throw ReadTimeout();
+    }
+    if (ec) throw beast::system_error(ec);
     return beast::buffers_to_string(b.data());
   }
 };
@@ -314,7 +335,6 @@ TEST(WebMonitor, APageGetsWholeFramesInOrder) {
   EXPECT_EQ(hello["head_node"], "Head");
   auto names = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"jawOpen", "eyeBlinkLeft"});
   auto exprs = std::make_shared<const std::vector<std::string>>(std::vector<std::string>{"neutral", "happy"});
-  std::atomic<bool> done{false};
   std::thread feed([&] {
     for (int i = 1; i <= 300; ++i) {
       RigFrame r;
@@ -333,12 +353,19 @@ TEST(WebMonitor, APageGetsWholeFramesInOrder) {
       if (!(*h)->run().is_ok()) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
-    done = true;
   });
+  // Until the last frame's state: the newest state is always sent, so it comes (a read times out if it does not).
   int states = 0;
   std::int64_t last = 0;
-  while (!done || states == 0) {
-    const auto m = nlohmann::json::parse(page.read());
+  while (last < 300) {
+    std::string raw;
+    try {
+      raw = page.read();
+    } catch (const WsClient::ReadTimeout&) {
+      ADD_FAILURE() << "no state of frame 300 came; the last was frame " << last;
+      break;
+    }
+    const auto m = nlohmann::json::parse(raw);
     if (m["type"] != "state") continue;
     const std::int64_t f = m["frame"];
     EXPECT_GT(f, last);
@@ -352,7 +379,7 @@ TEST(WebMonitor, APageGetsWholeFramesInOrder) {
   EXPECT_GE(states, 10);
   ASSERT_TRUE((*h)->finish().is_ok());
   ASSERT_TRUE((*h)->close().is_ok());
-  EXPECT_ANY_THROW(for (int i = 0; i < 1000; ++i) page.read()) << "the page's connection ends at close";
+  EXPECT_THROW(for (int i = 0; i < 1000; ++i) page.read(), beast::system_error) << "the page's connection ends at close";
 }
 
 }  // namespace
