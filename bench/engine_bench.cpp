@@ -42,6 +42,7 @@ namespace moodflow {
 namespace {
 
 int g_capacity = 200;  // queue capacity, as the peers' (GStreamer queue's default max-size-buffers)
+bool g_rtc = true;     // run-to-completion (RunOptions::run_to_completion)
 
 std::string chain_graph(const std::string& mode, int chain, long packets, double rate, bool inline_stages,
                         int threads) {
@@ -91,6 +92,7 @@ void print(const char* mode, int chain, long packets, double per_hop_ns, double 
 double burst_pps(int chain, long packets, bool stats, int threads) {
   RunOptions o;
   o.stats = stats;
+  o.run_to_completion = g_rtc;
   RunReport r = run_graph(load(chain_graph("replay", chain, packets, 1e6, false, threads)), o);
   return static_cast<double>(packets) / (static_cast<double>(r.stats.active_ns) * 1e-9);
 }
@@ -124,8 +126,9 @@ int main(int argc, char** argv) {
     else if (a == "--rate") rate = std::atof(v.c_str());
     else if (a == "--threads") threads = std::atoi(v.c_str());
     else if (a == "--capacity") g_capacity = std::atoi(v.c_str());
+    else if (a == "--run-to-completion") g_rtc = std::atoi(v.c_str()) != 0;
     else {
-      std::fprintf(stderr, "usage: bench_engine --mode inline|hop|burst|allocs|stats --chain N --packets M [--rate HZ] [--threads T]\n");
+      std::fprintf(stderr, "usage: bench_engine --mode inline|hop|burst|allocs|stats --chain N --packets M [--rate HZ] [--threads T] [--capacity C] [--run-to-completion 0|1]\n");
       return 2;
     }
   }
@@ -136,7 +139,9 @@ int main(int argc, char** argv) {
     print("inline", chain, packets, inline_ns(chain, packets, true), nan, nan, nan, nan);
   } else if (mode == "hop") {
     if (packets < 0) packets = 2000;
-    RunReport r = run_graph(load(chain_graph("paced", chain, packets, rate, false, threads)), {});
+    RunOptions o;
+    o.run_to_completion = g_rtc;
+    RunReport r = run_graph(load(chain_graph("paced", chain, packets, rate, false, threads)), o);
     const auto& s = sink_stats(r);
     // End-to-end latency of every packet, as the engine's sink statistics record it.
     const double p50 = static_cast<double>(s.latency_ns.quantile(0.5)) / 1e3;

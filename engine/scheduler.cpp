@@ -22,6 +22,14 @@ thread_local NodeRt* tls_next = nullptr;
 bool can_inline(const NodeRt* c) noexcept { return c->gn.run_inline && tls_inline_depth < kMaxInlineDepth; }
 }  // namespace
 
+// Run-to-completion: on a worker, a consumer this thread has just made ready (and owns) runs next, nested in the
+// producer's run, the way a task scheduler hands its successor on: the packet goes down the chain on one core,
+// with no ready-queue hop and no wake-up. The nesting is bounded (kMaxInlineDepth, shared with inline runs);
+// deeper ones go to the pool. Sources never run worker nodes: their threads wait on devices and clocks.
+bool Runtime::runs_here(const NodeRt* c) const noexcept {
+  return (c->gn.run_inline || (tls_worker && opt_.run_to_completion)) && tls_inline_depth < kMaxInlineDepth;
+}
+
 void Runtime::notify(NodeRt* c) {
   RunState s = c->state.load(std::memory_order_acquire);
   for (;;) {
@@ -40,7 +48,7 @@ void Runtime::notify(NodeRt* c) {
 
 // Runs or schedules a node this thread has just taken ownership of (idle -> scheduled).
 void Runtime::dispatch(NodeRt* c) {
-  if (can_inline(c)) {
+  if (runs_here(c)) {
     run_inline(c);
   } else {
     active_.fetch_add(1, std::memory_order_acq_rel);
@@ -96,19 +104,19 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
   for (std::size_t k = 0; k < tg.size(); ++k) {
     Stream* s = tg[k];
     NodeRt* c = s->consumer;
-    s->depth.fetch_add(1, std::memory_order_relaxed);
     Packet pk = k + 1 < tg.size() ? Packet(p) : std::move(p);
     if (rt.try_hold(this, c)) {
-      if (c->finished) {
-        s->depth.fetch_sub(1, std::memory_order_relaxed);
-      } else {
+      if (!c->finished) {
         // Straight into the held consumer's inputs: it runs after this call; its wait is measured from here too.
-        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), rt.collect() ? ticks() : 0});
+        s->give(1);
+        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), rt.stamp_wait(s, c) ? ticks() : 0});
       }
       continue;
     }
-    if (enq == 0 && rt.collect()) enq = ticks();
-    s->q.enqueue(s->tok, QEntry{std::move(pk), enq});
+    s->give(1);
+    const bool stamp = rt.stamp_wait(s, c);
+    if (stamp && enq == 0) enq = ticks();
+    s->q.enqueue(s->tok, QEntry{std::move(pk), stamp ? enq : 0});
     if (std::find(pending.begin(), pending.end(), c) == pending.end()) pending.push_back(c);
   }
 }
@@ -149,7 +157,7 @@ void Runtime::drain(NodeRt* c) {
       // A finished (or failed) node discards what still arrives, so its producers are never held up.
       const auto n = static_cast<std::int64_t>(in.queue.size());
       in.queue.clear();
-      if (n) s->depth.fetch_sub(n, std::memory_order_acq_rel);
+      if (n) s->take(n);
       space_available();
       continue;
     }
@@ -162,7 +170,7 @@ void Runtime::drain(NodeRt* c) {
       }
       if (dropped) {
         c->stats.dropped += static_cast<std::uint64_t>(dropped);
-        s->depth.fetch_sub(dropped, std::memory_order_acq_rel);
+        s->take(dropped);
       }
     }
     c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
@@ -180,8 +188,10 @@ void Runtime::work(NodeRt* c) {
   std::int64_t entry = 0;
   auto on_pop = [&](int i, const QEntry& e) __attribute__((always_inline)) {
     Stream* s = c->streams[static_cast<std::size_t>(i)].get();
-    const std::int64_t before = s->depth.fetch_sub(1, std::memory_order_acq_rel);
-    if (before - 1 == s->capacity.load(std::memory_order_relaxed) / 2) space_available();
+    s->take(1);
+    // A throttled source resumes once its queues are down to half: signalled at the crossing. The depth falls by at
+    // most one per pop (only this thread takes), so a crossing is always seen at equality.
+    if (s->depth() == s->capacity.load(std::memory_order_relaxed) / 2) space_available();
     if (e.enq_ns != 0 && c->popped < c->popped_enq.size()) c->popped_enq[c->popped++] = e.enq_ns;
   };
   while (!c->finished && next_input_set(c->sync, c->gn.sync, live_, c->set.data(), t, entry, on_pop)) {
@@ -200,7 +210,7 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
   if (is_call) {
     c->stats.calls++;
     if (opt_.stats && t1 != 0) c->stats.compute_ns.record(t1 - t0);
-    if (t1 != 0) c->cheap_calls = t1 - t0 < kCheapTicks;
+    if (t1 != 0) c->cheap_calls.store(t1 - t0 < kCheapTicks, std::memory_order_relaxed);
   }
   if (tracing_ && tls_trace != nullptr && t1 != 0)
     tls_trace->add({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
@@ -232,10 +242,11 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   ContextAccess::begin(c->ctx, t, c->set.data(), entry);
   const bool timed = timed_call(c);
   const std::int64_t t0 = timed ? now() : 0;
-  if (timed && opt_.stats) {
-    for (std::size_t i = 0; i < c->popped; ++i) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - c->popped_enq[i]));
+  if (c->popped) {  // the set's stamped packets (stamp_wait): their queue wait, up to this call
+    const std::int64_t at = timed ? t0 : now();
+    for (std::size_t i = 0; i < c->popped; ++i) c->stats.wait_ns.record(std::max<std::int64_t>(0, at - c->popped_enq[i]));
+    c->popped = 0;
   }
-  c->popped = 0;
   Status st = call_node(*c->node, c->ctx, false);
   const std::int64_t t1 = timed ? now() : 0;
   record(c, t0, t1, t);

@@ -17,6 +17,7 @@
 
 #include <concurrentqueue/blockingconcurrentqueue.h>
 #include <concurrentqueue/concurrentqueue.h>
+#include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <memory>
@@ -64,11 +65,22 @@ struct Stream {
   moodycamel::ConcurrentQueue<QEntry> q;
   moodycamel::ProducerToken tok;
   std::atomic<Timestamp> bound{ts::kMin};
-  std::atomic<std::int64_t> depth{0};
+  // Packets handed to this stream and not yet taken from it by its consumer (queued, or in its input set's queue):
+  // what back-pressure and the in-flight limit read. Each side is counted by one thread at a time (the producer's
+  // owner, the consumer's owner; ownership moves through RunState's acquire/release), so neither count needs a
+  // locked read-modify-write on the hot path.
+  std::int64_t depth() const noexcept {
+    const std::int64_t out = taken.load(std::memory_order_acquire);
+    return std::max<std::int64_t>(0, given.load(std::memory_order_acquire) - out);
+  }
+  void give(std::int64_t n) noexcept { given.store(given.load(std::memory_order_relaxed) + n, std::memory_order_release); }
+  void take(std::int64_t n) noexcept { taken.store(taken.load(std::memory_order_relaxed) + n, std::memory_order_release); }
+  std::atomic<std::int64_t> given{0}, taken{0};
   std::atomic<std::int64_t> capacity;
   EdgePolicy policy;
   NodeRt* consumer = nullptr;
   int input = -1;
+  std::uint64_t offered = 0;  // packets handed to this stream (its producer's thread only): stamp sampling
 };
 
 struct NodeRt final : EmitSink {
@@ -104,7 +116,9 @@ struct NodeRt final : EmitSink {
   std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
   int unpublished = 0;           // replay: input sets handled since the last publish()
   int publish_batch = 1;         // replay: publish every this many sets (a quarter of the smallest queue, <= 8)
-  bool cheap_calls = false;      // the last timed call was short: time one call in kCheapSampleEvery
+  // The last timed call was short: time one call in kCheapSampleEvery, and stamp one packet in kCheapSampleEvery
+  // for its queue wait. Written by the thread that runs the node, read by its producers (a hint).
+  std::atomic<bool> cheap_calls{false};
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
   // Sources.
@@ -147,7 +161,7 @@ class Runtime {
   bool over_in_flight(const NodeRt* c) const noexcept {
     if (!live_ || g_.in_flight <= 0) return false;
     std::int64_t queued = 0;
-    for (const Stream* s : c->reachable) queued += s->depth.load(std::memory_order_relaxed);
+    for (const Stream* s : c->reachable) queued += s->depth();
     return queued >= g_.in_flight;
   }
   void space_available() {
@@ -162,13 +176,21 @@ class Runtime {
   // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all
   // counted); longer ones every time; with --trace, every call.
   bool timed_call(const NodeRt* c) const noexcept {
-    return collect() && (tracing_ || !c->cheap_calls || (c->stats.calls % kCheapSampleEvery) == 0);
+    return collect() &&
+           (tracing_ || !c->cheap_calls.load(std::memory_order_relaxed) || (c->stats.calls % kCheapSampleEvery) == 0);
+  }
+  // Whether the packet a producer hands to `s` is stamped for its queue wait: every one for a consumer whose calls
+  // are timed every time, one in kCheapSampleEvery for a cheap one (a clock read per hop is most of a cheap hop).
+  bool stamp_wait(Stream* s, const NodeRt* c) const noexcept {
+    return opt_.stats && (tracing_ || !c->cheap_calls.load(std::memory_order_relaxed) ||
+                          (++s->offered % kCheapSampleEvery) == 0);
   }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return ticks(); }
 
  private:
   void dispatch(NodeRt* c);
+  bool runs_here(const NodeRt* c) const noexcept;
   void run_inline(NodeRt* c);
   void run_node(NodeRt* c, bool counted);
   void work(NodeRt* c);

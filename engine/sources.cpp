@@ -43,7 +43,7 @@ bool Runtime::wait_for_space(NodeRt* c) {
   auto above = [&](bool low) {
     for (const Stream* s : c->reachable) {
       const std::int64_t cap = s->capacity.load(std::memory_order_relaxed);
-      if (s->depth.load(std::memory_order_acquire) > (low ? cap / 2 : cap - 1)) return true;
+      if (s->depth() > (low ? cap / 2 : cap - 1)) return true;
     }
     return false;
   };
@@ -70,7 +70,7 @@ bool Runtime::wait_for_space(NodeRt* c) {
     stuck_seen = full() && stuck() ? stuck_seen + 1 : 0;
     if (stuck_seen >= 2) {
       for (Stream* s : c->reachable) {
-        if (s->depth.load() > s->capacity.load() / 2) {  // the ones this source waits on: grow them, and count it
+        if (s->depth() > s->capacity.load() / 2) {  // the ones this source waits on: grow them, and count it
           s->capacity.store(s->capacity.load() * 2);
           grows_.fetch_add(1);
         }

@@ -5,11 +5,11 @@
 // a payload is never written after it has been emitted.
 #pragma once
 
+#include <concurrentqueue/concurrentqueue.h>
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <limits>
-#include <mutex>
 #include <new>
 #include <string_view>
 #include <utility>
@@ -83,46 +83,43 @@ class Payload final : public detail::PayloadBase {
   PoolCore<T>* pool_;
 };
 
-// Free list shared by a PacketPool and every payload it handed out; it lives until the last of them.
+// Free list shared by a PacketPool and every payload it handed out; it lives until the last of them. Lock-free
+// (a moodycamel queue): the thread that acquires and the threads that release never wait on each other.
 template <class T>
 class PoolCore {
  public:
-  explicit PoolCore(std::size_t max_free) : max_free_(max_free) { free_.reserve(std::min<std::size_t>(max_free, 64)); }
+  explicit PoolCore(std::size_t max_free) : free_(std::min<std::size_t>(max_free, 64)), max_free_(max_free) {}
   Payload<T>* acquire() {
-    {
-      std::lock_guard lock(mu_);
-      if (!free_.empty()) {
-        Payload<T>* p = free_.back();
-        free_.pop_back();
-        p->reset_refs();
-        return p;
-      }
+    Payload<T>* p = nullptr;
+    if (free_.try_dequeue(p)) {
+      p->reset_refs();
+      return p;
     }
     refs_.fetch_add(1, std::memory_order_relaxed);
     return new Payload<T>(this);
   }
   void give_back(Payload<T>* p) noexcept {
-    {
-      std::lock_guard lock(mu_);
-      if (!closed_ && free_.size() < max_free_) {
-        free_.push_back(p);
-        return;
-      }
+    if (!closed_.load() && free_.size_approx() < max_free_ && free_.enqueue(p)) {
+      // Raced with close(): it sets closed_ before it empties the list, this checks it after adding, so one of
+      // the two frees what was added.
+      if (closed_.load()) drop_free();
+      return;
     }
     delete_payload(p);
   }
   void close() noexcept {
-    std::vector<Payload<T>*> drop;
-    {
-      std::lock_guard lock(mu_);
-      closed_ = true;
-      drop.swap(free_);
-    }
-    for (auto* p : drop) delete_payload(p);
+    closed_.store(true);
+    drop_free();
     unref();
   }
 
  private:
+  void drop_free() noexcept {
+    refs_.fetch_add(1, std::memory_order_relaxed);  // this core outlives the loop
+    Payload<T>* p = nullptr;
+    while (free_.try_dequeue(p)) delete_payload(p);
+    unref();
+  }
   void delete_payload(Payload<T>* p) noexcept {
     delete p;
     unref();
@@ -130,10 +127,9 @@ class PoolCore {
   void unref() noexcept {
     if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
   }
-  std::mutex mu_;
-  std::vector<Payload<T>*> free_;
+  moodycamel::ConcurrentQueue<Payload<T>*> free_;
   std::size_t max_free_;
-  bool closed_ = false;
+  std::atomic<bool> closed_{false};
   std::atomic<std::size_t> refs_{1};  // the owning PacketPool + every payload alive
 };
 

@@ -25,6 +25,8 @@ struct RunOptions {
   const std::atomic<bool>* interrupt = nullptr;    // when it becomes true: stop the sources, drain, close
   std::string trace_path;                          // write a Chrome trace JSON here ("" = none)
   bool stats = true;                               // per-node histograms (cheap; off only to measure them)
+  bool run_to_completion = true;                   // a worker runs a consumer it makes ready next, nested
+                                                   // (off only to measure it)
   std::size_t trace_events_per_thread = 1u << 20;  // trace buffer size; events past it are counted as lost
 };
 

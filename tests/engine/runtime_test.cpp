@@ -6,6 +6,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <fmt/format.h>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
@@ -149,10 +151,11 @@ TEST(Runtime, JoinsAreCorrectAgainstABruteForceReference) {
 
 TEST(Runtime, ReplayOutputIsIdenticalForAnyThreadCountAndRun) {
   std::vector<std::uint64_t> digests;
-  for (int threads : {1, 2, 4, 1, 2, 4}) {
+  for (int run = 0; run < 12; ++run) {
     TestStore::get().clear();
     RunOptions o;
-    o.threads = threads;
+    o.threads = 1 << (run % 3);                // 1, 2, 4
+    o.run_to_completion = (run / 3) % 2 == 0;  // on and off
     RunReport rep = run_graph(load(kJoinGraph), o);
     ASSERT_TRUE(rep.errors.empty());
     std::uint64_t d = 0;
@@ -433,6 +436,43 @@ in = { in = "other.out" }
   t.join();
   EXPECT_EQ(got, 100u);
   EXPECT_GT(rep.stats.capacity_grows, 0u);
+}
+
+// Run-to-completion: a chain of worker nodes (none inline) fed as fast as back-pressure allows. With it, a packet goes
+// down the chain on the worker that took it: its five calls on one thread, every packet. Without it, a consumer whose
+// producer has more to do is handed to the other worker, so packets cross threads.
+TEST(Runtime, AWorkerRunsTheConsumerItMakesReadyNext) {
+  std::string g = "mode = \"replay\"\nthreads = 2\ncapacity = 8\n[[node]]\nid = \"src\"\ntype = \"synthetic_source\"\n"
+                  "rate = 1000\ncount = 3000\n";
+  std::string prev = "src";
+  for (int i = 1; i <= 4; ++i) {
+    g += fmt::format("[[node]]\nid = \"p{}\"\ntype = \"passthrough\"\ninline = false\nin = {{ in = \"{}.out\" }}\n", i, prev);
+    prev = fmt::format("p{}", i);
+  }
+  g += "[[node]]\nid = \"sink\"\ntype = \"null_sink\"\ninline = false\nin = { in = \"p4.out\" }\n";
+  auto crossing = [&](bool rtc) {
+    const std::string path = (std::filesystem::temp_directory_path() / "moodflow_rtc_test.json").string();
+    RunOptions o;
+    o.trace_path = path;
+    o.run_to_completion = rtc;
+    RunReport rep = run_graph(load(g), o);
+    EXPECT_TRUE(rep.errors.empty());
+    std::ifstream f(path);
+    const nlohmann::json j = nlohmann::json::parse(f);
+    std::map<std::int64_t, std::set<int>> threads;  // per packet (media time): the threads its stages ran on
+    for (const auto& ev : j["traceEvents"]) {
+      if (ev["ph"] != "X" || ev["name"] == "src" || !ev.contains("args")) continue;
+      threads[ev["args"]["media_ts_us"].get<std::int64_t>()].insert(ev["tid"].get<int>());
+    }
+    std::filesystem::remove(path);
+    EXPECT_EQ(threads.size(), 3000u);
+    int crossed = 0;
+    for (const auto& [t, tids] : threads) crossed += tids.size() > 1;
+    return crossed;
+  };
+  const int on = crossing(true), off = crossing(false);
+  EXPECT_EQ(on, 0) << "packets whose chain ran on more than one thread";
+  EXPECT_GT(off, 300) << "without run-to-completion, packets cross threads (so the check above can fail)";
 }
 
 TEST(Runtime, WritesAChromeTrace) {
