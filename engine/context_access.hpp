@@ -41,10 +41,15 @@ Status guarded(F&& f) noexcept {
   }
 }
 
-// One process() or finish() call: the call's own status, else the error its context recorded.
-// (The recorded error is looked at only when there is one: this runs once per input set.)
+// One process() or finish() call (after Node::restart() when the input set starts a new pass): the call's own
+// status, else the error its context recorded. (The recorded error is looked at only when there is one: this runs
+// once per input set.)
 inline Status call_node(Node& node, ProcessContext& ctx, bool finish_call) noexcept {
-  Status st = guarded([&] { return finish_call ? node.finish(ctx) : node.process(ctx); });
+  Status st = guarded([&] {
+    if (finish_call) return node.finish(ctx);
+    if (ctx.restart()) [[unlikely]] node.restart();
+    return node.process(ctx);
+  });
   if (ContextAccess::has_error(ctx)) [[unlikely]] {
     Status recorded = ContextAccess::take_error(ctx);
     if (st.is_ok()) st = std::move(recorded);

@@ -259,6 +259,12 @@ class ProcessContext {
 
   // The input set's timestamp (ts::kUnset in a source's process()).
   Timestamp timestamp() const noexcept { return ts_; }
+  // This input set starts a new pass over the media (a packet in it has Packet::restart()): Node::restart() has
+  // just been called, and what this call emits carries the bit on.
+  bool restart() const noexcept { return restart_; }
+  // Whether what this call emits starts a new pass: a source marks the first packet of each pass after the first (a
+  // loop); a node that makes a timeline of its own (retime) clears it.
+  void mark_restart(bool on = true) noexcept { restart_ = on; }
   RunMode mode() const noexcept { return mode_; }
   bool stop_requested() const noexcept { return stop_ != nullptr && stop_->load(std::memory_order_relaxed); }
   const NodeLog& log() const noexcept { return log_; }
@@ -353,6 +359,10 @@ class ProcessContext {
     ts_ = t;
     inputs_ = inputs;
     entry_ns_ = entry_ns;
+    restart_ = false;
+    if (inputs != nullptr) {
+      for (std::size_t i = 0; i < spec_.inputs.size(); ++i) restart_ = restart_ || inputs[i].restart();
+    }
   }
   const NodeSpec& spec_;
   std::vector<OutputState>& outs_;
@@ -361,6 +371,7 @@ class ProcessContext {
   Timestamp ts_ = ts::kUnset;
   Packet* inputs_ = nullptr;
   std::int64_t entry_ns_ = 0;
+  bool restart_ = false;
   const std::atomic<bool>* stop_ = nullptr;
   mutable Status error_;
   std::size_t emitted_ = 0;
@@ -377,6 +388,11 @@ class Node {
   // Sources: produce the next packet(s) (may block briefly on a device, should check stop_requested());
   // return Status::end_of_stream() when there is no more. Others: handle the input set at ctx.timestamp().
   virtual Status process(ProcessContext& ctx) = 0;
+  // A new pass over the media begins with the next input set (a looped file: a packet of it has
+  // Packet::restart()): forget what carries from one input set to the next (tracking, warm starts, filters), so the
+  // pass comes out as the first one did. Called just before that set's process(); what it emits carries the bit on
+  // (the runtime sets it), so nodes downstream start again too. Default: nothing.
+  virtual void restart() {}
   // Every input has ended: emit what is still held back (e.g. a decoder's lag). Default: nothing.
   virtual Status finish(ProcessContext& ctx) {
     (void)ctx;

@@ -1,5 +1,6 @@
 // Packet: an immutable, shared, reference-counted payload with a media timestamp (int64 µs, monotonic
-// per stream), the steady-clock time it entered the graph (for latency) and a sequence number.
+// per stream), the steady-clock time it entered the graph (for latency), a sequence number and a restart bit
+// (the first packet of a new pass over the media: Node::restart()).
 // Copying a Packet adds a reference (atomic, no allocation). PacketPool<T> recycles payloads so that a
 // source or node allocates nothing per packet in steady state. Packets are safe to share across threads;
 // a payload is never written after it has been emitted.
@@ -194,18 +195,24 @@ class Packet {
 
   Timestamp timestamp() const noexcept { return ts_; }
   std::int64_t entry_ns() const noexcept { return entry_ns_; }
-  std::uint64_t seq() const noexcept { return seq_; }
+  std::uint64_t seq() const noexcept { return seq_ & ~kRestartBit; }
+  // The first packet of a new pass over the media (a looped file): it does not follow the packet before it on its
+  // stream. Set by the runtime on what a node emits from such an input set (or what a source marks,
+  // ProcessContext::mark_restart), so nodes downstream start again there (Node::restart()).
+  bool restart() const noexcept { return (seq_ & kRestartBit) != 0; }
   // The same payload at another timestamp.
   Packet at(Timestamp t) const noexcept {
     Packet p(*this);
     p.ts_ = t;
     return p;
   }
-  // Engine use: stamp the time the packet entered the graph and its sequence number.
+  // Engine use: stamp the time the packet entered the graph and its sequence number (the restart bit stays).
   void stamp(std::int64_t entry_ns, std::uint64_t seq) noexcept {
     entry_ns_ = entry_ns;
-    seq_ = seq;
+    seq_ = (seq & ~kRestartBit) | (seq_ & kRestartBit);
   }
+  // Engine use, and tests: set the restart bit (a node's emits take their context's, ProcessContext::restart()).
+  void set_restart(bool on) noexcept { seq_ = (seq_ & ~kRestartBit) | (on ? kRestartBit : 0); }
   void set_timestamp(Timestamp t) noexcept { ts_ = t; }
   // How many Packets share the payload (for tests).
   std::uint32_t use_count() const noexcept { return p_ ? p_->refs() : 0; }
@@ -220,6 +227,7 @@ class Packet {
   template <class T>
   friend class Writable;
   Packet(detail::PayloadBase* p, Timestamp t) noexcept : p_(p), ts_(t) {}
+  static constexpr std::uint64_t kRestartBit = 1ull << 63;  // in seq_: a packet stays 32 bytes
   detail::PayloadBase* p_ = nullptr;
   Timestamp ts_ = ts::kUnset;
   std::int64_t entry_ns_ = 0;

@@ -42,14 +42,14 @@ class BilinearFactor final : public Node {
     return Status::ok();
   }
 
+  void restart() override { factorizer_->reset(); }  // a new pass: a cold start, as on the first frame
+
   Status process(ProcessContext& ctx) override {
     const FaceObservation* f = ctx.get(kFace);
     if (f == nullptr) return Status::ok();
     auto w = pool_.acquire();
     w->frame_index = f->frame_index;
-    w->restart = f->restart;
     w->names = names_;
-    if (f->restart) factorizer_->reset();  // a new pass: a cold start, as on the first frame
     w->e.clear();
     w->c.clear();
     w->alpha.clear();

@@ -73,11 +73,12 @@ class ExpressionShader final : public Node {
     return Status::ok();
   }
 
+  void restart() override { factorizer_->reset(); }  // a new pass over the media: a cold start
+
   Status process(ProcessContext& ctx) override {
     const VideoFrame* f = ctx.get(kFrames);
     const FaceObservation* o = ctx.get(kFace);
     if (f == nullptr) return Status::ok();
-    if (f->restart) factorizer_->reset();  // a new pass over the media: a cold start
     if (o == nullptr || !o->success || o->y.empty()) {
       factorizer_->reset();
       ctx.forward(kOut, *ctx.packet(kFrames));
@@ -121,7 +122,6 @@ class ExpressionShader final : public Node {
     w->index = f->index;
     w->capture_ns = f->capture_ns;
     w->dropped_before = f->dropped_before;
-    w->restart = f->restart;
     assign(*w, out_, f->format);
     ctx.emit(kOut, std::move(w));
     return Status::ok();

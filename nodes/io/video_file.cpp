@@ -80,7 +80,7 @@ class VideoFile final : public Node {
       w->index = frames_++;
       w->capture_ns = 0;
       w->dropped_before = 0;
-      w->restart = frames_this_pass_ == 0 && w->index > 0;  // a loop: the pass starts again
+      ctx.mark_restart(frames_this_pass_ == 0 && w->index > 0);  // a loop: the pass starts again
       ++frames_this_pass_;
       ctx.emit_at(kFrames, std::move(w), t);
       return Status::ok();

@@ -81,17 +81,18 @@ class ExpressionBlend final : public Node {
     return Status::ok();
   }
 
+  // A new pass: no smoothing from (or holding of) the last pass's final frame.
+  void restart() override {
+    have_last_ = false;
+    state_.setZero();
+  }
+
   Status process(ProcessContext& ctx) override {
     const KeyshapeWeights* w = ctx.get(kWeights);
     if (w == nullptr) return Status::ok();
     auto o = pool_.acquire();
     o->names = names_;
     o->frame_index = w->frame_index;
-    o->restart = w->restart;
-    if (w->restart) {  // a new pass: no smoothing from (or holding of) the last pass's final frame
-      have_last_ = false;
-      state_.setZero();
-    }
     o->valid = w->valid;
     if (w->valid) {
       if (w->weights.size() != sets_.size()) {

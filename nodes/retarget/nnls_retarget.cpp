@@ -40,13 +40,13 @@ class NnlsRetarget final : public Node {
     return Status::ok();
   }
 
+  void restart() override { retarget_->reset(); }  // a new pass: cold NNLS solves, as on the first frame
+
   Status process(ProcessContext& ctx) override {
     const ExpressionEstimate* e = ctx.get(kExpr);
     if (e == nullptr) return Status::ok();
     auto w = pool_.acquire();
     w->frame_index = e->frame_index;
-    w->restart = e->restart;
-    if (e->restart) retarget_->reset();  // a new pass: cold NNLS solves, as on the first frame
     w->expressions = names_;
     w->valid = e->valid;
     w->alpha = e->alpha;

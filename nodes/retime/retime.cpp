@@ -90,7 +90,7 @@ void interpolate(HeadPose& out, const HeadPose& a, const HeadPose& b, double f) 
 
 template <class T>
 void set_index(T& v, std::int64_t k) {
-  if constexpr (requires { v.frame_index; }) v.frame_index = k, v.restart = false;
+  if constexpr (requires { v.frame_index; }) v.frame_index = k;
 }
 
 // One input's recent packets (source time order), enough to bracket any source time still due.
@@ -165,6 +165,7 @@ class Retime final : public Node {
   }
 
   Status process(ProcessContext& ctx) override {
+    ctx.mark_restart(false);  // the output is one timeline of its own: a pass of the take does not restart it
     take(ctx, kFaceIn, 0), take(ctx, kExprIn, 1), take(ctx, kWeightsIn, 2), take(ctx, kRigIn, 3), take(ctx, kPoseIn, 4), take(ctx, kFramesIn, 5);
     // Every connected input has delivered all its packets up to now: new frames whose source time is before now
     // are settled.

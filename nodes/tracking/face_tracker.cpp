@@ -140,13 +140,15 @@ class FaceTracker final : public Node {
     return Status::ok();
   }
 
+  // A new pass over the media: track it as the first one was (no state from the last frame).
+  void restart() override {
+    detector_->reset();
+    forget_face();
+  }
+
   Status process(ProcessContext& ctx) override {
     const VideoFrame* f = ctx.get(kFrames);
     if (f == nullptr) return Status::ok();
-    if (f->restart) {  // a new pass over the media: track it as the first one was (no state from the last frame)
-      detector_->reset();
-      forget_face();
-    }
     to_gray(*f);
     const face::LandmarkResult r = detector_->process(gray_);
     auto w = pool_.acquire();
@@ -156,7 +158,6 @@ class FaceTracker final : public Node {
     w->landmarks = r.points;
     w->box = {r.box.x, r.box.y, r.box.width, r.box.height};
     w->frame_index = f->index;
-    w->restart = f->restart;
     w->pose = HeadPose{};
     if (r.found) {
       smooth_and_pose(*f, ctx.timestamp(), *w);

@@ -5,11 +5,13 @@
 #include "input_sync.hpp"
 #include "moodflow/testing/harness.hpp"
 #include "moodflow/types/blob.hpp"
+#include "test_nodes.hpp"
 
 namespace moodflow {
 namespace {
 
 using detail::SyncInput;
+using test::TestStore;
 
 struct Sync {
   explicit Sync(std::size_t n, SyncPolicy p, bool live = false) : in(n), set(n), policy(p), live(live) {
@@ -123,6 +125,37 @@ TEST(Harness, PassthroughForwardsAndSharesPayloads) {
   EXPECT_EQ(n.output_bound("out"), 8);
   ASSERT_TRUE(n.finish());
   EXPECT_EQ(n.output_bound("out"), ts::kDone);
+}
+
+TEST(Harness, ARestartPacketCallsTheHookAndMarksWhatIsEmitted) {
+  auto h = testing::NodeHarness::create("passthrough");
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open());
+  Packet marked = Packet::make<Blob>(8, Blob{2, 3, {}});
+  marked.set_restart(true);
+  (*h)->push("in", Packet::make<Blob>(7, Blob{1, 2, {}}));
+  (*h)->push("in", marked);
+  (*h)->push("in", Packet::make<Blob>(9, Blob{3, 4, {}}));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE((*h)->run());
+  const auto& out = (*h)->output("out");
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_FALSE(out[0].restart());
+  EXPECT_TRUE(out[1].restart()) << "carried from the input set to what it emits";
+  EXPECT_FALSE(out[2].restart());
+  EXPECT_EQ(out[1].seq(), 1u) << "the bit leaves the sequence number alone";
+  TestStore::get().clear();
+  auto r = testing::NodeHarness::create("test_restart_record", "key = \"h\"");
+  ASSERT_TRUE(r) << r.status().message();
+  ASSERT_TRUE((*r)->open());
+  for (const Packet& p : out) {
+    (*r)->push("in", p);
+    ASSERT_TRUE((*r)->run());
+  }
+  const auto rs = TestStore::get().records("h");
+  ASSERT_EQ(rs.size(), 3u);
+  EXPECT_EQ(rs[0].value, 0u);
+  EXPECT_EQ(rs[1].value, 7u) << "hook called, the context and the packet say restart";
+  EXPECT_EQ(rs[2].value, 0u);
 }
 
 TEST(Harness, RejectsParametersLikeAGraphFile) {

@@ -475,6 +475,63 @@ TEST(Runtime, AWorkerRunsTheConsumerItMakesReadyNext) {
   EXPECT_GT(off, 300) << "without run-to-completion, packets cross threads (so the check above can fail)";
 }
 
+// The restart bit: a node marks a packet as the first of a new pass; the runtime carries it to what every node
+// downstream emits from that input set (a passthrough on the pool, a join that makes a new packet) and calls their
+// restart() hook just before it. Every marked packet, and no other, arrives marked, hooked, in replay and live.
+const char* kRestartGraph = R"(
+[[node]]
+id = "src"
+type = "synthetic_source"
+rate = 1000
+count = 200
+[[node]]
+id = "other"
+type = "synthetic_source"
+rate = 1000
+count = 200
+seed = 3
+[[node]]
+id = "mark"
+type = "test_loop_mark"
+every = 40
+in = { in = "src.out" }
+[[node]]
+id = "p"
+type = "passthrough"
+inline = false
+in = { in = "mark.out" }
+[[node]]
+id = "join"
+type = "test_mix"
+in = { a = "p.out", b = "other.out" }
+[[node]]
+id = "after_p"
+type = "test_restart_record"
+key = "after_p"
+in = { in = "p.out" }
+[[node]]
+id = "after_join"
+type = "test_restart_record"
+key = "after_join"
+in = { in = "join.out" }
+)";
+
+TEST(Runtime, ARestartBitReachesEveryNodeDownstreamWithItsHook) {
+  for (const char* mode : {"replay", "paced"}) {
+    TestStore::get().clear();
+    RunReport rep = run_graph(load(kRestartGraph, {{"mode", mode}}));
+    ASSERT_TRUE(rep.errors.empty()) << mode;
+    for (const char* key : {"after_p", "after_join"}) {
+      const auto rs = TestStore::get().records(key);
+      ASSERT_EQ(rs.size(), 200u) << mode << " " << key;
+      for (std::size_t i = 0; i < rs.size(); ++i) {
+        const bool restart = i > 0 && i % 40 == 0;
+        EXPECT_EQ(rs[i].value, restart ? 7u : 0u) << mode << " " << key << " packet " << i;
+      }
+    }
+  }
+}
+
 TEST(Runtime, WritesAChromeTrace) {
   TestStore::get().clear();
   const std::string path = (std::filesystem::temp_directory_path() / "moodflow_trace_test.json").string();

@@ -111,6 +111,61 @@ class TestSparse final : public Node {
 };
 MOODFLOW_REGISTER_NODE(test_sparse, TestSparse);
 
+// Forwards Blobs, marking those whose index is a positive multiple of `every` as the first of a new pass (as a looped
+// file's source does).
+class TestLoopMark final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: marks every n-th packet as a restart";
+  static constexpr In<Blob> kIn{"in", "Blob"};
+  static constexpr Out<Blob> kOut{"out", "Blob"};
+  static constexpr Param<std::int64_t> kEvery{"every", 25, Range{1, 1e9}, "restart at index % every == 0 (index > 0)"};
+  MOODFLOW_NODE_SPEC(kIn, kOut, kEvery);
+  Status open(OpenContext& ctx) override {
+    every_ = static_cast<std::uint64_t>(ctx.param(kEvery));
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    const Blob* b = ctx.get(kIn);
+    if (b == nullptr) return Status::ok();
+    ctx.mark_restart(b->index > 0 && b->index % every_ == 0);
+    ctx.forward(kOut, *ctx.packet(kIn));
+    return Status::ok();
+  }
+
+ private:
+  std::uint64_t every_ = 25;
+};
+MOODFLOW_REGISTER_NODE(test_loop_mark, TestLoopMark);
+
+// Records under `key`, per input set: value = 1 if restart() was called just before this call, + 2 if the context
+// says the set restarts, + 4 if the packet itself has the bit; index = the Blob's index.
+class TestRestartRecord final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "test: records restarts";
+  static constexpr In<AnyPacket> kIn{"in", "any"};
+  static constexpr Param<std::string> kKey{"key", Required{}, "TestStore key"};
+  MOODFLOW_NODE_SPEC(kIn, kKey);
+  Status open(OpenContext& ctx) override {
+    key_ = ctx.param(kKey);
+    return Status::ok();
+  }
+  void restart() override { hooked_ = true; }
+  Status process(ProcessContext& ctx) override {
+    const Packet* p = ctx.packet(kIn);
+    if (p == nullptr) return Status::ok();
+    const Blob* b = p->get_if<Blob>();
+    const std::uint64_t v = (hooked_ ? 1 : 0) | (ctx.restart() ? 2 : 0) | (p->restart() ? 4 : 0);
+    hooked_ = false;
+    TestStore::get().add(key_, {p->timestamp(), v, b ? b->index : 0});
+    return Status::ok();
+  }
+
+ private:
+  std::string key_;
+  bool hooked_ = false;
+};
+MOODFLOW_REGISTER_NODE(test_restart_record, TestRestartRecord);
+
 // Records (timestamp, value) of every packet under `key` in TestStore.
 class TestRecord final : public Node {
  public:

@@ -153,13 +153,13 @@ TEST(VideoFile, StartStopAndLoop) {
     ASSERT_NEAR(static_cast<double>(d), 33366.0, 200.0) << "frame " << i;
     // The first frame of each pass (36 frames) is marked as a restart, and no other; the pixels repeat the first pass.
     const auto& fr = lo[i].get<VideoFrame>();
-    EXPECT_EQ(fr.restart, i % 36 == 0) << "frame " << i;
+    EXPECT_EQ(lo[i].restart(), i % 36 == 0) << "frame " << i;
     EXPECT_EQ(fr.index, static_cast<std::int64_t>(i));
     if (i >= 36) {
       EXPECT_TRUE(fr.pixels == lo[i % 36].get<VideoFrame>().pixels) << "frame " << i;
     }
   }
-  EXPECT_FALSE(lo[0].get<VideoFrame>().restart);
+  EXPECT_FALSE(lo[0].restart());
 }
 
 TEST(MediaFile, AudioSampleCountsEqualFfprobeAndShareTheVideoTimeBase) {

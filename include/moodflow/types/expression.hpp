@@ -20,7 +20,6 @@ struct ExpressionEstimate {
   float residual = 0;          // ‖y − ŷ‖ / ‖y‖
   int iterations = 0;          // ALS iterations this frame
   std::int64_t frame_index = 0;
-  bool restart = false;  // a new pass over the media (VideoFrame::restart)
   std::shared_ptr<const std::vector<std::string>> names;  // the training expressions, shared by every packet
 };
 

@@ -26,7 +26,6 @@ struct FaceObservation {
   HeadPose pose;
   std::int64_t frame_index = 0;  // the source frame it came from
   bool detected = false;         // true: found by the detector this frame; false: tracked from the last one
-  bool restart = false;          // the frame's VideoFrame::restart: a new pass, per-stream state starts again
   // With a performer bundle: RMS residual of the face's shape-normalised texture against the performer's texture
   // model (normalised gray units; ~0.1 on the performer, ~0.8 on somebody else), and whether the tracker judged the
   // face not to be the performer (face_tracker `mismatch`): then y, b_s and b_g are left empty.

@@ -23,10 +23,6 @@ struct VideoFrame {
   std::int64_t index = 0;            // frame number in its source (0, 1, 2, ...)
   std::int64_t capture_ns = 0;       // devices: CLOCK_MONOTONIC capture time (driver timestamp); files: 0
   std::uint32_t dropped_before = 0;  // devices: frames lost just before this one (sequence-number gap)
-  // The first frame of a new pass over the media (video_file's loop): it does not follow the frame before it, so
-  // every node that carries state from frame to frame (tracking, warm-started solvers, filters) starts again, and
-  // the pass comes out as the first one did. Nodes copy it into what they emit for the frame.
-  bool restart = false;
 };
 
 // Audio as float samples in [-1, 1], interleaved when channels > 1. The packet timestamp is

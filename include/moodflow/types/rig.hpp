@@ -15,7 +15,6 @@ struct KeyshapeWeights {
   std::vector<std::vector<float>> weights;  // per expression (the bilinear model's order): w ≥ 0 per keyshape
   std::vector<float> alpha;                 // the frame's α over the same expressions (from the factoring)
   std::int64_t frame_index = 0;
-  bool restart = false;  // a new pass over the media (VideoFrame::restart)
   std::shared_ptr<const std::vector<std::string>> expressions;
 };
 
@@ -24,7 +23,6 @@ struct RigFrame {
   std::vector<float> values;                              // one per channel
   std::shared_ptr<const std::vector<std::string>> names;  // channel names, shared by every packet
   std::int64_t frame_index = 0;
-  bool restart = false;  // a new pass over the media (VideoFrame::restart)
 };
 
 }  // namespace moodflow
