@@ -3,8 +3,9 @@
 //  inline: every stage on the producer's thread, per-hop cost = active time / (packets × N);
 //  hop:    a 1 kHz paced source, every stage on the worker pool, end-to-end latency p50/p99/max;
 //  burst:  as fast as possible through worker-pool stages (replay back-pressure), packets per second.
-// Also: heap allocations per packet in steady state (this binary counts operator new) and the cost of the
-// always-on statistics (stats on vs off, alternated, medians). Prints one JSON line per measurement.
+// Also: heap allocations per packet in steady state (this binary counts operator new, and its sink reads the count
+// at 20% and 90% of a run) and the cost of the always-on statistics (stats on vs off, alternated, medians). Prints
+// one JSON line per measurement. --run-to-completion 0 runs the old scheduling, for comparison.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,8 +17,11 @@
 #include <string>
 #include <vector>
 
+#include "moodflow/clock.hpp"
 #include "moodflow/graph.hpp"
+#include "moodflow/registry.hpp"
 #include "moodflow/runtime.hpp"
+#include "peers/peer_common.hpp"
 
 namespace {
 std::atomic<std::uint64_t> g_allocs{0};
@@ -41,11 +45,71 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 namespace moodflow {
 namespace {
 
+// The allocations made while the sink took packets [from, to) of a run: steady state, after warm-up, in one run.
+struct AllocWindow {
+  std::uint64_t at_from = 0, at_to = 0;
+  std::int64_t packets = 0;
+};
+AllocWindow g_window;
+
+class AllocWindowSink final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "bench: counts the heap allocations made while it takes packets [from, to)";
+  static constexpr In<AnyPacket> kIn{"in", "any packet"};
+  static constexpr Param<std::int64_t> kFrom{"from", 0, Range{0, 1e12}, "first packet of the window"};
+  static constexpr Param<std::int64_t> kTo{"to", 0, Range{0, 1e12}, "first packet after the window"};
+  MOODFLOW_NODE_SPEC(kIn, kFrom, kTo);
+  Status open(OpenContext& ctx) override {
+    from_ = ctx.param(kFrom);
+    to_ = ctx.param(kTo);
+    g_window = {};
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    if (ctx.packet(kIn) == nullptr) return Status::ok();
+    if (seen_ == from_) g_window.at_from = g_allocs.load();
+    if (seen_ == to_) g_window.at_to = g_allocs.load(), g_window.packets = to_ - from_;
+    ++seen_;
+    return Status::ok();
+  }
+
+ private:
+  std::int64_t from_ = 0, to_ = 0, seen_ = 0;
+};
+
+// hop: every packet's end-to-end latency (now − the time it entered the graph), as the peers' sinks record theirs;
+// exact quantiles, where the runtime's own sink statistics sample a sink as cheap as this one.
+std::vector<std::int64_t> g_latencies;
+
+class LatencyRecordSink final : public Node {
+ public:
+  static constexpr std::string_view kDoc = "bench: keeps every packet's end-to-end latency after the first `warmup`";
+  static constexpr In<AnyPacket> kIn{"in", "any packet"};
+  static constexpr Param<std::int64_t> kCount{"count", 0, Range{0, 1e9}, "packets expected (the buffer is sized once)"};
+  static constexpr Param<std::int64_t> kWarmup{"warmup", 0, Range{0, 1e9}, "packets left out at the start"};
+  MOODFLOW_NODE_SPEC(kIn, kCount, kWarmup);
+  Status open(OpenContext& ctx) override {
+    warmup_ = ctx.param(kWarmup);
+    g_latencies.clear();
+    g_latencies.reserve(static_cast<std::size_t>(ctx.param(kCount)));
+    return Status::ok();
+  }
+  Status process(ProcessContext& ctx) override {
+    const Packet* p = ctx.packet(kIn);
+    if (p != nullptr && seen_++ >= warmup_) g_latencies.push_back(monotonic_now_ns() - p->entry_ns());
+    return Status::ok();
+  }
+
+ private:
+  std::int64_t warmup_ = 0, seen_ = 0;
+};
+
 int g_capacity = 200;  // queue capacity, as the peers' (GStreamer queue's default max-size-buffers)
 bool g_rtc = true;     // run-to-completion (RunOptions::run_to_completion)
+bool g_stats = true;   // inline, burst: the always-on statistics (RunOptions::stats)
 
 std::string chain_graph(const std::string& mode, int chain, long packets, double rate, bool inline_stages,
-                        int threads) {
+                        int threads, const std::string& sink = "type = \"latency_sink\"\nquiet = true\nwarmup = 100") {
   std::string g = fmt::format("mode = \"{}\"\nthreads = {}\ncapacity = {}\n[[node]]\nid = \"src\"\ntype = \"synthetic_source\"\n"
                               "rate = {}\ncount = {}\npayload_size = 48\n",
                               mode, threads, g_capacity, rate, packets);
@@ -55,8 +119,7 @@ std::string chain_graph(const std::string& mode, int chain, long packets, double
                      inline_stages ? "true" : "false", prev);
     prev = fmt::format("p{}", i);
   }
-  g += fmt::format("[[node]]\nid = \"sink\"\ntype = \"latency_sink\"\nquiet = true\nwarmup = 100\ninline = {}\n"
-                   "in = {{ in = \"{}.out\" }}\n",
+  g += fmt::format("[[node]]\nid = \"sink\"\n{}\ninline = {}\nin = {{ in = \"{}.out\" }}\n", sink,
                    inline_stages ? "true" : "false", prev);
   return g;
 }
@@ -71,20 +134,13 @@ Graph load(const std::string& text) {
   return *g;
 }
 
-const NodeStats& sink_stats(const RunReport& r) {
-  for (const auto& n : r.stats.nodes) {
-    if (n.id == "sink") return n;
-  }
-  std::abort();
-}
-
 std::string num(double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : "null"; }
 
 void print(const char* mode, int chain, long packets, double per_hop_ns, double p50, double p99, double mx,
            double pps, const std::string& extra = "") {
-  std::printf("{\"system\":\"moodflow\",\"mode\":\"%s\",\"chain\":%d,\"packets\":%ld,\"per_hop_ns\":%s,\"p50_us\":%s,"
+  std::printf("{\"system\":\"%s\",\"mode\":\"%s\",\"chain\":%d,\"packets\":%ld,\"per_hop_ns\":%s,\"p50_us\":%s,"
               "\"p99_us\":%s,\"max_us\":%s,\"throughput_pps\":%s%s}\n",
-              mode, chain, packets, num(per_hop_ns).c_str(), num(p50).c_str(), num(p99).c_str(), num(mx).c_str(),
+              g_rtc ? "moodflow" : "moodflow-queued", mode, chain, packets, num(per_hop_ns).c_str(), num(p50).c_str(), num(p99).c_str(), num(mx).c_str(),
               num(pps).c_str(), extra.c_str());
   std::fflush(stdout);
 }
@@ -110,6 +166,10 @@ double median(std::vector<double> v) {
 }
 
 }  // namespace
+
+MOODFLOW_REGISTER_NODE(alloc_window_sink, AllocWindowSink);
+MOODFLOW_REGISTER_NODE(latency_record_sink, LatencyRecordSink);
+
 }  // namespace moodflow
 
 int main(int argc, char** argv) {
@@ -127,56 +187,61 @@ int main(int argc, char** argv) {
     else if (a == "--threads") threads = std::atoi(v.c_str());
     else if (a == "--capacity") g_capacity = std::atoi(v.c_str());
     else if (a == "--run-to-completion") g_rtc = std::atoi(v.c_str()) != 0;
+    else if (a == "--stats") g_stats = std::atoi(v.c_str()) != 0;
     else {
-      std::fprintf(stderr, "usage: bench_engine --mode inline|hop|burst|allocs|stats --chain N --packets M [--rate HZ] [--threads T] [--capacity C] [--run-to-completion 0|1]\n");
+      std::fprintf(stderr, "usage: bench_engine --mode inline|hop|burst|allocs|stats --chain N --packets M [--rate HZ] [--threads T] [--capacity C] [--run-to-completion 0|1] [--stats 0|1]\n");
       return 2;
     }
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (mode == "inline") {
     if (packets < 0) packets = 200000;
-    inline_ns(chain, packets / 10, true);  // warm-up
-    print("inline", chain, packets, inline_ns(chain, packets, true), nan, nan, nan, nan);
+    inline_ns(chain, packets / 10, g_stats);  // warm-up
+    print("inline", chain, packets, inline_ns(chain, packets, g_stats), nan, nan, nan, nan);
   } else if (mode == "hop") {
     if (packets < 0) packets = 2000;
     RunOptions o;
     o.run_to_completion = g_rtc;
-    RunReport r = run_graph(load(chain_graph("paced", chain, packets, rate, false, threads)), o);
-    const auto& s = sink_stats(r);
-    // End-to-end latency of every packet, as the engine's sink statistics record it.
-    const double p50 = static_cast<double>(s.latency_ns.quantile(0.5)) / 1e3;
-    print("hop", chain, packets, p50 * 1e3 / chain, p50, static_cast<double>(s.latency_ns.quantile(0.99)) / 1e3,
-          static_cast<double>(s.latency_ns.max()) / 1e3, nan);
+    const std::string sink = fmt::format("type = \"latency_record_sink\"\ncount = {}\nwarmup = {}", packets, peer::kWarmup);
+    RunReport r = run_graph(load(chain_graph("paced", chain, packets, rate, false, threads, sink)), o);
+    if (!r.errors.empty() || g_latencies.empty()) {
+      std::fprintf(stderr, "bench_engine: the hop run failed\n");
+      return 1;
+    }
+    const peer::Result l = peer::latency_result(g_latencies, chain);
+    print("hop", chain, packets, *l.per_hop_ns, *l.p50_us, *l.p99_us, *l.max_us, nan);
   } else if (mode == "burst") {
     if (packets < 0) packets = 200000;
-    burst_pps(chain, packets / 10, true, threads);
-    const double pps = burst_pps(chain, packets, true, threads);
+    burst_pps(chain, packets / 10, g_stats, threads);
+    const double pps = burst_pps(chain, packets, g_stats, threads);
     print("burst", chain, packets, nan, nan, nan, nan, pps);
   } else if (mode == "allocs") {
-    // Steady-state allocations per packet: the difference between a long and a short run of the same graph,
-    // divided by the difference in packets (set-up allocations cancel out). The short run is made twice: how much
-    // two identical runs differ is the set-up's own run-to-run variation, the noise the difference is read against.
+    // Steady-state allocations per packet: counted inside one run, while the sink takes packets 20% to 90% of the
+    // run (the set-up, the pools' and queues' growth to the run's peak in flight, all before it), on an inline chain
+    // and on a chain of worker stages.
     if (packets < 0) packets = 100000;
     for (bool inl : {true, false}) {
-      auto count = [&](long n) {
-        Graph g = load(chain_graph("replay", chain, n, 1e6, inl, threads));
-        const std::uint64_t before = g_allocs.load();
-        RunReport r = run_graph(g, {});
-        (void)r;
-        return g_allocs.load() - before;
-      };
-      const std::uint64_t a1 = count(packets / 10), a2 = count(packets), a1b = count(packets / 10);
-      const double per = static_cast<double>(static_cast<std::int64_t>(a2) - static_cast<std::int64_t>(a1)) /
-                         static_cast<double>(packets - packets / 10);
+      const long from = packets / 5, to = packets * 9 / 10;
+      Graph g = load(chain_graph("replay", chain, packets, 1e6, inl, threads,
+                                 fmt::format("type = \"alloc_window_sink\"\nfrom = {}\nto = {}", from, to)));
+      const std::uint64_t before = g_allocs.load();
+      RunOptions o;
+      o.run_to_completion = g_rtc;
+      RunReport r = run_graph(g, o);
+      const std::uint64_t total = g_allocs.load() - before;
+      const std::uint64_t in_window = g_window.at_to - g_window.at_from;
       print(inl ? "allocs_inline" : "allocs_threaded", chain, packets, nan, nan, nan, nan, nan,
-            fmt::format(",\"allocs_per_packet\":{:.6f},\"allocs_short\":{},\"allocs_long\":{},\"allocs_short_again\":{}", per, a1,
-                        a2, a1b));
+            fmt::format(",\"allocs_per_packet\":{:.6f},\"allocs_in_window\":{},\"window_packets\":{},\"allocs_run\":{},"
+                        "\"run_to_completion\":{}",
+                        static_cast<double>(in_window) / static_cast<double>(std::max<std::int64_t>(1, g_window.packets)),
+                        in_window, g_window.packets, total, g_rtc ? "true" : "false"));
+      (void)r;
     }
   } else if (mode == "stats") {
-    // Always-on statistics: on vs off, alternated five times, medians.
+    // Always-on statistics: on vs off, alternated seven times, medians.
     if (packets < 0) packets = 200000;
     std::vector<double> on_b, off_b, on_i, off_i;
-    for (int k = 0; k < 5; ++k) {
+    for (int k = 0; k < 7; ++k) {
       on_b.push_back(burst_pps(chain, packets, true, threads));
       off_b.push_back(burst_pps(chain, packets, false, threads));
       on_i.push_back(inline_ns(chain, packets, true));

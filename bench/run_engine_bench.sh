@@ -2,7 +2,7 @@
 # The engine benchmark, side by side in one run: moodflow, oneTBB flow::graph and GStreamer on chains of
 # 1, 4 and 16 passthrough stages (inline hop cost, cross-thread hop latency at a paced 1 kHz, burst
 # throughput), plus moodflow's steady-state allocations per packet and the cost of its always-on
-# statistics. Each figure is the median of 3 runs, systems interleaved. Writes bench/results/engine.md.
+# statistics, and moodflow without run-to-completion (its old scheduling, every worker hop through a queue). Each figure is the median of 3 runs, systems interleaved. Writes bench/results/engine.md.
 # Usage: bench/run_engine_bench.sh [--quick]   (run as root the first time: it installs the peers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,10 +20,12 @@ for mode in inline hop burst; do
       "$b/bench_engine" --mode "$mode" --chain "$chain" >> "$out"
       "$b/peers/bench_peer_tbb" --mode "$mode" --chain "$chain" >> "$out"
       "$b/peers/bench_peer_gst" --mode "$mode" --chain "$chain" >> "$out"
+      [ "$mode" = inline ] || "$b/bench_engine" --mode "$mode" --chain "$chain" --run-to-completion 0 >> "$out"
     done
   done
 done
-"$b/bench_engine" --mode allocs --chain 4 >> "$out"
+for chain in 4 16; do "$b/bench_engine" --mode allocs --chain "$chain" >> "$out"; done
+"$b/bench_engine" --mode allocs --chain 16 --run-to-completion 0 >> "$out"
 "$b/bench_engine" --mode stats --chain 4 >> "$out"
 python3 bench/summarize_engine.py "$out" "$(nproc)" > bench/results/engine.md
 cat bench/results/engine.md

@@ -62,36 +62,30 @@ for c in (1, 4, 16):
           f"{ratio(v['moodflow'], v['gstreamer'])} |")
 print()
 def allocs_line(r):
-    """The allocation sentence, its conclusion derived from the numbers.
+    """The allocation sentence: the heap allocations the sink saw made while it took the window's packets (20% to
+    90% of one run: set-up and growth to the run's peak in flight come before it)."""
+    n, w = r["allocs_in_window"], r["window_packets"]
+    rtc = "" if r.get("run_to_completion", True) else ", run-to-completion off"
+    head = f"- Heap allocations per packet in steady state ({r['mode'].split('_')[1]} chain of {r['chain']}{rtc}): "
+    per = f"**{n / w:.6f}**" if n else "**0**"
+    return head + f"{per} ({n} allocations while the sink took packets {r['packets'] // 5}–{r['packets'] * 9 // 10} of {r['packets']}; {r['allocs_run']} in the whole run, set-up included)."
 
-    diff = long run's allocations - short run's, over (packets - packets / 10) more packets. The noise is the set-up's
-    run-to-run variation: |short - short_again| where the bench made the short run twice (older result lines have
-    one short run: noise 0, so any difference is reported as a rate). Within the noise (or negative: the longer run
-    cannot have allocated less per packet), nothing is attributed to the steady state."""
-    short, long_, n = r["allocs_short"], r["allocs_long"], r["packets"]
-    extra = n - n // 10
-    diff = long_ - short
-    again = r.get("allocs_short_again")
-    noise = abs(short - again) if again is not None else 0
-    counts = f"{short} allocations for {n // 10} packets, {long_} for {n}"
-    if again is not None:
-        counts += f"; the short run again: {again}"
-    head = f"- Heap allocations per packet in steady state ({r['mode'].split('_')[1]} chain of {r['chain']}): "
-    if diff <= noise:
-        why = (f"the long run made {-diff} fewer, noise in the set-up" if diff < 0 else
-               "the same count" if diff == 0 else
-               f"{diff} more, within the set-up's run-to-run variation of {noise}")
-        return head + f"**0** within noise ({counts}: {why}: all of them set-up)."
-    per = diff / extra
-    digits = max(4, 1 - math.floor(math.log10(per)))  # two significant figures below 0.001
-    return head + (f"**{per:.{digits}f}** ({counts}: {diff} more for {extra} more packets, "
-                   f"≈ 1 per {extra / diff:,.0f} packets after set-up).")
 
+print("**Run-to-completion**, on vs off (off: every hop between worker nodes through its queue, the consumer handed "
+      "to the pool; p50 / p99 µs for the hop, packets/s for the burst):\n")
+print("| stages | hop, on | hop, off | burst, on | burst, off | burst on / off |")
+print("|---|---|---|---|---|---|")
+for c in (1, 4, 16):
+    on, off = med("burst", "moodflow", c, "throughput_pps"), med("burst", "moodflow-queued", c, "throughput_pps")
+    print(f"| {c} | {fmt(med('hop', 'moodflow', c, 'p50_us'))} / {fmt(med('hop', 'moodflow', c, 'p99_us'))} | "
+          f"{fmt(med('hop', 'moodflow-queued', c, 'p50_us'))} / {fmt(med('hop', 'moodflow-queued', c, 'p99_us'))} | "
+          f"{fmt(on, 0)} | {fmt(off, 0)} | {ratio(on, off)} |")
+print()
 
 for r in rows:
     if r["mode"].startswith("allocs"):
         print(allocs_line(r))
     if r["mode"] == "stats_overhead":
-        print(f"- Always-on statistics, on vs off (chain of {r['chain']}, medians of 5 alternated runs): inline hop "
+        print(f"- Always-on statistics, on vs off (chain of {r['chain']}, medians of 7 alternated runs): inline hop "
               f"{r['inline_ns_on']:.1f} vs {r['inline_ns_off']:.1f} ns (**{r['inline_overhead_pct']:+.1f}%**), burst "
               f"{r['burst_pps_on']:,} vs {r['burst_pps_off']:,} packets/s (**{r['burst_overhead_pct']:+.1f}%**).")

@@ -255,8 +255,12 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
-  // A sink's latency on every call (one clock read), also when its compute time is sampled.
-  if (c->outs.empty() && entry != 0 && opt_.stats) c->stats.latency_ns.record(monotonic_now_ns() - entry);
+  // A sink's latency: in live and paced runs on every call (it is what they are judged by); in replay, where it is
+  // only queueing, on its timed calls (one in kCheapSampleEvery for a sink cheaper than ~2 µs, whose clock read
+  // would cost as much as the call).
+  if ((timed || live_) && opt_.stats && c->outs.empty() && entry != 0) {
+    c->stats.latency_ns.record(monotonic_now_ns() - entry);
+  }
   // Replay favours throughput: consumers hear of a node's output once per few input sets (fewer hand-offs);
   // live and paced favour latency: at once.
   if (live_ || ++c->unpublished >= c->publish_batch) publish(c);

@@ -134,7 +134,10 @@ struct NodeRt final : EmitSink {
 
 class Runtime {
  public:
-  Runtime(const Graph& g, const RunOptions& o) : g_(g), opt_(o), live_(g.mode != RunMode::kReplay) {}
+  // The ready-queue preallocates room for every node several times over (its producers are the source threads and
+  // the workers, each with blocks of its own), so a run allocates no blocks for it once started.
+  Runtime(const Graph& g, const RunOptions& o)
+      : g_(g), opt_(o), live_(g.mode != RunMode::kReplay), ready_(std::max<std::size_t>(1024, 64 * g.nodes.size())) {}
   RunReport run();
 
   // --- the scheduler core (scheduler.cpp) ---
