@@ -156,7 +156,8 @@ double burst_pps(int chain, long packets, bool stats, int threads) {
 double inline_ns(int chain, long packets, bool stats) {
   RunOptions o;
   o.stats = stats;
-  RunReport r = run_graph(load(chain_graph("replay", chain, packets, 1e6, true, 1)), o);
+  // A null sink, as the peers' sinks only count: the hop cost without a sink's own clock read.
+  RunReport r = run_graph(load(chain_graph("replay", chain, packets, 1e6, true, 1, "type = \"null_sink\"")), o);
   return static_cast<double>(r.stats.active_ns) / (static_cast<double>(packets) * chain);
 }
 

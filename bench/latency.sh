@@ -2,7 +2,8 @@
 # Glass-to-output latency of the live path (graphs/latency_bench.toml: a recording paced at 30 fps, 640x480, through
 # tracking, factoring, retargeting, blend, VMC, preview and CSV), side by side in one run: the tracker's verify search
 # in the background (the default) and inline, and the background search with the landmark cascade cut to 7 of its 15
-# levels (as graphs/webcam_puppet.toml runs it). Latency = from the frame's arrival in the graph to each stage's output;
+# levels (as graphs/webcam_puppet.toml runs it), and that last one again without run-to-completion
+# (MOODFLOW_RUN_TO_COMPLETION=0, every hop between worker nodes through the pool). Latency = from the frame's arrival in the graph to each stage's output;
 # glass-to-VMC is vmc_sender's (to the UDP send). Writes bench/results/latency.md and the default run's Chrome trace
 # (bench/results/latency_trace.json.gz, of the webcam_puppet configuration). Usage: bench/latency.sh [SECONDS]   (default 60 per configuration)
 set -euo pipefail
@@ -16,10 +17,10 @@ fx=tests/fixtures/performer
 bash scripts/train-performer.sh "$mf" "$tmp/train" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
 p=$tmp/train/performer
 perf=(--arg "performer=$p")
-configs=("background:0" "inline:0" "background:7")
+configs=("background:0:1" "inline:0:1" "background:7:1" "background:7:0")
 for c in "${configs[@]}"; do
-  mode=${c%%:*}; levels=${c##*:}
-  "$mf" run graphs/latency_bench.toml "${perf[@]}" --set "track.verify=$mode" --set "track.cascade_levels=$levels" --set "cam.duration=$secs" \
+  IFS=: read -r mode levels rtc <<< "$c"
+  MOODFLOW_RUN_TO_COMPLETION=$rtc "$mf" run graphs/latency_bench.toml "${perf[@]}" --set "track.verify=$mode" --set "track.cascade_levels=$levels" --set "cam.duration=$secs" \
     --set "csv.path=$tmp/$c.csv" --set vmc.port=39541 --stats --trace "$tmp/$c.json" > "$tmp/$c.txt" 2>&1
 done
 ms() { awk -v v="$1" 'BEGIN { printf "%.2f", v / 1000 }'; }
@@ -27,13 +28,14 @@ ms() { awk -v v="$1" 'BEGIN { printf "%.2f", v / 1000 }'; }
   echo "Glass-to-output latency at 30 fps, 640x480, ${secs} s per configuration (ms from the frame's arrival; 30 warm-up frames left out"
   echo "of the per-stage sinks). Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')."
   echo
-  echo "| verify search, cascade levels | stage | p50 | p99 | max |"
+  echo "| verify search, cascade levels (scheduling) | stage | p50 | p99 | max |"
   echo "|---|---|---|---|---|"
   for c in "${configs[@]}"; do
-    mode=${c%%:*}; levels=${c##*:}; [ "$levels" = 0 ] && levels=15
-    label="$mode, $levels"
+    IFS=: read -r mode levels rtc <<< "$c"; [ "$levels" = 0 ] && levels=15
+    label="$mode, $levels"; [ "$rtc" = 0 ] && label="$label, run-to-completion off"
     for s in at_track at_factor at_blend; do
-      read -r p50 p99 mx < <(awk -v s="'$s':" '$2 == s { gsub(/us,?/, ""); print $7, $9, $11 }' "$tmp/$c.txt")
+      # The sink's own summary line: node 'at_track' (latency_sink): N packets, latency p50 X us, p99 Y us, max Z us
+      read -r p50 p99 mx < <(awk -v s="'$s'" '$2 == s && $3 == "(latency_sink):" { gsub(/us,?/, ""); print $8, $10, $12 }' "$tmp/$c.txt")
       echo "| $label | ${s#at_} output | $(ms "$p50") | $(ms "$p99") | $(ms "$mx") |"
     done
     IFS=/ read -r p50 p99 mx < <(awk '$1 == "vmc" { print $NF }' "$tmp/$c.txt")
@@ -44,5 +46,5 @@ ms() { awk -v v="$1" 'BEGIN { printf "%.2f", v / 1000 }'; }
   echo
   echo "VMC p99 includes the first (cold) frames; the per-stage sinks leave 30 out."
 } > bench/results/latency.md
-gzip -c "$tmp/background:7.json" > bench/results/latency_trace.json.gz
+gzip -c "$tmp/background:7:1.json" > bench/results/latency_trace.json.gz
 cat bench/results/latency.md

@@ -16,18 +16,28 @@ thread_local int tls_inline_depth = 0;
 // waking another worker (a hop between two sleeping workers costs an OS wake-up, ~7 µs on a VM).
 thread_local bool tls_worker = false;
 thread_local NodeRt* tls_next = nullptr;
+// Run-to-completion: while a worker's publish() dispatches the consumers a call made ready, the one it will run next
+// itself (nested, after the loop), null until one is chosen; no slot outside publish().
+thread_local NodeRt** tls_successor = nullptr;
 
 // An inline run happens inside a running producer (a counted worker run, or a source that is not waiting), so
 // only pool runs count as active for the back-pressure deadlock check.
 bool can_inline(const NodeRt* c) noexcept { return c->gn.run_inline && tls_inline_depth < kMaxInlineDepth; }
 }  // namespace
 
-// Run-to-completion: on a worker, a consumer this thread has just made ready (and owns) runs next, nested in the
-// producer's run, the way a task scheduler hands its successor on: the packet goes down the chain on one core,
-// with no ready-queue hop and no wake-up. The nesting is bounded (kMaxInlineDepth, shared with inline runs);
-// deeper ones go to the pool. Sources never run worker nodes: their threads wait on devices and clocks.
+// Run-to-completion: on a worker, the first consumer a call makes ready runs next on the same worker, nested in the
+// producer's run, the way a task scheduler hands its successor on: the packet goes down the chain on one core, with
+// no ready-queue hop and no wake-up. Only one: the other consumers (a fan-out's other branches) go to the pool first,
+// where an idle worker takes them, so no branch waits behind another. The nesting is bounded (kMaxInlineDepth,
+// shared with inline runs); deeper, the consumer goes to the pool too. Sources never run worker nodes: their threads
+// wait on devices and clocks.
 bool Runtime::runs_here(const NodeRt* c) const noexcept {
-  return (c->gn.run_inline || (tls_worker && opt_.run_to_completion)) && tls_inline_depth < kMaxInlineDepth;
+  return c->gn.run_inline && tls_inline_depth < kMaxInlineDepth;
+}
+
+bool Runtime::succeeds_here() const noexcept {
+  return tls_worker && opt_.run_to_completion && tls_successor != nullptr && *tls_successor == nullptr &&
+         tls_inline_depth < kMaxInlineDepth;
 }
 
 void Runtime::notify(NodeRt* c) {
@@ -50,6 +60,11 @@ void Runtime::notify(NodeRt* c) {
 void Runtime::dispatch(NodeRt* c) {
   if (runs_here(c)) {
     run_inline(c);
+  } else if (succeeds_here()) {
+    *tls_successor = c;  // publish() runs it once the others are dispatched
+  } else if (tls_successor != nullptr && opt_.run_to_completion && tls_worker) {
+    active_.fetch_add(1, std::memory_order_acq_rel);
+    ready_.enqueue(c);  // a sibling of this worker's successor: to the pool, for an idle worker
   } else {
     active_.fetch_add(1, std::memory_order_acq_rel);
     if (tls_worker && tls_next == nullptr) {
@@ -138,10 +153,14 @@ void Runtime::publish(NodeRt* c) {
       }
     }
   }
+  NodeRt* successor = nullptr;
+  NodeRt** const outer = std::exchange(tls_successor, &successor);
   for (std::size_t i = 0; i < c->pending.size(); ++i) notify(c->pending[i]);
   c->pending.clear();
   for (std::size_t i = 0; i < c->held.size(); ++i) dispatch(c->held[i]);
   c->held.clear();
+  tls_successor = outer;
+  if (successor != nullptr) run_inline(successor);
 }
 
 void Runtime::drain(NodeRt* c) {

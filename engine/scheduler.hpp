@@ -195,6 +195,7 @@ class Runtime {
  private:
   void dispatch(NodeRt* c);
   bool runs_here(const NodeRt* c) const noexcept;
+  bool succeeds_here() const noexcept;
   void run_inline(NodeRt* c);
   void run_node(NodeRt* c, bool counted);
   void work(NodeRt* c);

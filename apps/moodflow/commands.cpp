@@ -5,6 +5,7 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <algorithm>
 #include <cerrno>
@@ -140,6 +141,10 @@ int cmd_run(const RunArgs& a) {
   opt.threads = a.threads;
   opt.interrupt = &g_interrupt;
   opt.trace_path = a.trace;
+  // Measurement only: MOODFLOW_RUN_TO_COMPLETION=0 runs the scheduling without run-to-completion (docs/engine.md).
+  if (const char* e = std::getenv("MOODFLOW_RUN_TO_COMPLETION"); e != nullptr && std::string_view(e) == "0") {
+    opt.run_to_completion = false;
+  }
   RunReport rep = run_graph(*g, opt);
   if (a.stats) std::fputs(rep.stats.table().c_str(), stderr);
   const bool ok = report_run(rep);

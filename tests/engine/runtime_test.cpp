@@ -532,6 +532,46 @@ TEST(Runtime, ARestartBitReachesEveryNodeDownstreamWithItsHook) {
   }
 }
 
+// Run-to-completion keeps a fan-out's branches apart: a worker runs one consumer next itself and hands the others to
+// the pool first. Here the first consumer in the graph sleeps 5 ms a call; the second branch's latency must not
+// contain it (it would, about 5 ms, were the consumers run one after the other on the worker).
+TEST(Runtime, AFanOutsOtherBranchesDoNotWaitForTheOneRunNext) {
+  const char* graph = R"(
+mode = "paced"
+threads = 2
+[[node]]
+id = "src"
+type = "synthetic_source"
+rate = 100
+count = 100
+[[node]]
+id = "p"
+type = "passthrough"
+inline = false
+in = { in = "src.out" }
+[[node]]
+id = "heavy"
+type = "test_record"
+key = "heavy"
+cost_us = 5000
+inline = false
+in = { in = "p.out" }
+[[node]]
+id = "light"
+type = "test_record"
+key = "light"
+inline = false
+in = { in = "p.out" }
+)";
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(graph));
+  ASSERT_TRUE(rep.errors.empty());
+  std::map<std::string, std::int64_t> p50;
+  for (const auto& n : rep.stats.nodes) p50[n.id] = n.latency_ns.quantile(0.5);
+  EXPECT_GE(p50["heavy"], 5'000'000) << "the heavy branch's own latency includes its 5 ms";
+  EXPECT_LT(p50["light"], 2'000'000) << "the light branch waited for the heavy one";
+}
+
 TEST(Runtime, WritesAChromeTrace) {
   TestStore::get().clear();
   const std::string path = (std::filesystem::temp_directory_path() / "moodflow_trace_test.json").string();
