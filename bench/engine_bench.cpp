@@ -14,6 +14,9 @@
 #include <cstdlib>
 #include <fmt/format.h>
 #include <new>
+#if defined(__x86_64__)
+#include <x86intrin.h>
+#endif
 #include <string>
 #include <vector>
 
@@ -161,6 +164,23 @@ double inline_ns(int chain, long packets, bool stats) {
   return static_cast<double>(r.stats.active_ns) / (static_cast<double>(packets) * chain);
 }
 
+// What one clock read costs on this host (ns, over a million back to back): the TSC the engine times calls with, and
+// CLOCK_MONOTONIC (monotonic_now_ns) it stamps packets and measures a sink's latency with. The statistics' share of
+// a trivial hop follows these.
+std::pair<double, double> clock_read_ns() {
+  constexpr int kReads = 1'000'000;
+  std::uint64_t sink = 0;
+  const std::int64_t t0 = monotonic_now_ns();
+#if defined(__x86_64__)
+  for (int i = 0; i < kReads; ++i) sink += __rdtsc();
+#endif
+  const std::int64_t t1 = monotonic_now_ns();
+  for (int i = 0; i < kReads; ++i) sink += static_cast<std::uint64_t>(monotonic_now_ns());
+  const std::int64_t t2 = monotonic_now_ns();
+  if (sink == 42) std::puts("");  // keeps the loops
+  return {static_cast<double>(t1 - t0) / kReads, static_cast<double>(t2 - t1) / kReads};
+}
+
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -248,11 +268,13 @@ int main(int argc, char** argv) {
       on_i.push_back(inline_ns(chain, packets, true));
       off_i.push_back(inline_ns(chain, packets, false));
     }
+    const auto [tsc_ns, clock_ns] = clock_read_ns();
     print("stats_overhead", chain, packets, nan, nan, nan, nan, nan,
           fmt::format(",\"burst_pps_on\":{:.0f},\"burst_pps_off\":{:.0f},\"burst_overhead_pct\":{:.2f},"
-                      "\"inline_ns_on\":{:.2f},\"inline_ns_off\":{:.2f},\"inline_overhead_pct\":{:.2f}",
+                      "\"inline_ns_on\":{:.2f},\"inline_ns_off\":{:.2f},\"inline_overhead_pct\":{:.2f},"
+                      "\"tsc_read_ns\":{:.2f},\"clock_read_ns\":{:.2f}",
                       median(on_b), median(off_b), 100.0 * (median(off_b) / median(on_b) - 1.0), median(on_i),
-                      median(off_i), 100.0 * (median(on_i) / median(off_i) - 1.0)));
+                      median(off_i), 100.0 * (median(on_i) / median(off_i) - 1.0), tsc_ns, clock_ns));
   } else {
     std::fprintf(stderr, "unknown mode %s\n", mode.c_str());
     return 2;
