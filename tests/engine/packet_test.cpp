@@ -1,7 +1,10 @@
 // Packets: shared payloads, reference counts, type checks, pool recycling.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
+#include <set>
 #include <thread>
 #include <vector>
 
@@ -79,6 +82,63 @@ TEST(PacketPool, PayloadsOutliveThePoolAndCrossThreads) {
   for (std::size_t i = 0; i < kept.size(); ++i) {
     EXPECT_EQ(read[i], i) << i;
     EXPECT_TRUE(kept[i].empty()) << i;
+  }
+}
+
+// A payload that counts its own constructions and destructions.
+struct Counted {
+  static std::atomic<int> alive;
+  std::uint64_t v = 0;
+  Counted() { alive.fetch_add(1); }
+  Counted(const Counted& o) : v(o.v) { alive.fetch_add(1); }
+  Counted& operator=(const Counted&) = default;
+  ~Counted() { alive.fetch_sub(1); }
+};
+std::atomic<int> Counted::alive{0};
+
+}  // namespace
+}  // namespace moodflow
+
+MOODFLOW_PACKET_TYPE(moodflow::Counted, "Counted");
+
+namespace moodflow {
+namespace {
+
+// The lock-free free list under a race: packets released on two threads while the pool that made them is destroyed
+// on a third. Every payload is freed exactly once, whichever side sees the other (none leaks: the count returns to
+// zero; ASan and TSan runs also check the memory and the ordering), and a live pool hands out recycled payloads.
+TEST(PacketPool, ReleasesRacingThePoolsEndFreeEveryPayloadOnce) {
+  for (int round = 0; round < 200; ++round) {
+    std::vector<Packet> a, b;
+    auto pool = std::make_unique<PacketPool<Counted>>(64);
+    for (int i = 0; i < 64; ++i) (i % 2 ? a : b).push_back(pool->acquire().to_packet(i));
+    std::atomic<bool> go{false};
+    auto release = [&go](std::vector<Packet>& v) {
+      while (!go.load()) {
+      }
+      for (auto& p : v) p = Packet{};
+    };
+    std::thread t1(release, std::ref(a)), t2(release, std::ref(b));
+    go = true;
+    pool.reset();
+    t1.join();
+    t2.join();
+    ASSERT_EQ(Counted::alive.load(), 0) << "round " << round;
+  }
+  PacketPool<Counted> pool(64);
+  std::vector<Packet> held;
+  std::set<const void*> made;
+  for (int i = 0; i < 32; ++i) {
+    auto w = pool.acquire();
+    made.insert(&*w);
+    held.push_back(std::move(w).to_packet(i));
+  }
+  std::thread t([&] { held.clear(); });
+  t.join();
+  std::vector<Writable<Counted>> again;
+  for (int i = 0; i < 32; ++i) {
+    again.push_back(pool.acquire());
+    EXPECT_TRUE(made.count(&*again.back())) << "recycled, not new: " << i;
   }
 }
 
