@@ -31,10 +31,6 @@ bool can_inline(const NodeRt* c) noexcept { return c->gn.run_inline && tls_inlin
 // where an idle worker takes them, so no branch waits behind another. The nesting is bounded (kMaxInlineDepth,
 // shared with inline runs); deeper, the consumer goes to the pool too. Sources never run worker nodes: their threads
 // wait on devices and clocks.
-bool Runtime::runs_here(const NodeRt* c) const noexcept {
-  return c->gn.run_inline && tls_inline_depth < kMaxInlineDepth;
-}
-
 bool Runtime::succeeds_here() const noexcept {
   return tls_worker && opt_.run_to_completion && tls_successor != nullptr && *tls_successor == nullptr &&
          tls_inline_depth < kMaxInlineDepth;
@@ -58,7 +54,7 @@ void Runtime::notify(NodeRt* c) {
 
 // Runs or schedules a node this thread has just taken ownership of (idle -> scheduled).
 void Runtime::dispatch(NodeRt* c) {
-  if (runs_here(c)) {
+  if (can_inline(c)) {
     run_inline(c);
   } else if (succeeds_here()) {
     *tls_successor = c;  // publish() runs it once the others are dispatched

@@ -8,7 +8,7 @@
 //   chrome_trace.cpp  the trace buffers and the Chrome trace JSON
 // How it works: each source runs on a thread of its own (it may block on a device); every other node runs on a
 // small worker pool, or inline on its producer's thread when it is cheap; a worker runs the consumers it makes ready
-// next, nested (run-to-completion, scheduler.cpp's runs_here). Threads meet only at moodycamel
+// next, nested (run-to-completion, scheduler.cpp's succeeds_here). Threads meet only at moodycamel
 // queues: one lock-free queue per connected input (single producer: a node is never re-entered) and the pool's
 // blocking ready-queue, whose idle workers sleep on a semaphore. A node is scheduled at most once at a time
 // (RunState). Timestamp bounds are published after packets, so a consumer that reads a bound has every packet
@@ -194,7 +194,6 @@ class Runtime {
 
  private:
   void dispatch(NodeRt* c);
-  bool runs_here(const NodeRt* c) const noexcept;
   bool succeeds_here() const noexcept;
   void run_inline(NodeRt* c);
   void run_node(NodeRt* c, bool counted);
