@@ -58,12 +58,11 @@ void Runtime::dispatch(NodeRt* c) {
     run_inline(c);
   } else if (succeeds_here()) {
     *tls_successor = c;  // publish() runs it once the others are dispatched
-  } else if (tls_successor != nullptr && opt_.run_to_completion && tls_worker) {
-    active_.fetch_add(1, std::memory_order_acq_rel);
-    ready_.enqueue(c);  // a sibling of this worker's successor: to the pool, for an idle worker
   } else {
     active_.fetch_add(1, std::memory_order_acq_rel);
-    if (tls_worker && tls_next == nullptr) {
+    // Without run-to-completion a worker keeps the first for itself; a sibling of its successor goes to the pool.
+    const bool sibling = opt_.run_to_completion && tls_successor != nullptr;
+    if (tls_worker && tls_next == nullptr && !sibling) {
       tls_next = c;
     } else {
       ready_.enqueue(c);
