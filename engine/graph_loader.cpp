@@ -49,12 +49,12 @@ struct NodeDecl {
   };
   std::vector<ParamDecl> params;  // in file order; overrides replace
   std::vector<InputDecl> inputs;
-  std::optional<ValueRef> sync, on_error, run_inline;
+  std::optional<ValueRef> sync, on_error, run_inline, when;
   bool type_overridden = false;  // --set id.type=...: the file's parameters the new type lacks are dropped
 };
 
 constexpr std::string_view kGraphKeys[] = {"description", "mode", "threads", "capacity", "in_flight", "args", "node"};
-constexpr std::string_view kNodeKeys[] = {"id", "type", "in", "sync", "on_error", "inline"};
+constexpr std::string_view kNodeKeys[] = {"id", "type", "in", "sync", "on_error", "inline", "when"};
 
 // The words of the graph's own choices (settings of the graph, a node and a connection).
 constexpr ChoiceOption<RunMode> kModes[] = {{"replay", RunMode::kReplay}, {"live", RunMode::kLive}, {"paced", RunMode::kPaced}};
@@ -370,6 +370,8 @@ class Loader {
         d.on_error = ValueRef{&v, pos_of(v)};
       } else if (key == "inline") {
         d.run_inline = ValueRef{&v, pos_of(v)};
+      } else if (key == "when") {
+        d.when = ValueRef{&v, pos_of(v)};
       } else {
         d.params.push_back({key, kp, ValueRef{&v, pos_of(v)}});
       }
@@ -425,6 +427,8 @@ class Loader {
         it->on_error = ref;
       } else if (key == "inline") {
         it->run_inline = ref;
+      } else if (key == "when") {
+        it->when = ref;
       } else if (key == "type") {
         // Swapping a node's type (a camera for a paced recording, say): the inputs stay, and the file's parameters
         // the new type does not have are dropped (validate_params says which).
@@ -549,7 +553,9 @@ class Loader {
       case ParamType::kString:
       case ParamType::kPath:
         if (!n.is_string()) return type_error(ps.type == ParamType::kPath ? "a path (string)" : "a string");
-        if (ps.type == ParamType::kPath && n.as_string()->get().empty()) {
+        // An empty path is "none" only for a path that is optional and empty by default (a performer bundle, say).
+        if (ps.type == ParamType::kPath && n.as_string()->get().empty() &&
+            (ps.required || !std::holds_alternative<std::string>(ps.def) || !std::get<std::string>(ps.def).empty())) {
           diags_.error(r.pos, fmt::format("{} must not be an empty path", what));
           return std::nullopt;
         }
@@ -614,6 +620,7 @@ class Loader {
     if (auto v = int_setting<int>("capacity", 1, 1'000'000)) g.capacity = *v;
     if (auto v = int_setting<int>("in_flight", 0, 1'000'000)) g.in_flight = *v;
 
+    drop_nodes_that_are_off();
     // Nodes: ids, types, parameters.
     std::map<std::string, int> ids;
     for (const auto& d : decls_) {
@@ -739,6 +746,38 @@ class Loader {
     }
   }
 
+  // `when = "${arg}"` (or true/false): the node is in the graph only when the text is not empty and not "false",
+  // "off", "no" or "0" — a node that needs a performer bundle, say, when one is given. An input connected to a node
+  // that is off is left unconnected when it is optional, and is an error otherwise.
+  void drop_nodes_that_are_off() {
+    std::vector<NodeDecl> kept;
+    for (auto& d : decls_) {
+      bool on = true;
+      if (d.when) {
+        const toml::node& v = *d.when->node;
+        if (v.is_boolean()) {
+          on = v.as_boolean()->get();
+        } else if (v.is_string()) {
+          const std::optional<std::string> text = expand(v.as_string()->get(), d.when->pos);
+          if (!text) {
+            kept.push_back(std::move(d));
+            continue;  // reported
+          }
+          std::string low;
+          for (char ch : *text) low += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+          on = !(low.empty() || low == "false" || low == "off" || low == "no" || low == "0");
+          if (!on) off_reason_[d.id] = fmt::format("its when = \"{}\" is \"{}\" ({})", v.as_string()->get(), *text,
+                                                   d.when->pos.line > 0 ? fmt::format("line {}", d.when->pos.line) : d.when->pos.file);
+        } else {
+          diags_.error(d.when->pos, fmt::format("'when' must be a string (\"${{arg}}\") or a boolean, not {}", toml_type_name(v)));
+        }
+        if (!on && !off_reason_.count(d.id)) off_reason_[d.id] = fmt::format("its when is false (line {})", d.when->pos.line);
+      }
+      if (on) kept.push_back(std::move(d));
+    }
+    decls_ = std::move(kept);
+  }
+
   void connect(Graph& g, const std::map<std::string, int>& ids, int ni, const InputDecl& in) {
     GraphNode& n = g.nodes[static_cast<std::size_t>(ni)];
     const int ii = n.spec->find_input(in.port);
@@ -797,6 +836,13 @@ class Loader {
     }
     const std::string src_id = ref.substr(0, dot), src_port = ref.substr(dot + 1);
     auto it = ids.find(src_id);
+    if (it == ids.end() && off_reason_.count(src_id)) {
+      if (n.spec->inputs[static_cast<std::size_t>(ii)].optional) return;  // an optional input stays unconnected
+      diags_.error(rp, fmt::format("input '{}' of node '{}' comes from node '{}', which is off: {}; give the node a "
+                                   "`when` of its own, or the argument a value",
+                                   in.port, n.id, src_id, off_reason_.at(src_id)));
+      return;
+    }
     if (it == ids.end()) {
       std::vector<std::string_view> names;
       for (const auto& [k, v] : ids) names.push_back(k);
@@ -933,6 +979,7 @@ class Loader {
   std::map<std::string, ValueRef> graph_keys_;
   std::vector<NodeDecl> decls_;
   std::map<long, std::set<std::string>> attempted_;  // per node: inputs named in `in` (resolved or not)
+  std::map<std::string, std::string> off_reason_;     // nodes left out by their `when`: why
   struct ArgState {
     GraphArg arg;
     bool has_value = false;  // a default, or --arg

@@ -1,5 +1,5 @@
 // csv_writer: one row per face observation in the style of OpenFace's output (frame, timestamp, confidence,
-// success, head pose, the 68 landmarks), then — for each optional input connected — the expression estimate (label,
+// success, head pose, the 68 landmarks, the pupils' centres), then — for each optional input connected — the expression estimate (label,
 // confidence, α per expression, e), the rig channels by name, and the synthesised head pose. Other streams are
 // joined to each face frame by nearest timestamp. The header is written once every connected stream has shown its
 // names (the expression's with its first valid estimate, which also gives e's size; or after 300 rows); rows are
@@ -58,6 +58,7 @@ class CsvWriter final : public Node {
     for (double v : {p.tx, p.ty, p.tz, p.pitch_deg, p.yaw_deg, p.roll_deg}) row += "," + num(o->success && p.valid, v);
     for (int i = 0; i < kLandmarks; ++i) row += "," + num(o->success, o->landmarks[static_cast<std::size_t>(2 * i)]);
     for (int i = 0; i < kLandmarks; ++i) row += "," + num(o->success, o->landmarks[static_cast<std::size_t>(2 * i + 1)]);
+    for (float v : o->pupils) row += "," + num(o->success, v);  // empty for a closed eye (NaN)
     pending_.push_back({std::move(row), e ? *e : ExpressionEstimate{}, r ? *r : RigFrame{}, h ? *h : HeadPose{}, e != nullptr, r != nullptr, h != nullptr});
     const bool names_known = (!want_expr_ || !expr_names_.empty()) && (!want_rig_ || !rig_names_.empty());
     if (!header_written_ && (names_known || pending_.size() >= 300)) write_header();
@@ -96,6 +97,7 @@ class CsvWriter final : public Node {
     std::string hdr = "frame,timestamp,confidence,success,pose_Tx,pose_Ty,pose_Tz,pose_pitch_deg,pose_yaw_deg,pose_roll_deg";
     for (int i = 0; i < kLandmarks; ++i) hdr += fmt::format(",x_{}", i);
     for (int i = 0; i < kLandmarks; ++i) hdr += fmt::format(",y_{}", i);
+    hdr += ",pupil_left_x,pupil_left_y,pupil_right_x,pupil_right_y";
     if (want_expr_) {
       hdr += ",expression,expression_confidence";
       for (const auto& n : expr_names_) hdr += ",alpha_" + n;

@@ -1,6 +1,6 @@
-// preview: what the performer drives, for a person to watch — the input frame with its tracked landmarks, beside a
-// 2-D face drawn from the rig's ARKit channels (eyes, lids, pupils, brows, mouth, jaw, cheeks, tongue, turned by the
-// head pose), and a panel with live bars for α per expression, the strongest channels and the head pose. Emits the
+// preview: what the performer drives, for a person to watch — the input frame with its tracked landmarks and
+// pupils, beside a 2-D face drawn from the rig's ARKit channels (eyes, lids, pupils, brows, mouth, jaw, cheeks, tongue,
+// turned by the head pose), and a panel with live bars for α per expression, the strongest channels and the head pose. Emits the
 // composite as frames (to video_writer: an MP4 in replay) and/or shows it in a window (`window = true`, highgui; for
 // live mode). Each output frame is stamped with its primary input's time: the first connected of frames, channels.
 #include <fmt/format.h>
@@ -233,6 +233,12 @@ class Preview final : public Node {
           const float x = o->landmarks[static_cast<std::size_t>(2 * i)], y = o->landmarks[static_cast<std::size_t>(2 * i + 1)];
           if (std::isfinite(x) && std::isfinite(y))
             cv::circle(roi, cv::Point(static_cast<int>(x * scale), static_cast<int>(y * scale)), std::max(1, h_ / 240), cv::Scalar(80, 255, 80), cv::FILLED, cv::LINE_AA);
+        }
+        // The pupils (none for a closed eye): a cyan ring.
+        for (int e = 0; e < 2; ++e) {
+          const float x = o->pupils[static_cast<std::size_t>(2 * e)], y = o->pupils[static_cast<std::size_t>(2 * e + 1)];
+          if (std::isfinite(x) && std::isfinite(y))
+            cv::circle(roi, cv::Point(static_cast<int>(x * scale), static_cast<int>(y * scale)), std::max(2, h_ / 120), cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
         }
       } else if (o != nullptr) {
         cv::putText(roi, "no face", cv::Point(10, h_ - 12), cv::FONT_HERSHEY_SIMPLEX, h_ / 720.0, cv::Scalar(80, 80, 255), 1, cv::LINE_AA);

@@ -1,7 +1,8 @@
 // vmc_sender: the VMC protocol (OSC over UDP, liblo) as VSeeFace, VNyan and Warudo receive it: per frame one
 // bundle with `/VMC/Ext/Blend/Val name value` for every channel, then `/VMC/Ext/Blend/Apply`, and
 // `/VMC/Ext/Bone/Pos "Head" px py pz qx qy qz qw` (the head's rotation as a quaternion in Unity's convention,
-// Euler order Z, X, Y; position 0). Sends only to the configured address (default 127.0.0.1:39539), never listens.
+// Euler order Z, X, Y; position 0), and — when the channels hold the eyeLook* ones — `LeftEye` and `RightEye` bones
+// turned by them (±30° sideways, ±25° up and down at full weight). Sends only to the configured address (default 127.0.0.1:39539), never listens.
 // Names: the rig's own (ARKit by default, case-exact), or VRM 0.x presets (`names = "vrm"`: Blink_L/R, A, I, U,
 // E, O, Joy, Angry, Sorrow, Fun from ARKit channels; see vrm_values()).
 // `delay` (live and paced runs): each frame's bundle is sent `delay` seconds after the frame entered the graph (the
@@ -81,6 +82,7 @@ class VmcSender final : public Node {
         for (std::size_t i = 0; i < r->values.size() && i < r->names->size(); ++i) add_blend(b, (*r->names)[i], r->values[i]);
       }
       lo_bundle_add_message(b, "/VMC/Ext/Blend/Apply", lo_message_new());
+      add_eye_bones(b, *r);
     }
     if (p != nullptr && p->valid && std::isfinite(p->pitch_deg) && std::isfinite(p->yaw_deg) && std::isfinite(p->roll_deg)) {
       const auto q = quaternion(p->pitch_deg, p->yaw_deg, p->roll_deg);
@@ -175,6 +177,40 @@ class VmcSender final : public Node {
             {"Sorrow", std::min(get("browInnerUp"), frown)}, {"Fun", 0.0f}};
   }
 
+  // The eye bones from the gaze channels, in the head's convention (output::head_rotation): yaw > 0 toward the
+  // subject's own left, pitch > 0 down. Sent only when the frame has gaze channels (a rig without them, say).
+  void add_eye_bones(lo_bundle b, const RigFrame& r) {
+    if (r.names != eye_names_) {
+      eye_names_ = r.names;
+      eye_idx_.fill(-1);
+      static constexpr const char* kNames[8] = {"eyeLookInLeft",  "eyeLookOutLeft",  "eyeLookUpLeft",  "eyeLookDownLeft",
+                                                "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight"};
+      for (int k = 0; k < 8; ++k) {
+        for (std::size_t i = 0; i < r.names->size(); ++i) {
+          if ((*r.names)[i] == kNames[k]) eye_idx_[static_cast<std::size_t>(k)] = static_cast<int>(i);
+        }
+      }
+    }
+    if (std::all_of(eye_idx_.begin(), eye_idx_.end(), [](int i) { return i < 0; })) return;
+    auto get = [&](int k) {
+      const int i = eye_idx_[static_cast<std::size_t>(k)];
+      return i >= 0 && static_cast<std::size_t>(i) < r.values.size() && std::isfinite(r.values[static_cast<std::size_t>(i)])
+                 ? static_cast<double>(r.values[static_cast<std::size_t>(i)])
+                 : 0.0;
+    };
+    constexpr double kYaw = 30, kPitch = 25;
+    const std::pair<const char*, std::array<double, 2>> eyes[2] = {
+        {"LeftEye", {kPitch * (get(3) - get(2)), kYaw * (get(1) - get(0))}},     // the left eye's out is the subject's left
+        {"RightEye", {kPitch * (get(7) - get(6)), kYaw * (get(4) - get(5))}}};  // the right eye's in is the subject's left
+    for (const auto& [bone, pitch_yaw] : eyes) {
+      const auto q = quaternion(pitch_yaw[0], pitch_yaw[1], 0.0);
+      lo_message m = lo_message_new();
+      lo_message_add_string(m, bone);
+      for (float v : {0.0f, 0.0f, 0.0f, q[0], q[1], q[2], q[3]}) lo_message_add_float(m, v);
+      lo_bundle_add_message(b, "/VMC/Ext/Bone/Pos", m);
+    }
+  }
+
   // Sends one bundle and frees it (the node's thread, or the sender thread when delayed: never both).
   void send(lo_bundle b) {
     const int sent = lo_send_bundle(addr_, b);
@@ -221,6 +257,8 @@ class VmcSender final : public Node {
   };
 
   std::string host_;
+  std::shared_ptr<const std::vector<std::string>> eye_names_;
+  std::array<int, 8> eye_idx_{};
   lo_address addr_ = nullptr;
   bool vrm_ = false;
   int send_errors_ = 0;

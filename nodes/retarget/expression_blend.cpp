@@ -35,13 +35,9 @@ class ExpressionBlend final : public Node {
   Status open(OpenContext& ctx) override {
     const std::string& b = ctx.param(kPerformer);
     const std::string& rig = ctx.param(kRigName);
-    if (rig == "arkit") {
-      rig_ = Rig::arkit();
-    } else {
-      auto r = retarget::rig_from_gltf(rig);
-      if (!r) return r.status();
-      rig_ = std::move(*r);
-    }
+    auto r = retarget::load_rig(rig);
+    if (!r) return r.status();
+    rig_ = std::move(*r);
     auto ks = retarget::load_keyshapes(b);
     if (!ks) return ks.status();
     sets_ = std::move(*ks);

@@ -1,7 +1,8 @@
 // face_tracker: per frame, 68 facial landmarks (dlib's shape predictor) on the face found by a detector
 // (dlib HOG or an OpenCV Haar cascade) at the start and whenever the track is lost, and followed from the
 // last landmarks otherwise (paper §3.1); optionally smoothed by a One Euro filter (Casiez et al. 2012),
-// and the head pose from the landmarks and a generic 3-D face (solvePnP). A frame without a face emits
+// the head pose from the landmarks and a generic 3-D face (solvePnP), and each pupil's centre (gaze.hpp: means
+// of gradients inside the eye the landmarks outline; none for a closed eye). A frame without a face emits
 // success = false (the stream goes on, joins downstream never stall); a face that returns is re-acquired
 // on the next frame. With a performer bundle (`performer`), also the facial configuration of paper §3.1:
 // b_s (Eq. 1, the shape aligned to the performer's mean by similarity Procrustes), b_g (Eq. 2, the gray-
@@ -13,6 +14,7 @@
 #include "common/frame_mat.hpp"
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
+#include "tracking/model/gaze.hpp"
 #include "tracking/model/head_pose.hpp"
 #include "tracking/model/landmark_detector.hpp"
 #include "tracking/model/one_euro.hpp"
@@ -80,6 +82,10 @@ class FaceTracker final : public Node {
                                           "One Euro cutoff of the speed estimate (Hz)"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6},
                                         "camera focal length in pixels for the head pose (0: the frame width)"};
+  static constexpr Param<bool> kGaze{"gaze", true, "find each pupil's centre (face.pupils; docs/tracking.md#gaze)"};
+  static constexpr Param<double> kClosedBelow{
+      "eye_closed_below", 0.12, Range{0, 1},
+      "an eye whose opening (lid distance / corner distance) is below this is closed: no pupil"};
 
   // The performer model (optional).
   static constexpr Param<Path> kPerformer{"performer", "",
@@ -97,7 +103,7 @@ class FaceTracker final : public Node {
       "performer's (docs/tracking.md: measured residuals)"};
 
   MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify,
-                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kPerformer,
+                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kGaze, kClosedBelow, kPerformer,
                      kMismatch, kMismatchResidual);
 
   Status open(OpenContext& ctx) override {
@@ -122,6 +128,10 @@ class FaceTracker final : public Node {
     fp.d_cutoff_hz = ctx.param(kDCutoff);
     filter_.set_params(fp);
     focal_ = ctx.param(kFocal);
+    gaze_on_ = ctx.param(kGaze);
+    face::PupilOptions po;
+    po.min_opening = ctx.param(kClosedBelow);
+    pupils_ = face::PupilLocator(po);
     bundle_ = ctx.param(kPerformer);
     if (!bundle_.empty()) {
       auto m = face::PerformerModel::load(bundle_);
@@ -159,8 +169,10 @@ class FaceTracker final : public Node {
     w->box = {r.box.x, r.box.y, r.box.width, r.box.height};
     w->frame_index = f->index;
     w->pose = HeadPose{};
+    w->pupils.fill(kNoPupil);
     if (r.found) {
       smooth_and_pose(*f, ctx.timestamp(), *w);
+      if (gaze_on_) locate_pupils(*w);
     } else {
       forget_face();  // a face that comes back starts fresh, without lag from where it was (and may be somebody else)
     }
@@ -217,6 +229,17 @@ class FaceTracker final : public Node {
                         p->translation_mm.x(),
                         p->translation_mm.y(),
                         p->translation_mm.z()};
+    }
+  }
+
+  // Each open eye's pupil, on the smoothed landmarks' eye contours: the subject's left eye (42..47) first.
+  void locate_pupils(FaceObservation& w) {
+    const face::Eye eyes[2] = {face::Eye::kLeft, face::Eye::kRight};
+    for (int i = 0; i < 2; ++i) {
+      const face::Pupil p = pupils_.locate(gray_, face::eye_contour(w.landmarks.data(), eyes[i]));
+      if (!p.found) continue;
+      w.pupils[static_cast<std::size_t>(2 * i)] = p.x;
+      w.pupils[static_cast<std::size_t>(2 * i + 1)] = p.y;
     }
   }
 
@@ -286,6 +309,8 @@ class FaceTracker final : public Node {
   face::OneEuroFilter filter_;
   face::HeadPoseEstimator pose_;
   bool filter_on_ = true;
+  bool gaze_on_ = true;
+  face::PupilLocator pupils_;
   double focal_ = 0;
   int width_ = 0, height_ = 0;
   face::Points2 pts_;

@@ -170,5 +170,46 @@ in = { in = "a.out" }
                          "add --arg rate=VALUE\n");
 }
 
+// `when`: a node is in the graph only when its text (after ${...}) is not empty, "false", "off", "no" or "0"; an
+// optional input fed by a node that is off stays unconnected, and `--set id.when=` turns one on or off.
+TEST(GoodGraph, WhenLeavesANodeOutAndItsOptionalInputUnconnected) {
+  const char* text = R"(
+[args]
+extra = ""
+[[node]]
+id = "a"
+type = "synthetic_source"
+[[node]]
+id = "b"
+type = "synthetic_source"
+when = "${extra}"
+[[node]]
+id = "mix"
+type = "test_mix"
+in = { a = "a.out", b = "b.out" }
+[[node]]
+id = "sink"
+type = "test_record"
+key = "k"
+in = { in = "mix.out" }
+)";
+  for (const auto& [ov, has_b] : std::vector<std::pair<std::vector<Override>, bool>>{
+           {{}, false},
+           {{*parse_arg("extra=out/bundle")}, true},
+           {{*parse_arg("extra=off")}, false},
+           {{*parse_arg("extra=0")}, false},
+           {{*parse_override("b.when=true")}, true},
+           {{*parse_arg("extra=yes"), *parse_override("b.when=false")}, false}}) {
+    Diagnostics d;
+    auto g = load_graph_string(text, "g.toml", ov, d);
+    ASSERT_TRUE(g) << d.format();
+    EXPECT_EQ(g->find_node("b") >= 0, has_b);
+    EXPECT_EQ(g->nodes.size(), has_b ? 4u : 3u);
+    const auto& mix = g->nodes[static_cast<std::size_t>(g->find_node("mix"))];
+    EXPECT_EQ(mix.input_edges[1] >= 0, has_b);
+    EXPECT_GE(mix.input_edges[0], 0);
+  }
+}
+
 }  // namespace
 }  // namespace moodflow

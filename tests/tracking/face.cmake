@@ -2,6 +2,7 @@
 # (or tests/tracking/CMakeLists.txt, or tests/standalone) after GoogleTest is found and the library exists.
 # MOODFLOW_TESTS_DIR: tests/.
 add_executable(face_math_tests
+  ${MOODFLOW_TESTS_DIR}/tracking/gaze_test.cpp
   ${MOODFLOW_TESTS_DIR}/tracking/head_pose_test.cpp
   ${MOODFLOW_TESTS_DIR}/tracking/one_euro_test.cpp
   ${MOODFLOW_TESTS_DIR}/tracking/pca_test.cpp

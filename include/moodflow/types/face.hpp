@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "moodflow/packet.hpp"
@@ -11,6 +12,7 @@
 namespace moodflow {
 
 inline constexpr int kLandmarks = 68;
+inline constexpr float kNoPupil = std::numeric_limits<float>::quiet_NaN();
 
 struct HeadPose {
   bool valid = false;
@@ -24,6 +26,10 @@ struct FaceObservation {
   std::array<float, 2 * kLandmarks> landmarks{};  // x0, y0, x1, y1, ... (image pixels)
   std::array<float, 4> box{};                     // x, y, width, height of the face (pixels)
   HeadPose pose;
+  // The pupils' centres in image pixels, the subject's left eye then the right: left x, left y, right x, right y
+  // (face_tracker's gaze: Timm & Barth's means of gradients inside the eye the landmarks outline). NaN for an eye
+  // judged closed, and without a face.
+  std::array<float, 4> pupils{kNoPupil, kNoPupil, kNoPupil, kNoPupil};
   std::int64_t frame_index = 0;  // the source frame it came from
   bool detected = false;         // true: found by the detector this frame; false: tracked from the last one
   // With a performer bundle: RMS residual of the face's shape-normalised texture against the performer's texture

@@ -1,5 +1,5 @@
 # moodflow_retarget: the engine-free retargeting library (paper §4): rigs (ARKit built in, glTF/VRM via tinygltf),
-# keyshape selection, keymorph suggestion and checking, per-frame NNLS and blending. Included from
+# the geometric channels (landmarks → rig without training), keyshape selection, keymorph suggestion and checking, per-frame NNLS and blending. Included from
 # nodes/retarget/CMakeLists.txt, or alone (tests/standalone).
 include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
@@ -10,6 +10,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(fmt REQUIRED)
 moodflow_model_library(moodflow_retarget
   ${CMAKE_CURRENT_LIST_DIR}/contact_sheet.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/face_geometry.cpp
   ${CMAKE_CURRENT_LIST_DIR}/keyshapes.cpp
   ${CMAKE_CURRENT_LIST_DIR}/retargeter.cpp
   ${CMAKE_CURRENT_LIST_DIR}/rig_gltf.cpp

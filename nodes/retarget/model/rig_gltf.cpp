@@ -5,6 +5,11 @@
 
 namespace moodflow::retarget {
 
+Result<Rig> load_rig(const std::string& spec) {
+  if (spec == "arkit") return Rig::arkit();
+  return rig_from_gltf(spec);
+}
+
 Result<Rig> rig_from_gltf(const std::string& path) {
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;

@@ -12,4 +12,7 @@ namespace moodflow::retarget {
 // Blender and three.js use), or the VRM 0.x blend-shape groups; ranges [0, 1]. Errors name the file.
 Result<Rig> rig_from_gltf(const std::string& path);
 
+// A node's `rig` parameter: "arkit" (Rig::arkit()) or a model file (rig_from_gltf).
+Result<Rig> load_rig(const std::string& spec);
+
 }  // namespace moodflow::retarget

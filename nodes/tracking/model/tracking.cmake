@@ -1,5 +1,6 @@
 # The engine-free tracking libraries (paper §3.1, Eq. 1–3):
-#   moodflow_face       Procrustes, One Euro filter, PCA, shape-free warp, head pose, the performer model (Eq. 1–3),
+#   moodflow_face       Procrustes, the eyes' opening and pupils (gaze), One Euro filter, PCA, shape-free warp, head
+#                       pose, the performer model (Eq. 1–3),
 #                       its bundle and the performer check. Eigen, OpenCV core/imgproc/calib3d, moodflow_common.
 #   moodflow_landmarks  face detection and 68 landmarks (dlib; OpenCV objdetect for the Haar cascade), landmark CSVs.
 # Of the engine, only status.hpp's inline parts.
@@ -13,6 +14,7 @@ include_guard(GLOBAL)
 include(${CMAKE_CURRENT_LIST_DIR}/../../common/common.cmake)
 
 moodflow_model_library(moodflow_face
+  ${CMAKE_CURRENT_LIST_DIR}/gaze.cpp
   ${CMAKE_CURRENT_LIST_DIR}/head_pose.cpp
   ${CMAKE_CURRENT_LIST_DIR}/one_euro.cpp
   ${CMAKE_CURRENT_LIST_DIR}/pca.cpp

@@ -1,0 +1,172 @@
+// Eye opening and pupil centres (see gaze.hpp).
+#include "tracking/model/gaze.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace moodflow::face {
+
+std::array<float, 12> eye_contour(const float* landmarks, Eye eye) {
+  const int first = eye == Eye::kRight ? 36 : 42;
+  std::array<float, 12> c{};
+  for (int i = 0; i < 12; ++i) c[static_cast<std::size_t>(i)] = landmarks[2 * first + i];
+  return c;
+}
+
+namespace {
+double dist(const std::array<float, 12>& c, int a, int b) {
+  const double dx = c[static_cast<std::size_t>(2 * a)] - c[static_cast<std::size_t>(2 * b)];
+  const double dy = c[static_cast<std::size_t>(2 * a + 1)] - c[static_cast<std::size_t>(2 * b + 1)];
+  return std::sqrt(dx * dx + dy * dy);
+}
+}  // namespace
+
+double eye_opening(const std::array<float, 12>& c) {
+  const double w = dist(c, 0, 3);
+  if (!(w > 1e-6)) return 0;
+  return (dist(c, 1, 5) + dist(c, 2, 4)) / (2 * w);
+}
+
+Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) {
+  Pupil out;
+  const double opening = eye_opening(c);
+  if (gray.empty()) return out;
+  for (float v : c) {
+    if (!std::isfinite(v)) return out;
+  }
+  if (!(std::hypot(c[6] - c[0], c[7] - c[1]) > 2)) return out;
+  // Resample the eye so that its corners lie on a horizontal line, eye_width_px apart, the contour's centroid in
+  // the middle of the patch.
+  const double x0 = c[0], y0 = c[1], x3 = c[6], y3 = c[7];
+  const double w_img = std::hypot(x3 - x0, y3 - y0);
+  const double W = options_.eye_width_px;
+  const double s = W / w_img;
+  const double cs = (x3 - x0) / w_img * s, sn = (y3 - y0) / w_img * s;  // rotation by -θ, scaled
+  double mx = 0, my = 0;
+  for (int i = 0; i < 6; ++i) {
+    mx += c[static_cast<std::size_t>(2 * i)];
+    my += c[static_cast<std::size_t>(2 * i + 1)];
+  }
+  mx /= 6;
+  my /= 6;
+  const int pw = static_cast<int>(std::lround(1.3 * W)), ph = static_cast<int>(std::lround(0.8 * W));
+  // patch = R·(p − m) + (pw/2, ph/2), R = s·[[cos, sin], [−sin, cos]]
+  cv::Matx23d M(cs, sn, pw / 2.0 - (cs * mx + sn * my), -sn, cs, ph / 2.0 - (-sn * mx + cs * my));
+  cv::warpAffine(gray, patch_, M, cv::Size(pw, ph), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+
+  cv::Point poly[6];
+  for (int i = 0; i < 6; ++i) {
+    const double px = c[static_cast<std::size_t>(2 * i)], py = c[static_cast<std::size_t>(2 * i + 1)];
+    poly[i] = cv::Point(static_cast<int>(std::lround(M(0, 0) * px + M(0, 1) * py + M(0, 2))),
+                        static_cast<int>(std::lround(M(1, 0) * px + M(1, 1) * py + M(1, 2))));
+  }
+  centres_.create(ph, pw, CV_8U);
+  centres_.setTo(0);
+  cv::fillConvexPoly(centres_, poly, 6, 255);
+  // Gradients come from the eye and a rim around it (the iris edge can sit just past the lids' points).
+  cv::dilate(centres_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+
+  cv::GaussianBlur(patch_, blurred_, cv::Size(3, 3), 0.8);
+  if (!(opening >= options_.min_opening)) return out;
+  cv::Sobel(blurred_, gx_, CV_32F, 1, 0, 3);
+  cv::Sobel(blurred_, gy_, CV_32F, 0, 1, 3);
+  // The darkness prior: the pupil is the darkest part of the eye (Timm & Barth's weight w_c).
+  const double sigma = 0.08 * W;
+  cv::GaussianBlur(patch_, dark_, cv::Size(0, 0), sigma);
+
+  // Strong gradients: magnitude above mean + 0.3 sd over the masked region (Timm & Barth's dynamic threshold).
+  grads_.clear();
+  mags_.clear();
+  for (int y = 0; y < ph; ++y) {
+    const float* ax = gx_.ptr<float>(y);
+    const float* ay = gy_.ptr<float>(y);
+    const std::uint8_t* m = mask_.ptr<std::uint8_t>(y);
+    for (int x = 0; x < pw; ++x) {
+      if (m[x] == 0) continue;
+      grads_.emplace_back(static_cast<float>(x), static_cast<float>(y), ax[x], ay[x]);
+      mags_.push_back(std::hypot(ax[x], ay[x]));
+    }
+  }
+  if (grads_.size() < 8) return out;
+  double sum = 0, sum2 = 0;
+  for (float g : mags_) {
+    sum += g;
+    sum2 += static_cast<double>(g) * g;
+  }
+  const double n = static_cast<double>(mags_.size());
+  const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+  const double thr = mean + 0.3 * sd;
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < grads_.size(); ++i) {
+    const float g = mags_[i];
+    if (g <= thr || g <= 0) continue;
+    grads_[kept++] = cv::Vec4f(grads_[i][0], grads_[i][1], grads_[i][2] / g, grads_[i][3] / g);
+  }
+  grads_.resize(kept);
+  if (grads_.size() < 4) return out;
+
+  // The objective at every candidate centre inside the eye: the mean squared dot product of the displacement
+  // direction with the gradient direction (only gradients pointing away from the centre: a dark disc on a
+  // brighter ground), weighted by darkness.
+  double best = -1;
+  int bx = -1, by = -1;
+  cv::Mat& obj = obj_;
+  obj.create(ph, pw, CV_32F);
+  obj.setTo(0);
+  // A broad prior toward the eye's middle (sd 0.35 W sideways): where the objective is flat (a narrowed or downcast
+  // eye, its iris mostly under the lids), the corners' shadows do not win; at a full sideways look (0.2 W) it costs
+  // the true centre 15% of its score.
+  const double mid_x = (M(0, 0) * (c[0] + c[6]) / 2 + M(0, 1) * (c[1] + c[7]) / 2 + M(0, 2));
+  prior_.resize(static_cast<std::size_t>(pw));
+  for (int x = 0; x < pw; ++x) {
+    const double u = (x - mid_x) / (0.35 * W);
+    prior_[static_cast<std::size_t>(x)] = std::exp(-0.5 * u * u);
+  }
+  const double* prior = prior_.data();
+  for (int y = 0; y < ph; ++y) {
+    const std::uint8_t* m = centres_.ptr<std::uint8_t>(y);
+    const std::uint8_t* d = dark_.ptr<std::uint8_t>(y);
+    float* o = obj.ptr<float>(y);
+    for (int x = 0; x < pw; ++x) {
+      if (m[x] == 0) continue;
+      float acc = 0;
+      for (const cv::Vec4f& g : grads_) {
+        const float dx = g[0] - static_cast<float>(x), dy = g[1] - static_cast<float>(y);
+        const float t = dx * g[2] + dy * g[3];
+        if (t <= 0) continue;
+        acc += t * t / (dx * dx + dy * dy);
+      }
+      const double v = (255.0 - d[x]) * acc * prior[x];
+      o[x] = static_cast<float>(v);
+      if (v > best) {
+        best = v;
+        bx = x;
+        by = y;
+      }
+    }
+  }
+  if (bx < 0 || best <= 0) return out;
+  // Sub-pixel: a parabola through the maximum and its neighbours, on each axis where both are candidates.
+  auto refine = [&](float lo, float mid, float hi) {
+    const float den = lo - 2 * mid + hi;
+    return den < 0 ? std::clamp(0.5f * (lo - hi) / den, -0.5f, 0.5f) : 0.0f;
+  };
+  double fx = bx, fy = by;
+  if (bx > 0 && bx + 1 < pw && centres_.at<std::uint8_t>(by, bx - 1) && centres_.at<std::uint8_t>(by, bx + 1)) {
+    fx += refine(obj.at<float>(by, bx - 1), obj.at<float>(by, bx), obj.at<float>(by, bx + 1));
+  }
+  if (by > 0 && by + 1 < ph && centres_.at<std::uint8_t>(by - 1, bx) && centres_.at<std::uint8_t>(by + 1, bx)) {
+    fy += refine(obj.at<float>(by - 1, bx), obj.at<float>(by, bx), obj.at<float>(by + 1, bx));
+  }
+  // Back to the image: p = R⁻¹·(q − t), R⁻¹ = Rᵀ / s².
+  const double qx = fx - M(0, 2), qy = fy - M(1, 2);
+  const double s2 = s * s;
+  out.x = static_cast<float>((cs * qx - sn * qy) / s2);
+  out.y = static_cast<float>((sn * qx + cs * qy) / s2);
+  out.found = true;
+  return out;
+}
+
+}  // namespace moodflow::face
