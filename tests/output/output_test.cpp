@@ -150,6 +150,41 @@ TEST(VmcSender, EveryMessageArrivesAsTheProtocolSays) {
   }
 }
 
+// The gaze channels turn the LeftEye and RightEye bones (±30° sideways, ±25° up/down at full weight), in the head's
+// convention: both eyes looking to the subject's left (the left eye out, the right eye in) is a yaw of +30° each.
+TEST(VmcSender, GazeChannelsTurnTheEyeBones) {
+  Receiver rx;
+  ASSERT_NE(rx.st, nullptr);
+  auto h = testing::NodeHarness::create("vmc_sender", fmt::format("port = {}", rx.port), RunMode::kReplay, {"pose"});
+  ASSERT_TRUE(h);
+  ASSERT_TRUE((*h)->open().is_ok());
+  auto names = std::make_shared<const std::vector<std::string>>(
+      std::vector<std::string>{"eyeLookOutLeft", "eyeLookInRight", "eyeLookDownLeft", "eyeLookUpRight"});
+  RigFrame r;
+  r.valid = true;
+  r.names = names;
+  r.values = {1.0f, 1.0f, 0.5f, 0.2f};
+  (*h)->push("channels", Packet::make<RigFrame>(0, std::move(r)));
+  ASSERT_TRUE((*h)->run().is_ok());
+  ASSERT_TRUE((*h)->finish().is_ok());
+  ASSERT_EQ(rx.wait_for(7), 7u);  // 4 values, Apply, 2 bones
+  std::lock_guard<std::mutex> lock(mu);
+  const double d = std::numbers::pi / 180;
+  auto expect_bone = [&](const Received& m, const char* bone, double pitch, double yaw) {
+    EXPECT_EQ(m.path, "/VMC/Ext/Bone/Pos");
+    EXPECT_EQ(m.name, bone);
+    ASSERT_EQ(m.floats.size(), 7u);
+    const Eigen::Quaterniond q = Eigen::AngleAxisd(-yaw * d, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(pitch * d, Eigen::Vector3d::UnitX());
+    EXPECT_NEAR(m.floats[3], q.x(), 1e-6) << bone;
+    EXPECT_NEAR(m.floats[4], q.y(), 1e-6) << bone;
+    EXPECT_NEAR(m.floats[5], q.z(), 1e-6) << bone;
+    EXPECT_NEAR(m.floats[6], q.w(), 1e-6) << bone;
+  };
+  EXPECT_EQ(received[4].path, "/VMC/Ext/Blend/Apply");
+  expect_bone(received[5], "LeftEye", 12.5, 30.0);   // down 0.5 x 25°
+  expect_bone(received[6], "RightEye", -5.0, 30.0);  // up 0.2 x 25°
+}
+
 // delay: each frame goes out `delay` after its capture (the packet's entry time), in order, also the ones still held
 // when the inputs end; a frame that comes later than that goes out as soon as the frames before it and is counted.
 TEST(VmcSender, DelaySendsEachFrameAFixedTimeAfterItsCapture) {

@@ -14,3 +14,9 @@ add_executable(landmark_model_tests landmark_model_test.cpp)
 target_include_directories(landmark_model_tests PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 target_link_libraries(landmark_model_tests PRIVATE moodflow_landmarks dlib::dlib GTest::gtest_main)
 gtest_discover_tests(landmark_model_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS tracking)
+
+# Pupils, blinks and jaw against MediaPipe Face Mesh's results for the shared clips, in both modes (skips without
+# ../shared/data).
+add_test(NAME mediapipe_compare COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mediapipe_compare.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(mediapipe_compare PROPERTIES LABELS tracking SKIP_RETURN_CODE 77 TIMEOUT 900)
