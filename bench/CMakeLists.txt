@@ -53,3 +53,7 @@ target_link_libraries(bench_micro PRIVATE moodflow_engine benchmark::benchmark_m
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/peers/CMakeLists.txt)
   add_subdirectory(peers)
 endif()
+
+add_executable(bench_gaze gaze_bench.cpp)
+target_include_directories(bench_gaze PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+target_link_libraries(bench_gaze PRIVATE moodflow_retarget moodflow_landmarks opencv_videoio fmt::fmt)

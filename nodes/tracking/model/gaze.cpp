@@ -66,7 +66,8 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   centres_.setTo(0);
   cv::fillConvexPoly(centres_, poly, 6, 255);
   // Gradients come from the eye and a rim around it (the iris edge can sit just past the lids' points).
-  cv::dilate(centres_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  if (disc_.empty()) disc_ = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5));
+  cv::dilate(centres_, mask_, disc_);
 
   cv::GaussianBlur(patch_, blurred_, cv::Size(3, 3), 0.8);
   if (!(opening >= options_.min_opening)) return out;
@@ -106,15 +107,28 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   }
   grads_.resize(kept);
   if (grads_.size() < 4) return out;
+  // As separate arrays, for the inner loop below to vectorise.
+  gxs_.resize(kept);
+  gys_.resize(kept);
+  gdx_.resize(kept);
+  gdy_.resize(kept);
+  for (std::size_t i = 0; i < kept; ++i) {
+    gxs_[i] = grads_[i][0];
+    gys_[i] = grads_[i][1];
+    gdx_[i] = grads_[i][2];
+    gdy_[i] = grads_[i][3];
+  }
+  const float* __restrict px = gxs_.data();
+  const float* __restrict py = gys_.data();
+  const float* __restrict pgx = gdx_.data();
+  const float* __restrict pgy = gdy_.data();
 
-  // The objective at every candidate centre inside the eye: the mean squared dot product of the displacement
+  // The objective at a candidate centre inside the eye: the mean squared dot product of the displacement
   // direction with the gradient direction (only gradients pointing away from the centre: a dark disc on a
   // brighter ground), weighted by darkness.
-  double best = -1;
-  int bx = -1, by = -1;
   cv::Mat& obj = obj_;
   obj.create(ph, pw, CV_32F);
-  obj.setTo(0);
+  obj.setTo(-1);  // not computed yet
   // A broad prior toward the eye's middle (sd 0.35 W sideways): where the objective is flat (a narrowed or downcast
   // eye, its iris mostly under the lids), the corners' shadows do not win; at a full sideways look (0.2 W) it costs
   // the true centre 15% of its score.
@@ -124,28 +138,42 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
     const double u = (x - mid_x) / (0.35 * W);
     prior_[static_cast<std::size_t>(x)] = std::exp(-0.5 * u * u);
   }
-  const double* prior = prior_.data();
-  for (int y = 0; y < ph; ++y) {
-    const std::uint8_t* m = centres_.ptr<std::uint8_t>(y);
-    const std::uint8_t* d = dark_.ptr<std::uint8_t>(y);
-    float* o = obj.ptr<float>(y);
-    for (int x = 0; x < pw; ++x) {
-      if (m[x] == 0) continue;
-      float acc = 0;
-      for (const cv::Vec4f& g : grads_) {
-        const float dx = g[0] - static_cast<float>(x), dy = g[1] - static_cast<float>(y);
-        const float t = dx * g[2] + dy * g[3];
-        if (t <= 0) continue;
-        acc += t * t / (dx * dx + dy * dy);
-      }
-      const double v = (255.0 - d[x]) * acc * prior[x];
-      o[x] = static_cast<float>(v);
-      if (v > best) {
-        best = v;
-        bx = x;
-        by = y;
-      }
+  auto score = [&](int x, int y) {
+    float& o = obj.at<float>(y, x);
+    if (o >= 0) return o;
+    float acc = 0;
+    const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+    for (std::size_t i = 0; i < kept; ++i) {
+      const float dx = px[i] - fx, dy = py[i] - fy;
+      const float t = std::max(0.0f, dx * pgx[i] + dy * pgy[i]);
+      acc += t * t / (dx * dx + dy * dy + 1e-6f);  // a gradient at the centre itself adds nothing (t = 0)
     }
+    o = static_cast<float>((255.0 - dark_.at<std::uint8_t>(y, x)) * acc * prior_[static_cast<std::size_t>(x)]);
+    return o;
+  };
+  auto candidate = [&](int x, int y) { return x >= 0 && y >= 0 && x < pw && y < ph && centres_.at<std::uint8_t>(y, x) != 0; };
+  // Coarse to fine: every other candidate first (the objective is smooth over a few pixels: the gradients come from
+  // a blurred patch), then the full grid around the best until it stays put.
+  float best = -1;
+  int bx = -1, by = -1;
+  for (int y = 0; y < ph; y += 2) {
+    for (int x = 0; x < pw; x += 2) {
+      if (!candidate(x, y)) continue;
+      const float v = score(x, y);
+      if (v > best) best = v, bx = x, by = y;
+    }
+  }
+  if (bx < 0) {  // an eye too thin for the coarse grid: every candidate
+    for (int y = 0; y < ph; ++y)
+      for (int x = 0; x < pw; ++x)
+        if (candidate(x, y) && score(x, y) > best) best = score(x, y), bx = x, by = y;
+  }
+  for (int round = 0; round < 4 && bx >= 0; ++round) {
+    const int cx = bx, cy = by;
+    for (int y = cy - 2; y <= cy + 2; ++y)
+      for (int x = cx - 2; x <= cx + 2; ++x)
+        if (candidate(x, y) && score(x, y) > best) best = score(x, y), bx = x, by = y;
+    if (bx == cx && by == cy) break;
   }
   if (bx < 0 || best <= 0) return out;
   // Sub-pixel: a parabola through the maximum and its neighbours, on each axis where both are candidates.
@@ -155,10 +183,10 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   };
   double fx = bx, fy = by;
   if (bx > 0 && bx + 1 < pw && centres_.at<std::uint8_t>(by, bx - 1) && centres_.at<std::uint8_t>(by, bx + 1)) {
-    fx += refine(obj.at<float>(by, bx - 1), obj.at<float>(by, bx), obj.at<float>(by, bx + 1));
+    fx += refine(score(bx - 1, by), best, score(bx + 1, by));
   }
   if (by > 0 && by + 1 < ph && centres_.at<std::uint8_t>(by - 1, bx) && centres_.at<std::uint8_t>(by + 1, bx)) {
-    fy += refine(obj.at<float>(by - 1, bx), obj.at<float>(by, bx), obj.at<float>(by + 1, bx));
+    fy += refine(score(bx, by - 1), best, score(bx, by + 1));
   }
   // Back to the image: p = R⁻¹·(q − t), R⁻¹ = Rᵀ / s².
   const double qx = fx - M(0, 2), qy = fy - M(1, 2);
