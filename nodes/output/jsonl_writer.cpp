@@ -1,5 +1,5 @@
 // jsonl_writer: one JSON object per line per face observation (JSON Lines), with what csv_writer writes: frame,
-// timestamp, confidence, success, pose and the 68 landmarks, then — for each optional input connected — the
+// timestamp, confidence, success, pose, the 68 landmarks and the pupils, then — for each optional input connected — the
 // expression estimate (label, confidence, α by name, e), the rig channels by name and the synthesised head pose.
 // Other streams are joined to each face frame by nearest timestamp. A missing or non-finite value is null. Lines are
 // flushed every 30 frames and at close, so the file is valid line by line up to the last processed frame.
@@ -54,6 +54,12 @@ class JsonlWriter final : public Node {
     for (int i = 0; i < kLandmarks; ++i)
       lm.push_back({num(o->landmarks[static_cast<std::size_t>(2 * i)], o->success), num(o->landmarks[static_cast<std::size_t>(2 * i + 1)], o->success)});
     j["landmarks"] = std::move(lm);
+    // The pupils (the subject's left eye, then the right): [x, y], or null for a closed eye.
+    auto pupil = [&](int e) {
+      const float x = o->pupils[static_cast<std::size_t>(2 * e)], y = o->pupils[static_cast<std::size_t>(2 * e + 1)];
+      return o->success && std::isfinite(x) && std::isfinite(y) ? json::array({x, y}) : json();
+    };
+    j["pupils"] = {{"left", pupil(0)}, {"right", pupil(1)}};
     if (const ExpressionEstimate* e = ctx.get(kExpr); e != nullptr && e->valid && e->names) {
       json a = json::object();
       for (std::size_t i = 0; i < e->alpha.size() && i < e->names->size(); ++i) a[(*e->names)[i]] = num(e->alpha[i]);
