@@ -20,10 +20,10 @@ target_include_directories(moodflow_batch PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 target_link_libraries(moodflow_batch PUBLIC moodflow_engine fmt::fmt nlohmann_json::nlohmann_json PRIVATE moodflow_common ${CSV_LIBRARY})
 
 add_executable(moodflow moodflow/main.cpp moodflow/batch.cpp moodflow/commands.cpp moodflow/keymorphs.cpp moodflow/headmotion.cpp moodflow/train.cpp
-               moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp moodflow/view.cpp)
+               moodflow/report.cpp moodflow/retime.cpp moodflow/animate.cpp moodflow/view.cpp moodflow/enroll.cpp)
 target_compile_definitions(moodflow PRIVATE MOODFLOW_GRAPHS_DIR="${PROJECT_SOURCE_DIR}/graphs")
 find_package(tomlplusplus REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs highgui)
 target_include_directories(moodflow PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 target_link_libraries(moodflow PRIVATE moodflow_batch moodflow_training moodflow_nodes moodflow_engine moodflow_app_util CLI11::CLI11 fmt::fmt spdlog::spdlog
-                      tomlplusplus::tomlplusplus opencv_core opencv_imgproc opencv_imgcodecs)
+                      tomlplusplus::tomlplusplus opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui)

@@ -83,6 +83,17 @@ struct ViewArgs {
   int port = 0;
 };
 int cmd_view(const ViewArgs& a);
+// enroll: a performer bundle from a guided capture, one take per expression, then training and a verdict
+// (enroll.cpp). Scripted: --auto with files standing in for the camera and the microphone.
+struct EnrollArgs {
+  std::string out, camera = "/dev/video0", mic, sentence = "The same sentence, said in every expression.";
+  std::string expressions = "neutral,happy,angry";
+  bool scripted = false, window = false;
+  std::vector<std::string> camera_files, mic_files;
+  double duration = 0;  // s: the longest take (0: 20 s)
+  std::string snapshots;
+};
+int cmd_enroll(const EnrollArgs& a);
 // train: a performer bundle from a training file (see train.cpp for its format).
 int cmd_train(const std::string& training_file, const std::string& bundle);
 // retime: the time map of a take onto new speech of the same text (retime.cpp).

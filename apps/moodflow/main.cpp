@@ -62,6 +62,20 @@ int main(int argc, char** argv) {
   tr->add_option("training", tfile, "training file (TOML)")->required();
   tr->add_option("--out", tout, "performer bundle directory (created)")->required();
 
+  moodflow::app::EnrollArgs ea;
+  auto* en = app.add_subcommand("enroll", "A performer bundle from a guided capture: one take per expression in a window, then training and a verdict");
+  en->add_option("--out", ea.out, "performer bundle directory (created; the takes go in its takes/)")->required();
+  en->add_option("--camera", ea.camera, "V4L2 camera (default /dev/video0; `moodflow devices` lists them)");
+  en->add_option("--mic", ea.mic, "PortAudio input device (default: the system's)");
+  en->add_option("--sentence", ea.sentence, "the sentence to say in every take");
+  en->add_option("--expressions", ea.expressions, "the expressions, comma-separated (default neutral,happy,angry)");
+  en->add_flag("--auto", ea.scripted, "scripted: no keys; each take ends 0.8 s after the voice (or --duration, or the file's end)");
+  en->add_flag("--window", ea.window, "with --auto: show the window anyway");
+  en->add_option("--camera-file", ea.camera_files, "with --auto: a video per expression standing in for the camera (A.mp4,B.mp4,...)")->delimiter(',');
+  en->add_option("--mic-file", ea.mic_files, "with --auto: an audio file per expression standing in for the microphone")->delimiter(',');
+  en->add_option("--duration", ea.duration, "the longest take, s (default 20)");
+  en->add_option("--snapshots", ea.snapshots, "save a PNG of the window in each state to this folder");
+
   moodflow::app::HeadmotionBuildArgs hba;
   bool hno_mirror = false;
   auto* hm = app.add_subcommand("headmotion", "Head motion from speech: build the motion database of a performer bundle");
@@ -158,6 +172,7 @@ int main(int argc, char** argv) {
   if (*ks) return moodflow::app::cmd_keymorphs_suggest(kbundle, kneutral, kforce);
   if (*kc) return moodflow::app::cmd_keymorphs_check(kbundle, kthreshold);
   if (*tr) return moodflow::app::cmd_train(tfile, tout);
+  if (*en) return moodflow::app::cmd_enroll(ea);
   if (*bc) return moodflow::app::cmd_batch(ba);
   if (*anc) return moodflow::app::cmd_animate(an);
   if (*vw) return moodflow::app::cmd_view(va);

@@ -269,6 +269,7 @@ TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {
     o.confidence = 0.9f;
     for (int k = 0; k < 2 * kLandmarks; ++k) o.landmarks[static_cast<std::size_t>(k)] = static_cast<float>(k + i);
     o.pose = HeadPose{true, 1, 2, 3, 4, 5, 6};
+    if (i == 1) o.pupils = {10.5f, 20.25f, kNoPupil, kNoPupil};  // the right eye closed
     (*h)->push("face", Packet::make<FaceObservation>(i * 40000, std::move(o)));
     ASSERT_TRUE((*h)->run().is_ok());
   }
@@ -279,11 +280,13 @@ TEST(CsvWriter, HeaderRowsAndEmptyFieldsForMissingValues) {
   std::getline(in, header);
   EXPECT_EQ(header.rfind("frame,timestamp,confidence,success,pose_Tx", 0), 0u) << header;
   const auto cols = std::count(header.begin(), header.end(), ',') + 1;
-  EXPECT_EQ(cols, 4 + 6 + 136);
+  EXPECT_EQ(cols, 4 + 6 + 136 + 4);  // ... the landmarks, then the pupils (left x, y, right x, y)
+  EXPECT_NE(header.find(",y_67,pupil_left_x,pupil_left_y,pupil_right_x,pupil_right_y"), std::string::npos) << header;
   int rows = 0;
   while (std::getline(in, line)) {
     EXPECT_EQ(std::count(line.begin(), line.end(), ',') + 1, cols);
     if (rows % 10 == 3) { EXPECT_NE(line.find(",0,,"), std::string::npos) << line; }  // success 0, then empty fields
+    if (rows == 1) { EXPECT_NE(line.find(",10.5000,20.2500,,"), std::string::npos) << line; }  // a closed eye: empty
     ++rows;
   }
   EXPECT_EQ(rows, 50);
