@@ -56,6 +56,11 @@ add_test(NAME train_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/train_te
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(train_test PROPERTIES LABELS product SKIP_RETURN_CODE 77)
 
+# `moodflow enroll` in its scripted mode on the shipped takes, the puppet it starts over VMC, its refusals.
+add_test(NAME enroll_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/enroll_test.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(enroll_test PROPERTIES LABELS product TIMEOUT 900)
+
 # The product end to end: train, replay every take to CSV/glTF/BVH/preview, the live graph over VMC (shipped takes
 # always; CREMA-D and MEAD from ../shared/data, skipping without it).
 foreach(set shipped crema mead)
