@@ -58,13 +58,14 @@ class FaceTracker final : public Node {
   static constexpr Param<std::int64_t> kVerify{
       "verify_every", 5, Range{0, 100000},
       "look for the face again around the track every N frames (re-anchors, notices loss)"};
-  enum class VerifyMode { kAuto, kBackground, kInline };
+  enum class VerifyMode { kAuto, kAsync, kBackground, kInline };
   static constexpr ChoiceParam kVerifyMode{
       "verify",
       VerifyMode::kAuto,
-      {{"auto", VerifyMode::kAuto}, {"background", VerifyMode::kBackground}, {"inline", VerifyMode::kInline}},
-      "background: the verify search overlaps tracking and re-anchors the next frame (low latency); inline: the same "
-      "frame; auto: background in live mode, inline otherwise"};
+      {{"auto", VerifyMode::kAuto}, {"async", VerifyMode::kAsync}, {"background", VerifyMode::kBackground}, {"inline", VerifyMode::kInline}},
+      "background: the verify search overlaps tracking and re-anchors the next frame, which waits for it; async: the "
+      "same, but no frame waits (it re-anchors the first frame after it is done: the lowest latency, not "
+      "deterministic); inline: the same frame; auto: async in live mode, inline otherwise"};
   static constexpr Param<std::int64_t> kCascade{
       "cascade_levels", 0, Range{0, 100},
       "use only the first N levels of the landmark cascade (0: all); fewer = faster live, coarser"};
@@ -115,7 +116,9 @@ class FaceTracker final : public Node {
     o.lost_below = ctx.param(kLost);
     o.verify_every = static_cast<int>(ctx.param(kVerify));
     const VerifyMode vm = ctx.param(kVerifyMode);
-    o.verify_in_background = vm == VerifyMode::kBackground || (vm == VerifyMode::kAuto && ctx.mode() == RunMode::kLive);
+    const bool async = vm == VerifyMode::kAsync || (vm == VerifyMode::kAuto && ctx.mode() == RunMode::kLive);
+    o.verify_in_background = async || vm == VerifyMode::kBackground;
+    o.verify_waits = !async;
     o.cascade_levels = static_cast<int>(ctx.param(kCascade));
     o.min_texture = ctx.param(kTexture);
     auto d = face::LandmarkDetector::create(o);

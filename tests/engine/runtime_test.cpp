@@ -472,7 +472,9 @@ TEST(Runtime, AWorkerRunsTheConsumerItMakesReadyNext) {
   };
   const int on = crossing(true), off = crossing(false);
   EXPECT_EQ(on, 0) << "packets whose chain ran on more than one thread";
-  EXPECT_GT(off, 300) << "without run-to-completion, packets cross threads (so the check above can fail)";
+  // Unloaded, several hundred cross; on a machine busy with other tests the second worker rarely gets a core, so
+  // only some do (26 seen): any is enough to show the check above can fail.
+  EXPECT_GT(off, 0) << "without run-to-completion, packets cross threads (so the check above can fail)";
 }
 
 // The restart bit: a node marks a packet as the first of a new pass; the runtime carries it to what every node

@@ -193,6 +193,31 @@ TEST(FaceTracker, LosesAMaskedFaceAndReacquiresItWithinAFrame) {
   EXPECT_TRUE(faces[20].get<FaceObservation>().detected);  // found again by the detector at once
 }
 
+// The live default: the verify search in the background with no frame waiting for it (`verify = "async"`). Replayed
+// back to back, every search is still running when the next frames arrive, which is harder than live: the accuracy
+// against the independent reference must still hold on every CREMA-D clip (searching on every frame), and a masked
+// face must still be lost and found again within a frame.
+TEST(FaceTracker, AsyncVerifyKeepsTheAccuracyAndTheReacquisition) {
+  auto frames = decode(test::fixture("media/crema1001_neu.mp4"));
+  ASSERT_GE(frames.size(), 30u);
+  for (std::size_t i = 10; i < 20; ++i) {
+    VideoFrame blank = frames[i].get<VideoFrame>();
+    std::fill(blank.pixels.begin(), blank.pixels.end(), 128);
+    frames[i] = Packet::make<VideoFrame>(frames[i].timestamp(), std::move(blank));
+  }
+  const auto faces = track(frames, "verify = \"async\"\nverify_every = 1");
+  ASSERT_EQ(faces.size(), frames.size());
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    EXPECT_EQ(faces[i].get<FaceObservation>().success, i < 10 || i >= 20) << "frame " << i;
+  }
+  if (!fs::exists(test::shared_data_dir() / "crema-d/actor1001/video")) {
+    std::printf("../shared/data/crema-d not here: the accuracy is not checked\n");
+    return;
+  }
+  check_clips("crema-d/actor1001/video", "crema-d/actor1001/landmarks_faceapi68", ".flv", 0.05,
+              "filter = false\nverify = \"async\"\nverify_every = 1");
+}
+
 // Two faces in the frame: the tracker keeps the one it was following, and when it has to detect again (the frame
 // went blank for a moment) it picks the face nearest the last track, on whichever side that was.
 TEST(FaceTracker, WithTwoFacesPicksTheOneNearestTheLastTrack) {

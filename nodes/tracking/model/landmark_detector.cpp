@@ -19,6 +19,7 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <utility>
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/objdetect.hpp>
@@ -81,6 +82,7 @@ struct LandmarkDetector::Impl {
     std::mutex mu;
     std::condition_variable cv;
     bool pending = false, done = false, stop = false;
+    bool discard = false;  // the running search's result is moot (a detection ran meanwhile): drop it when done
     cv::Mat gray, small;
     dlib::frontal_face_detector hog;
     cv::CascadeClassifier haar;
@@ -146,7 +148,33 @@ struct LandmarkDetector::Impl {
     if (!bg.pending) return false;
     bg.cv.wait(l, [&] { return bg.done; });
     bg.pending = false;
-    return true;
+    return !std::exchange(bg.discard, false);
+  }
+  // The same without waiting (verify_waits = false): true when a search has finished since; one still running stays
+  // pending, for a later frame.
+  bool poll_verify() {
+    std::lock_guard<std::mutex> l(bg.mu);
+    if (!bg.pending || !bg.done) return false;
+    bg.pending = false;
+    return !std::exchange(bg.discard, false);
+  }
+  bool verify_running() {
+    std::lock_guard<std::mutex> l(bg.mu);
+    return bg.pending && !bg.done;
+  }
+  // A detection makes the pending search moot: waits for it (verify_waits), or lets it finish and drops its result.
+  void drop_verify() {
+    if (opt.verify_waits) {
+      finish_verify();
+      return;
+    }
+    std::lock_guard<std::mutex> l(bg.mu);
+    if (!bg.pending) return;
+    if (bg.done) {
+      bg.pending = false;
+    } else {
+      bg.discard = true;
+    }
   }
 
   // Landmarks from a detector box, and the box's framing relative to them for tracking.
@@ -498,7 +526,7 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   bool need_detect = !m.tracking || (m.opt.redetect_every > 0 && ++m.since_detect >= m.opt.redetect_every);
   // A background search started on the last frame: its face re-anchors the track (the anchor's rigid points are
   // that frame's, so the similarity to the last frame's points carries the box forward); no face there: detect.
-  if (m.finish_verify() && m.tracking) {
+  if ((m.opt.verify_waits ? m.finish_verify() : m.poll_verify()) && m.tracking) {
     if (!m.bg.found) {
       need_detect = true;
     } else {
@@ -510,7 +538,9 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   // Every few frames while tracking, the detector looks again in the region around the face: this
   // re-anchors a shape that drifted and notices a face that is gone (a shape predictor always returns a
   // shape, face or no face). In the background, the search runs while this frame is tracked.
-  if (!need_detect && m.opt.verify_every > 0 && m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every) {
+  // Without waiting, a search still running when the next is due is let be; the next starts once it is done.
+  if (!need_detect && m.opt.verify_every > 0 && m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every &&
+      (m.opt.verify_waits || !m.verify_running())) {
     m.since_verify = 0;
     const cv::Rect roi = m.verify_region(Impl::bbox(m.last.points), gray);
     if (roi.area() > 0) m.start_verify(gray, roi);
@@ -551,7 +581,7 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
     }
   }
   if (need_detect) {
-    m.finish_verify();  // a search in flight (started this frame) is moot now
+    m.drop_verify();  // a search in flight is moot now
     m.since_detect = 0;
     auto faces = m.detect(gray);
     if (faces.empty()) {

@@ -31,6 +31,10 @@ struct DetectorOptions {
   // frame (which waits for it: deterministic, and in live mode the search overlaps the wait for the next frame, so
   // it leaves the per-frame latency); false: inline, re-anchoring the frame it searched.
   bool verify_in_background = true;
+  // With verify_in_background: true, the next frame waits for the search (deterministic); false, no frame waits for
+  // it, and its result re-anchors the first frame after it is done (live: a search slowed by a busy machine never
+  // delays a frame; which frame it re-anchors then depends on timing).
+  bool verify_waits = true;
   // Use only the first N levels of the shape predictor's cascade (0: all; the iBUG model has 15). Each level is 500
   // regression trees whose leaves are spread over ~100 MB: in live mode, where a frame arrives after 33 ms of other
   // work, the trees are out of cache and the predictor's time is memory time, so fewer levels cost proportionally
