@@ -21,6 +21,11 @@ fx=tests/fixtures/performer
 bash scripts/train-performer.sh "$mf" "$tmp/train" neutral=$fx/crema1001_neu.mp4 happy=$fx/crema1001_hap.mp4 angry=$fx/crema1001_ang.mp4 > /dev/null
 p=$tmp/train/performer
 perf=(--arg "performer=$p")
+# One continuous recording, the take repeated for the whole run, as a camera gives it: the graph's own `loop` would
+# start a new pass at every repetition (the restart bit), and each pass starts with a whole-frame face detection
+# (about 30 ms), every 1.9 s, which would be all of the p99. The seams are small jumps of the head.
+ffmpeg -v error -stream_loop -1 -i $fx/crema1001_hap.mp4 -t "$((secs + 2))" -an -c:v libx264 -crf 16 -g 30 "$tmp/continuous.mp4"
+perf+=(--set "cam.path=$tmp/continuous.mp4" --set cam.loop=false)
 configs=("async:7:1" "background:0:1" "inline:0:1" "background:7:1" "background:7:0")
 for r in $(seq 2 "$runs"); do configs+=("async:7:1:$r"); done
 for c in "${configs[@]}"; do

@@ -19,6 +19,9 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+
+#include <pthread.h>
+#include <sched.h>
 #include <utility>
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
@@ -104,6 +107,13 @@ struct LandmarkDetector::Impl {
   }
 
   void worker_loop() {
+    // When no frame waits for it, the search takes only the time the frames leave over: at the idle priority it never
+    // takes a core from the tracker or the rest of a live graph (on 2 cores it did, and the frames it overlapped
+    // took twice as long).
+    if (!opt.verify_waits) {
+      sched_param sp{};
+      pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
+    }
     std::unique_lock<std::mutex> l(bg.mu);
     for (;;) {
       bg.cv.wait(l, [&] { return bg.stop || (bg.pending && !bg.done); });
