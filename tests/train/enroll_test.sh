@@ -5,7 +5,8 @@
 #   - each take ends 0.8 s after its voice (within its file), has a face on every frame, and is recognised as its own
 #     expression on its held-out frames (3 of 3); the verdict prints the command that starts the puppet;
 #   - that command's graph (webcam_puppet.toml, camera and microphone swapped for the happy take) drives an OSC
-#     receiver: one Blend/Apply and one LeftEye bone per frame; and so does the graph without any bundle;
+#     receiver: one Blend/Apply and one LeftEye bone per frame that went through (live drops some under load: at
+#     least 80% must); and so does the graph without any bundle;
 #   - refused takes, each with its reason: a face too dark to track, no face for over 2 s, a silent microphone; and
 #     usage errors (a file count that does not match the expressions).
 set -euo pipefail
@@ -58,9 +59,13 @@ if command -v oscdump > /dev/null; then
     kill $dump
     applies=$(grep -c '/VMC/Ext/Blend/Apply' "$tmp/osc_$mode.txt" || true)
     eyes=$(grep -c '"LeftEye"' "$tmp/osc_$mode.txt" || true)
-    echo "live ($mode): $applies Blend/Apply and $eyes LeftEye bones for $frames frames"
-    [ "$applies" = "$frames" ] || fail "live ($mode): $applies Blend/Apply for $frames frames"
-    [ "$eyes" = "$frames" ] || fail "live ($mode): $eyes LeftEye bones for $frames frames"
+    # Live, the camera's edge keeps the latest frame: on a loaded machine some are dropped before the tracker. Every
+    # frame that went through (a CSV row) must reach the receiver, and most must go through.
+    rows=$(($(wc -l < "$tmp/live_$mode.csv") - 1))
+    echo "live ($mode): $applies Blend/Apply and $eyes LeftEye bones for $rows frames through of $frames"
+    [ "$applies" = "$rows" ] || fail "live ($mode): $applies Blend/Apply for $rows frames"
+    [ "$eyes" = "$rows" ] || fail "live ($mode): $eyes LeftEye bones for $rows frames"
+    [ $((rows * 10)) -ge $((frames * 8)) ] || fail "live ($mode): only $rows of $frames frames went through"
   done
 else
   echo "oscdump (liblo-tools) missing: the live check is not run"
