@@ -31,12 +31,11 @@ double eye_opening(const std::array<float, 12>& c) {
 
 Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) {
   Pupil out;
-  const double opening = eye_opening(c);
   if (gray.empty()) return out;
   for (float v : c) {
     if (!std::isfinite(v)) return out;
   }
-  if (!(std::hypot(c[6] - c[0], c[7] - c[1]) > 2)) return out;
+  if (!(std::hypot(c[6] - c[0], c[7] - c[1]) > 2) || !(eye_opening(c) >= options_.min_opening)) return out;
   // Resample the eye so that its corners lie on a horizontal line, eye_width_px apart, the contour's centroid in
   // the middle of the patch.
   const double x0 = c[0], y0 = c[1], x3 = c[6], y3 = c[7];
@@ -70,7 +69,6 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   cv::dilate(centres_, mask_, disc_);
 
   cv::GaussianBlur(patch_, blurred_, cv::Size(3, 3), 0.8);
-  if (!(opening >= options_.min_opening)) return out;
   cv::Sobel(blurred_, gx_, CV_32F, 1, 0, 3);
   cv::Sobel(blurred_, gy_, CV_32F, 0, 1, 3);
   // The darkness prior: the pupil is the darkest part of the eye (Timm & Barth's weight w_c).
