@@ -753,27 +753,27 @@ class Loader {
     std::vector<NodeDecl> kept;
     for (auto& d : decls_) {
       bool on = true;
+      std::string why;
       if (d.when) {
         const toml::node& v = *d.when->node;
+        const std::string where = d.when->pos.line > 0 ? fmt::format("line {}", d.when->pos.line) : d.when->pos.file;
         if (v.is_boolean()) {
           on = v.as_boolean()->get();
-        } else if (v.is_string()) {
-          const std::optional<std::string> text = expand(v.as_string()->get(), d.when->pos);
-          if (!text) {
-            kept.push_back(std::move(d));
-            continue;  // reported
-          }
+          why = fmt::format("its when is false ({})", where);
+        } else if (!v.is_string()) {
+          diags_.error(d.when->pos, fmt::format("'when' must be a string (\"${{arg}}\") or a boolean, not {}", toml_type_name(v)));
+        } else if (const std::optional<std::string> text = expand(v.as_string()->get(), d.when->pos)) {  // else reported
           std::string low;
           for (char ch : *text) low += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
           on = !(low.empty() || low == "false" || low == "off" || low == "no" || low == "0");
-          if (!on) off_reason_[d.id] = fmt::format("its when = \"{}\" is \"{}\" ({})", v.as_string()->get(), *text,
-                                                   d.when->pos.line > 0 ? fmt::format("line {}", d.when->pos.line) : d.when->pos.file);
-        } else {
-          diags_.error(d.when->pos, fmt::format("'when' must be a string (\"${{arg}}\") or a boolean, not {}", toml_type_name(v)));
+          why = fmt::format("its when = \"{}\" is \"{}\" ({})", v.as_string()->get(), *text, where);
         }
-        if (!on && !off_reason_.count(d.id)) off_reason_[d.id] = fmt::format("its when is false (line {})", d.when->pos.line);
       }
-      if (on) kept.push_back(std::move(d));
+      if (on) {
+        kept.push_back(std::move(d));
+      } else {
+        off_reason_[d.id] = why;
+      }
     }
     decls_ = std::move(kept);
   }

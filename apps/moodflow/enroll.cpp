@@ -31,7 +31,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "bilinear/model/factorizer.hpp"
 #include "commands.hpp"
 #include "common/frame_mat.hpp"
 #include "moodflow/registry.hpp"
@@ -470,22 +469,12 @@ Result<Recognised> recognise_held_out(const std::vector<std::pair<std::string, s
   if (!b) return b.status();
   Recognised r;
   for (std::size_t c = 0; c < clips.size(); ++c) {
-    bilinear::Factorizer f(b->model, {30, 1e-6, 1.0});
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(b->model.expression_dims());
-    int n = 0;
-    for (std::size_t i = 0; i < use[c].size(); ++i) {
-      if (use[c][i] || !f.solve(configured->y[c].row(static_cast<Eigen::Index>(i)).transpose()).is_ok()) continue;
-      sum += f.result().e;
-      ++n;
-    }
-    int best_s = -1;
-    double best = INFINITY;
-    for (int s = 0; n > 0 && s < b->model.styles(); ++s) {
-      const double d = (sum / n - b->model.expression_vectors().col(s)).norm();
-      if (d < best) best = d, best_s = s;
-    }
-    r.predicted.push_back(best_s);
-    r.held_out.push_back(n);
+    std::vector<Eigen::VectorXd> ys;
+    for (std::size_t i = 0; i < use[c].size(); ++i)
+      if (!use[c][i]) ys.push_back(configured->y[c].row(static_cast<Eigen::Index>(i)).transpose());
+    const training::Recognition rec = training::recognise(b->model, ys, 1.0);
+    r.predicted.push_back(rec.predicted);
+    r.held_out.push_back(rec.frames);
   }
   return r;
 }

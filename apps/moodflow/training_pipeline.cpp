@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include "bilinear/model/factorizer.hpp"
 #include "common/frame_mat.hpp"
 #include "common/mfcc.hpp"
 #include "moodflow/testing/harness.hpp"
@@ -146,6 +147,29 @@ Result<std::vector<retarget::KeyshapeSet>> select_keyshapes(const std::vector<Tr
     sets.push_back(std::move(*ks));
   }
   return sets;
+}
+
+Recognition recognise(const bilinear::BilinearModel& model, const std::vector<Eigen::VectorXd>& ys, double prior) {
+  bilinear::Factorizer f(model, {30, 1e-6, prior});
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(model.expression_dims()), last;
+  Recognition r;
+  for (const Eigen::VectorXd& y : ys) {
+    if (!f.solve(y).is_ok()) continue;
+    const Eigen::VectorXd& e = f.result().e;
+    if (r.frames > 0) r.jitter += (e - last).norm();
+    last = e;
+    sum += e;
+    ++r.frames;
+  }
+  if (r.frames == 0) return r;
+  r.jitter /= std::max(1, r.frames - 1);
+  const Eigen::VectorXd mean = sum / r.frames;
+  double best = INFINITY;
+  for (int s = 0; s < model.styles(); ++s) {
+    const double d = (mean - model.expression_vectors().col(s)).norm();
+    if (d < best) best = d, r.predicted = s;
+  }
+  return r;
 }
 
 }  // namespace moodflow::training

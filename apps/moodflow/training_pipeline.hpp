@@ -74,4 +74,14 @@ Result<Bilinear> fit_bilinear(const std::vector<TrackedClip>& clips, const Confi
 Result<std::vector<retarget::KeyshapeSet>> select_keyshapes(const std::vector<TrackedClip>& clips, const Configured& configured, const Use& use,
                                                             const std::vector<std::string>& names, const retarget::KeyshapeOptions& options = {});
 
+// The expression of a run of frames: each y factored in order (warm-started, with `prior`), e averaged over them,
+// then the nearest of the model's expression vectors; also the mean ‖Δe‖ per frame (jitter). What the expression tests
+// measure a held-out clip by, and `moodflow enroll`'s verdict.
+struct Recognition {
+  int predicted = -1;  // an expression of the model, or -1 (no frame solved)
+  double jitter = 0;
+  int frames = 0;
+};
+Recognition recognise(const bilinear::BilinearModel& model, const std::vector<Eigen::VectorXd>& ys, double prior);
+
 }  // namespace moodflow::training

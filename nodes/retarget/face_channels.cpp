@@ -113,7 +113,6 @@ class FaceChannels final : public Node {
     o->names = names_;
     o->frame_index = f->frame_index;
     o->valid = f->success;
-    if (last_.size() != names_->size()) last_.assign(names_->size(), 0.0f);
     if (f->success) {
       if (merge_ && t != nullptr && t->valid && t->values.size() == last_.size()) {
         std::copy(t->values.begin(), t->values.end(), last_.begin());

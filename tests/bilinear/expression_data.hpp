@@ -90,36 +90,13 @@ inline Result<Trained> train(std::vector<Clip>& clips, const std::string& refere
   return Trained{std::move(*fm), std::move(b->model), std::move(b->table), std::move(configured->shapes)};
 }
 
-// The expression of a clip's held-out frames: e averaged over them (factored in order, warm-started, with
-// `prior`), then the nearest training expression vector. Also the mean ‖Δe‖ per frame (jitter).
-struct Recognition {
-  int predicted = -1;
-  double jitter = 0;
-  int frames = 0;
-};
-
+// The expression of a clip's held-out frames (training::recognise over them, in order).
+using Recognition = training::Recognition;
 inline Recognition recognise(const Trained& t, const Clip& c, double prior) {
-  bilinear::Factorizer f(t.model, {30, 1e-6, prior});
-  Eigen::VectorXd sum = Eigen::VectorXd::Zero(t.model.expression_dims()), last;
-  Recognition r;
-  for (const TrackedFrame& fr : c.frames) {
-    if (fr.train) continue;
-    if (!f.solve(fr.y).is_ok()) continue;
-    const Eigen::VectorXd& e = f.result().e;
-    if (r.frames > 0) r.jitter += (e - last).norm();
-    last = e;
-    sum += e;
-    ++r.frames;
-  }
-  if (r.frames == 0) return r;
-  r.jitter /= std::max(1, r.frames - 1);
-  const Eigen::VectorXd mean = sum / r.frames;
-  double best = INFINITY;
-  for (int s = 0; s < t.model.styles(); ++s) {
-    const double d = (mean - t.model.expression_vectors().col(s)).norm();
-    if (d < best) best = d, r.predicted = s;
-  }
-  return r;
+  std::vector<Eigen::VectorXd> ys;
+  for (const TrackedFrame& fr : c.frames)
+    if (!fr.train) ys.push_back(fr.y);
+  return training::recognise(t.model, ys, prior);
 }
 
 }  // namespace moodflow::expression_data

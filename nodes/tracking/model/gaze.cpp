@@ -75,8 +75,12 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   const double sigma = 0.08 * W;
   cv::GaussianBlur(patch_, dark_, cv::Size(0, 0), sigma);
 
-  // Strong gradients: magnitude above mean + 0.3 sd over the masked region (Timm & Barth's dynamic threshold).
-  grads_.clear();
+  // Strong gradients: magnitude above mean + 0.3 sd over the masked region (Timm & Barth's dynamic threshold), kept
+  // as unit directions in separate arrays, for the search's inner loop to vectorise.
+  gxs_.clear();
+  gys_.clear();
+  gdx_.clear();
+  gdy_.clear();
   mags_.clear();
   for (int y = 0; y < ph; ++y) {
     const float* ax = gx_.ptr<float>(y);
@@ -84,11 +88,14 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
     const std::uint8_t* m = mask_.ptr<std::uint8_t>(y);
     for (int x = 0; x < pw; ++x) {
       if (m[x] == 0) continue;
-      grads_.emplace_back(static_cast<float>(x), static_cast<float>(y), ax[x], ay[x]);
+      gxs_.push_back(static_cast<float>(x));
+      gys_.push_back(static_cast<float>(y));
+      gdx_.push_back(ax[x]);
+      gdy_.push_back(ay[x]);
       mags_.push_back(std::hypot(ax[x], ay[x]));
     }
   }
-  if (grads_.size() < 8) return out;
+  if (mags_.size() < 8) return out;
   double sum = 0, sum2 = 0;
   for (float g : mags_) {
     sum += g;
@@ -98,24 +105,16 @@ Pupil PupilLocator::locate(const cv::Mat& gray, const std::array<float, 12>& c) 
   const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
   const double thr = mean + 0.3 * sd;
   std::size_t kept = 0;
-  for (std::size_t i = 0; i < grads_.size(); ++i) {
+  for (std::size_t i = 0; i < mags_.size(); ++i) {
     const float g = mags_[i];
     if (g <= thr || g <= 0) continue;
-    grads_[kept++] = cv::Vec4f(grads_[i][0], grads_[i][1], grads_[i][2] / g, grads_[i][3] / g);
+    gxs_[kept] = gxs_[i];
+    gys_[kept] = gys_[i];
+    gdx_[kept] = gdx_[i] / g;
+    gdy_[kept] = gdy_[i] / g;
+    ++kept;
   }
-  grads_.resize(kept);
-  if (grads_.size() < 4) return out;
-  // As separate arrays, for the inner loop below to vectorise.
-  gxs_.resize(kept);
-  gys_.resize(kept);
-  gdx_.resize(kept);
-  gdy_.resize(kept);
-  for (std::size_t i = 0; i < kept; ++i) {
-    gxs_[i] = grads_[i][0];
-    gys_[i] = grads_[i][1];
-    gdx_[i] = grads_[i][2];
-    gdy_[i] = grads_[i][3];
-  }
+  if (kept < 4) return out;
   const float* __restrict px = gxs_.data();
   const float* __restrict py = gys_.data();
   const float* __restrict pgx = gdx_.data();

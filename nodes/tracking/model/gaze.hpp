@@ -46,9 +46,8 @@ class PupilLocator {
  private:
   PupilOptions options_;
   std::vector<double> prior_;
-  std::vector<float> mags_, gxs_, gys_, gdx_, gdy_;
+  std::vector<float> gxs_, gys_, gdx_, gdy_, mags_;  // the strong gradients: positions, unit directions
   cv::Mat patch_, blurred_, dark_, gx_, gy_, mask_, centres_, obj_, disc_;
-  std::vector<cv::Vec4f> grads_;  // x, y, gx, gy of the strong gradients (unit length)
 };
 
 }  // namespace moodflow::face
