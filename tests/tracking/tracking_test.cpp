@@ -169,16 +169,21 @@ TEST(FaceTracker, MeadM030AgainstFaceApiReference) {
   check_clips("mead/M030/video", "mead/M030/landmarks_faceapi68", ".mp4", 0.15);
 }
 
+// Frames [from, to) made uniform gray: no face there.
+void blank_frames(std::vector<Packet>& frames, std::size_t from, std::size_t to) {
+  for (std::size_t i = from; i < to; ++i) {
+    VideoFrame blank = frames[i].get<VideoFrame>();
+    std::fill(blank.pixels.begin(), blank.pixels.end(), 128);
+    frames[i] = Packet::make<VideoFrame>(frames[i].timestamp(), std::move(blank));
+  }
+}
+
 TEST(FaceTracker, LosesAMaskedFaceAndReacquiresItWithinAFrame) {
   // A real clip (the shipped CREMA-D fixture) with frames 10..19 blanked: no face there, and the face is
   // back on frame 20. The stream never stops: one observation per frame.
   auto frames = decode(test::fixture("media/crema1001_neu.mp4"));
   ASSERT_GE(frames.size(), 30u);
-  for (std::size_t i = 10; i < 20; ++i) {
-    VideoFrame blank = frames[i].get<VideoFrame>();
-    std::fill(blank.pixels.begin(), blank.pixels.end(), 128);
-    frames[i] = Packet::make<VideoFrame>(frames[i].timestamp(), std::move(blank));
-  }
+  blank_frames(frames, 10, 20);
   const auto faces = track(frames);
   ASSERT_EQ(faces.size(), frames.size());
   for (std::size_t i = 0; i < faces.size(); ++i) {
@@ -200,11 +205,7 @@ TEST(FaceTracker, LosesAMaskedFaceAndReacquiresItWithinAFrame) {
 TEST(FaceTracker, AsyncVerifyKeepsTheAccuracyAndTheReacquisition) {
   auto frames = decode(test::fixture("media/crema1001_neu.mp4"));
   ASSERT_GE(frames.size(), 30u);
-  for (std::size_t i = 10; i < 20; ++i) {
-    VideoFrame blank = frames[i].get<VideoFrame>();
-    std::fill(blank.pixels.begin(), blank.pixels.end(), 128);
-    frames[i] = Packet::make<VideoFrame>(frames[i].timestamp(), std::move(blank));
-  }
+  blank_frames(frames, 10, 20);
   const auto faces = track(frames, "verify = \"async\"\nverify_every = 1");
   ASSERT_EQ(faces.size(), frames.size());
   for (std::size_t i = 0; i < faces.size(); ++i) {
