@@ -100,13 +100,18 @@ class PoolCore {
     return new Payload<T>(this);
   }
   void give_back(Payload<T>* p) noexcept {
+    // Once p is on the list, a racing close() may free it and, with it, the last reference to this core: hold one of
+    // our own until the check after adding is done (TSan found the read of closed_ on a freed core).
+    refs_.fetch_add(1, std::memory_order_relaxed);
     if (!closed_.load() && free_.size_approx() < max_free_ && free_.enqueue(p)) {
       // Raced with close(): it sets closed_ before it empties the list, this checks it after adding, so one of
       // the two frees what was added.
       if (closed_.load()) drop_free();
+      unref();
       return;
     }
     delete_payload(p);
+    unref();
   }
   void close() noexcept {
     closed_.store(true);
