@@ -100,7 +100,7 @@ class FaceChannels final : public Node {
 
   void restart() override {
     geo_.reset();
-    last_.clear();
+    std::fill(last_.begin(), last_.end(), 0.0f);  // sized by map_to, which a restart does not undo
   }
 
   Status process(ProcessContext& ctx) override {

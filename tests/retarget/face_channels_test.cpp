@@ -76,6 +76,35 @@ TEST(FaceChannels, MoveTheArkitRigFromTheFaceAloneAfterItsRestPose) {
   EXPECT_EQ(gone.values, open.values);
 }
 
+// A looped replay restarts the node: the rest pose is taken again, and every frame still carries the rig's channels
+// (a restart once left them empty, and gltf_export refused the next frame).
+TEST(FaceChannels, ARestartTakesTheRestPoseAgainAndKeepsTheRigsChannels) {
+  if (face::test_fixtures::fixture_shapes().empty()) GTEST_SKIP() << "fixture landmarks missing";
+  auto h = testing::NodeHarness::create("face_channels", "", RunMode::kReplay, {"trained"});
+  ASSERT_TRUE(h) << h.status().message();
+  ASSERT_TRUE((*h)->open().is_ok());
+  int n = 0;
+  for (; n < 36; ++n) (*h)->push("face", n * kFrame, neutral_face(n));
+  (*h)->push("face", n * kFrame, jaw_open(n, 0.175));
+  ++n;
+  ASSERT_TRUE((*h)->run().is_ok());
+  (*h)->node().restart();
+  // The second pass opens the jaw before its rest pose (the population default moves it), then holds still.
+  (*h)->push("face", n * kFrame, jaw_open(n, 0.175));
+  ++n;
+  for (int k = 0; k < 36; ++k, ++n) (*h)->push("face", n * kFrame, neutral_face(n));
+  (*h)->push("face", n * kFrame, jaw_open(n, 0.35));
+  ASSERT_TRUE((*h)->finish().is_ok());
+  auto& out = (*h)->output("channels");
+  ASSERT_EQ(out.size(), 75u);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    ASSERT_EQ(out[i].get<RigFrame>().values.size(), 52u) << "frame " << i;
+  }
+  EXPECT_NEAR(channel(out[36].get<RigFrame>(), "jawOpen"), 0.5, 0.02);
+  EXPECT_NEAR(channel(out[73].get<RigFrame>(), "jawOpen"), 0.0, 1e-6);  // the second rest pose
+  EXPECT_NEAR(channel(out[74].get<RigFrame>(), "jawOpen"), 1.0, 0.02);
+}
+
 TEST(FaceChannels, WithTrainedChannelsReplaceOnlyTheGeometricOnes) {
   if (face::test_fixtures::fixture_shapes().empty()) GTEST_SKIP() << "fixture landmarks missing";
   auto h = testing::NodeHarness::create("face_channels", "calibrate = \"0\"\ngeometric = \"eyeBlink*, jawOpen\"");
