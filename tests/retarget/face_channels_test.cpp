@@ -48,20 +48,32 @@ float channel(const RigFrame& r, const std::string& name) {
 
 constexpr Timestamp kFrame = 33'333;  // µs at 30 fps
 
+// A face_channels node on its own (no trained input), open.
+std::unique_ptr<testing::NodeHarness> geometric_only() {
+  auto h = testing::NodeHarness::create("face_channels", "", RunMode::kReplay, {"trained"});
+  EXPECT_TRUE(h) << h.status().message();
+  if (!h || !(*h)->open().is_ok()) return nullptr;
+  return std::move(*h);
+}
+
+// From frame `n`: 1.2 s of the neutral face (the rest pose), then the jaw open by `k` D. Returns the next frame.
+int rest_then_open(testing::NodeHarness& h, int n, double k) {
+  for (const int end = n + 36; n < end; ++n) h.push("face", n * kFrame, neutral_face(n));
+  h.push("face", n * kFrame, jaw_open(n, k));
+  return n + 1;
+}
+
 TEST(FaceChannels, MoveTheArkitRigFromTheFaceAloneAfterItsRestPose) {
   if (face::test_fixtures::fixture_shapes().empty()) GTEST_SKIP() << "fixture landmarks missing";
-  auto h = testing::NodeHarness::create("face_channels", "", RunMode::kReplay, {"trained"});
-  ASSERT_TRUE(h) << h.status().message();
-  ASSERT_TRUE((*h)->open().is_ok());
-  // 1.2 s of the neutral face: the rest pose; then the jaw open by 0.175 D (jawOpen 0.5 by its definition).
-  int n = 0;
-  for (; n < 36; ++n) (*h)->push("face", n * kFrame, neutral_face(n));
-  (*h)->push("face", n * kFrame, jaw_open(n, 0.175));
+  auto h = geometric_only();
+  ASSERT_TRUE(h);
+  // The jaw open by 0.175 D after the rest pose: jawOpen 0.5 by its definition.
+  const int n = rest_then_open(*h, 0, 0.175);
   FaceObservation lost;
-  lost.frame_index = n + 1;
-  (*h)->push("face", (n + 1) * kFrame, lost);
-  ASSERT_TRUE((*h)->finish().is_ok());
-  auto& out = (*h)->output("channels");
+  lost.frame_index = n;
+  h->push("face", n * kFrame, lost);
+  ASSERT_TRUE(h->finish().is_ok());
+  auto& out = h->output("channels");
   ASSERT_EQ(out.size(), 38u);
   const RigFrame& open = out[36].get<RigFrame>();
   ASSERT_EQ(open.names->size(), 52u);  // the ARKit rig
@@ -80,22 +92,16 @@ TEST(FaceChannels, MoveTheArkitRigFromTheFaceAloneAfterItsRestPose) {
 // (a restart once left them empty, and gltf_export refused the next frame).
 TEST(FaceChannels, ARestartTakesTheRestPoseAgainAndKeepsTheRigsChannels) {
   if (face::test_fixtures::fixture_shapes().empty()) GTEST_SKIP() << "fixture landmarks missing";
-  auto h = testing::NodeHarness::create("face_channels", "", RunMode::kReplay, {"trained"});
-  ASSERT_TRUE(h) << h.status().message();
-  ASSERT_TRUE((*h)->open().is_ok());
-  int n = 0;
-  for (; n < 36; ++n) (*h)->push("face", n * kFrame, neutral_face(n));
-  (*h)->push("face", n * kFrame, jaw_open(n, 0.175));
-  ++n;
-  ASSERT_TRUE((*h)->run().is_ok());
-  (*h)->node().restart();
+  auto h = geometric_only();
+  ASSERT_TRUE(h);
+  int n = rest_then_open(*h, 0, 0.175);
+  ASSERT_TRUE(h->run().is_ok());
+  h->node().restart();
   // The second pass opens the jaw before its rest pose (the population default moves it), then holds still.
-  (*h)->push("face", n * kFrame, jaw_open(n, 0.175));
-  ++n;
-  for (int k = 0; k < 36; ++k, ++n) (*h)->push("face", n * kFrame, neutral_face(n));
-  (*h)->push("face", n * kFrame, jaw_open(n, 0.35));
-  ASSERT_TRUE((*h)->finish().is_ok());
-  auto& out = (*h)->output("channels");
+  h->push("face", n * kFrame, jaw_open(n, 0.175));
+  rest_then_open(*h, n + 1, 0.35);
+  ASSERT_TRUE(h->finish().is_ok());
+  auto& out = h->output("channels");
   ASSERT_EQ(out.size(), 75u);
   for (std::size_t i = 0; i < out.size(); ++i) {
     ASSERT_EQ(out[i].get<RigFrame>().values.size(), 52u) << "frame " << i;
