@@ -34,6 +34,8 @@ packages=(
   # the viewer and live monitor: their web server (Boost.Beast, header-only, in libboost-dev); the browser their
   # tests drive headless (Debian's Chromium, through puppeteer-core from npm)
   libboost-dev chromium
+  # windows (the preview, moodflow enroll) tested on a virtual display, their keys typed by xdotool
+  xvfb xdotool
 )
 
 # The glTF validator (npm gltf-validator, scripts/setup-tools.sh) runs on Node.js: Debian's, unless the machine

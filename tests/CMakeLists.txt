@@ -60,6 +60,10 @@ set_tests_properties(train_test PROPERTIES LABELS product SKIP_RETURN_CODE 77)
 add_test(NAME enroll_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/enroll_test.sh $<TARGET_FILE:moodflow>
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(enroll_test PROPERTIES LABELS product TIMEOUT 900)
+# Its window and keys on a virtual display (Xvfb + xdotool), and the preview's window (skips without them).
+add_test(NAME enroll_window_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train/enroll_window_test.sh $<TARGET_FILE:moodflow>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(enroll_window_test PROPERTIES LABELS product SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)
 
 # The product end to end: train, replay every take to CSV/glTF/BVH/preview, the live graph over VMC (shipped takes
 # always; CREMA-D and MEAD from ../shared/data, skipping without it).

@@ -12,7 +12,8 @@
 //
 // Scripted mode (`--auto`, for CI and for users without a window): `--camera-file A.mp4,B.mp4,...` and
 // `--mic-file A.wav,...` (one per expression) stand in for the devices, each take ends 0.8 s after the voice in its
-// file ends (or after `--duration`, or at the file's end), and a refused take is an error (exit 1).
+// file ends (or after `--duration`, or at the file's end), and a refused take is an error (exit 1). Without `--auto`
+// the same files stand in for the devices in the window, played in real time (the video looped), with the keys.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -20,14 +21,15 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <thread>
 
-#include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -36,6 +38,7 @@
 #include "moodflow/registry.hpp"
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/media.hpp"
+#include "output/window.hpp"
 #include "training_pipeline.hpp"
 
 namespace moodflow::app {
@@ -77,7 +80,8 @@ struct Session {
   // Set by the command before each take.
   std::string expression, sentence;
   int index = 0, count = 0;
-  bool scripted = false, window = false;
+  bool scripted = false;
+  std::unique_ptr<output::Window> window;  // the enrolment's window, open across its takes, or null
   double max_s = 20;
   double planned_stop_s = -1;  // scripted: the take's end, from its audio file (−1: the file's end)
   std::string snapshots;       // a folder for PNGs of the window (the README's screenshots), or empty
@@ -181,7 +185,6 @@ class EnrollView final : public Node {
   MOODFLOW_NODE_SPEC(kFrames, kFace, kOut);
 
   Status open(OpenContext&) override {
-    if (g_session.window) cv::namedWindow(kWindow, cv::WINDOW_AUTOSIZE);
     state_ = g_session.scripted ? State::kRecording : State::kWaiting;
     return Status::ok();
   }
@@ -196,8 +199,8 @@ class EnrollView final : public Node {
     int key = -1;
     if (s.window || !s.snapshots.empty()) draw(*f, o, t);
     if (s.window) {
-      cv::imshow(kWindow, canvas_);
-      key = cv::waitKey(1);
+      s.window->show(canvas_);
+      key = s.window->key();
     }
     if (key == 27 || key == 'q') return finish_take(TakeResult::kQuit, t);
     switch (state_) {
@@ -242,14 +245,8 @@ class EnrollView final : public Node {
     return Status::ok();
   }
 
-  Status close() override {
-    if (g_session.window) cv::destroyWindow(kWindow);
-    return Status::ok();
-  }
-
  private:
   enum class State { kWaiting, kCountdown, kRecording, kReview };
-  static constexpr const char* kWindow = "moodflow enroll";
 
   void start_recording(double t) {
     g_session.take_start_s = t;
@@ -394,16 +391,18 @@ std::string quoted(const std::string& s) {
 // The take's graph: the devices (or the files), the tracker, the recorder and the two enroll nodes.
 std::string take_graph(const EnrollArgs& a, std::size_t i, const fs::path& dir) {
   const bool files = !a.camera_files.empty();
-  std::string g = fmt::format("description = \"moodflow enroll: one take\"\nmode = \"{}\"\n", files ? "replay" : "live");
+  const bool replay = files && a.scripted;  // files with the window: live, as the devices would be
+  std::string g = fmt::format("description = \"moodflow enroll: one take\"\nmode = \"{}\"\n", replay ? "replay" : "live");
   if (files) {
-    g += fmt::format("[[node]]\nid = \"cam\"\ntype = \"video_file\"\npath = {}\n", quoted(a.camera_files[i]));
+    g += fmt::format("[[node]]\nid = \"cam\"\ntype = \"video_file\"\npath = {}\nloop = {}\n", quoted(a.camera_files[i]),
+                     replay ? "false" : "true");
     g += fmt::format("[[node]]\nid = \"mic\"\ntype = \"audio_file\"\npath = {}\n", quoted(a.mic_files[i]));
   } else {
     g += fmt::format("[[node]]\nid = \"cam\"\ntype = \"v4l2_camera\"\ndevice = {}\nwidth = 640\nheight = 480\nfps = 30\n", quoted(a.camera));
     g += fmt::format("[[node]]\nid = \"mic\"\ntype = \"portaudio_input\"\n{}", a.mic.empty() ? "" : "device = " + quoted(a.mic) + "\n");
   }
   g += "[[node]]\nid = \"track\"\ntype = \"face_tracker\"\n";
-  g += files ? "in = { frames = \"cam.frames\" }\n" : "cascade_levels = 7\nin = { frames = { from = \"cam.frames\", policy = \"latest\" } }\n";
+  g += replay ? "in = { frames = \"cam.frames\" }\n" : "cascade_levels = 7\nin = { frames = { from = \"cam.frames\", policy = \"latest\" } }\n";
   g += "[[node]]\nid = \"view\"\ntype = \"enroll_view\"\nin = { frames = \"cam.frames\", face = \"track.face\" }\n";
   g += "[[node]]\nid = \"voice\"\ntype = \"enroll_audio\"\nin = { audio = \"mic.audio\" }\n";
   g += fmt::format("[[node]]\nid = \"rec\"\ntype = \"recorder\"\ndir = {}\naudio_format = \"pcm16\"\nin = {{ video = \"view.frames\", audio = \"voice.audio\" }}\n",
@@ -492,6 +491,8 @@ MOODFLOW_REGISTER_NODE(enroll_view, EnrollView);
 MOODFLOW_REGISTER_NODE(enroll_audio, EnrollAudio);
 
 int cmd_enroll(const EnrollArgs& a) {
+  // Each step's line as it happens, also into a pipe or a log (a script waits for "take 2 of 3").
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   const std::vector<std::string> expressions = split(a.expressions);
   const auto fail = [](int code, const std::string& msg) {
     fmt::print(stderr, "moodflow enroll: {}\n", msg);
@@ -505,7 +506,6 @@ int cmd_enroll(const EnrollArgs& a) {
   if (files && (a.camera_files.size() != expressions.size() || a.mic_files.size() != expressions.size())) {
     return fail(2, fmt::format("--camera-file and --mic-file need one file each per expression ({}: {})", expressions.size(), a.expressions));
   }
-  if (files && !a.scripted) return fail(2, "--camera-file and --mic-file are for the scripted mode: add --auto");
   for (const auto& f : a.camera_files) if (!inputs_exist("enroll", {{"--camera-file", f}})) return 2;
   for (const auto& f : a.mic_files) if (!inputs_exist("enroll", {{"--mic-file", f}})) return 2;
   const bool window = !a.scripted || a.window;
@@ -523,7 +523,9 @@ int cmd_enroll(const EnrollArgs& a) {
   s.sentence = a.sentence;
   s.count = static_cast<int>(expressions.size());
   s.scripted = a.scripted;
-  s.window = window;
+  if (window) s.window = std::make_unique<output::Window>("moodflow enroll");
+  // Closed on every way out (before the display thread itself ends, with the process's statics).
+  const std::unique_ptr<Session, void (*)(Session*)> close_window(&s, [](Session* p) { p->window.reset(); });
   s.max_s = a.duration > 0 ? a.duration : 20;
   s.snapshots = a.snapshots;
   g_take_stop = &s.stop;
@@ -541,7 +543,7 @@ int cmd_enroll(const EnrollArgs& a) {
     s.reset_take();
     s.expression = expressions[i];
     s.index = static_cast<int>(i);
-    s.planned_stop_s = files ? planned_stop(a.mic_files[i], s.max_s) : -1;
+    s.planned_stop_s = files && a.scripted ? planned_stop(a.mic_files[i], s.max_s) : -1;
     const fs::path dir = takes_dir / expressions[i];
     fs::remove_all(dir, ec);
     Diagnostics d;
@@ -550,7 +552,7 @@ int cmd_enroll(const EnrollArgs& a) {
     RunOptions opt;
     opt.interrupt = &s.stop;
     fmt::print("take {} of {}: {}{}\n", i + 1, expressions.size(), expressions[i],
-               files ? fmt::format(" ({}, until {:.2f} s)", a.camera_files[i], s.planned_stop_s) : " (space to start)");
+               files && a.scripted ? fmt::format(" ({}, until {:.2f} s)", a.camera_files[i], s.planned_stop_s) : " (space to start)");
     const RunReport rep = run_graph(*g, opt);
     if (!report_run(rep)) return fail(1, fmt::format("take {} ({}) failed", i + 1, expressions[i]));
     if (g_interrupt.load()) return fail(128 + g_signal.load(), "interrupted; the takes so far are in " + takes_dir.string());
@@ -578,6 +580,7 @@ int cmd_enroll(const EnrollArgs& a) {
   }
   install_signal_handlers();
   g_take_stop = nullptr;
+  s.window.reset();  // the takes are done: training and the verdict are in the terminal
 
   // The training file, then training.
   const fs::path training = takes_dir / "training.toml";

@@ -71,8 +71,8 @@ int main(int argc, char** argv) {
   en->add_option("--expressions", ea.expressions, "the expressions, comma-separated (default neutral,happy,angry)");
   en->add_flag("--auto", ea.scripted, "scripted: no keys; each take ends 0.8 s after the voice (or --duration, or the file's end)");
   en->add_flag("--window", ea.window, "with --auto: show the window anyway");
-  en->add_option("--camera-file", ea.camera_files, "with --auto: a video per expression standing in for the camera (A.mp4,B.mp4,...)")->delimiter(',');
-  en->add_option("--mic-file", ea.mic_files, "with --auto: an audio file per expression standing in for the microphone")->delimiter(',');
+  en->add_option("--camera-file", ea.camera_files, "a video per expression standing in for the camera (A.mp4,B.mp4,...; without --auto: played live, looped)")->delimiter(',');
+  en->add_option("--mic-file", ea.mic_files, "an audio file per expression standing in for the microphone (without --auto: played live)")->delimiter(',');
   en->add_option("--duration", ea.duration, "the longest take, s (default 20)");
   en->add_option("--snapshots", ea.snapshots, "save a PNG of the window in each state to this folder");
 

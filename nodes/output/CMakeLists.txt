@@ -10,6 +10,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/../io/model/media.cmake)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio highgui)
 target_link_libraries(moodflow_nodes PUBLIC PkgConfig::LIBLO moodflow_output moodflow_web moodflow_media nlohmann_json::nlohmann_json opencv_videoio
                       opencv_highgui)
+# output::Window, the display thread behind the preview's window and moodflow enroll's (window.hpp).
+target_sources(moodflow_nodes PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/window.cpp)
 moodflow_add_nodes(
   bvh_export.cpp
   csv_writer.cpp

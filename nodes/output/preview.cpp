@@ -9,8 +9,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <numbers>
-#include <opencv2/highgui.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "common/frame_mat.hpp"
@@ -19,6 +19,7 @@
 #include "moodflow/types/face.hpp"
 #include "moodflow/types/rig.hpp"
 #include "common/rig.hpp"
+#include "output/window.hpp"
 
 namespace moodflow {
 namespace {
@@ -192,14 +193,13 @@ class Preview final : public Node {
   Status open(OpenContext& ctx) override {
     id_ = ctx.node_id();
     h_ = static_cast<int>(ctx.param(kHeight)) & ~1;
-    window_ = ctx.param(kWindow);
     has_frames_ = ctx.connected(kFrames);
     if (!has_frames_ && !ctx.connected(kRig)) return invalid_argument(id_ + ": connect 'frames' or 'channels'");
-    if (window_) {
+    if (ctx.param(kWindow)) {
       const char* d = std::getenv("DISPLAY");
       const char* w = std::getenv("WAYLAND_DISPLAY");
       if ((d == nullptr || *d == 0) && (w == nullptr || *w == 0)) return unavailable(id_ + ": window = true, but there is no display (DISPLAY is not set)");
-      cv::namedWindow(id_, cv::WINDOW_AUTOSIZE);
+      window_ = std::make_unique<output::Window>(id_);
     }
     return Status::ok();
   }
@@ -248,10 +248,7 @@ class Preview final : public Node {
     draw_face(face, channels_, p);
     if (r != nullptr && !r->valid) cv::putText(face, "no face: holding", cv::Point(8, h_ - 10), cv::FONT_HERSHEY_SIMPLEX, h_ / 900.0, cv::Scalar(200, 200, 200), 1, cv::LINE_AA);
     draw_panel(canvas_(cv::Rect(in_w + h_, 0, panel_w, h_)), r, e, p, ctx.timestamp());
-    if (window_) {
-      cv::imshow(id_, canvas_);
-      cv::waitKey(1);
-    }
+    if (window_) window_->show(canvas_);
     auto out = pool_.acquire();  // a recycled frame: its pixel buffer is reused once the pool is warm
     assign(*out, canvas_, PixelFormat::kBgr8);
     out->index = frames_++;
@@ -262,7 +259,7 @@ class Preview final : public Node {
   }
 
   Status close() override {
-    if (window_) cv::destroyWindow(id_);
+    window_.reset();
     return Status::ok();
   }
 
@@ -311,7 +308,8 @@ class Preview final : public Node {
 
   std::string id_;
   int h_ = 360;
-  bool window_ = false, has_frames_ = false;
+  std::unique_ptr<output::Window> window_;
+  bool has_frames_ = false;
   Channels channels_;
   cv::Mat canvas_, gray_;
   std::vector<std::size_t> order_;

@@ -1,0 +1,143 @@
+// The display thread behind output::Window (see window.hpp): it alone calls highgui. It sleeps while no window is
+// open; while one is, it creates and closes windows as asked, draws each window's newest image and pumps the events
+// (waitKey, 10 ms), handing every key to every open window.
+#include "output/window.hpp"
+
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <opencv2/highgui.hpp>
+
+namespace moodflow::output {
+
+struct Window::State {
+  std::string title;
+  std::mutex mu;
+  cv::Mat image;  // the newest image, not yet drawn
+  bool fresh = false;
+  bool created = false;  // by the display thread
+  std::deque<int> keys;
+};
+
+namespace {
+
+constexpr int kPumpMs = 10;
+constexpr std::size_t kMaxKeys = 64;
+
+class Display {
+ public:
+  static Display& get() {
+    static Display d;
+    return d;
+  }
+
+  void open(std::shared_ptr<Window::State> w) {
+    {
+      std::lock_guard lk(mu_);
+      windows_.push_back(std::move(w));
+    }
+    cv_.notify_one();
+  }
+
+  void close(const std::shared_ptr<Window::State>& w) {
+    {
+      std::lock_guard lk(mu_);
+      std::erase(windows_, w);
+      closing_.push_back(w->title);
+    }
+    cv_.notify_one();
+  }
+
+  ~Display() {
+    {
+      std::lock_guard lk(mu_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  Display() : thread_([this] { loop(); }) {}
+
+  void loop() {
+    bool any = false;  // a window was ever created: highgui is initialised
+    std::vector<std::shared_ptr<Window::State>> open;
+    std::vector<std::string> closing;
+    cv::Mat shown;
+    std::unique_lock lk(mu_);
+    for (;;) {
+      cv_.wait(lk, [&] { return stop_ || !windows_.empty() || !closing_.empty(); });
+      if (stop_) break;
+      open = windows_;
+      closing.swap(closing_);
+      lk.unlock();
+      for (const std::string& t : closing) cv::destroyWindow(t);
+      if (!closing.empty()) cv::waitKey(1);  // the close takes effect in the events
+      closing.clear();
+      for (const auto& w : open) {
+        bool draw = false;
+        {
+          std::lock_guard wl(w->mu);
+          if (!w->created) {
+            cv::namedWindow(w->title, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL);
+            w->created = any = true;
+          }
+          if (w->fresh) {
+            std::swap(shown, w->image);
+            w->fresh = false;
+            draw = true;
+          }
+        }
+        if (draw) cv::imshow(w->title, shown);
+      }
+      const int k = open.empty() ? -1 : cv::waitKey(kPumpMs);
+      if (k >= 0) {
+        for (const auto& w : open) {
+          std::lock_guard wl(w->mu);
+          if (w->keys.size() < kMaxKeys) w->keys.push_back(k & 0xFF);
+        }
+      }
+      open.clear();
+      lk.lock();
+    }
+    lk.unlock();
+    if (any) cv::destroyAllWindows();
+  }
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<std::shared_ptr<Window::State>> windows_;
+  std::vector<std::string> closing_;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
+Window::Window(std::string title) : state_(std::make_shared<State>()) {
+  state_->title = std::move(title);
+  Display::get().open(state_);
+}
+
+Window::~Window() { Display::get().close(state_); }
+
+void Window::show(const cv::Mat& image) {
+  std::lock_guard lk(state_->mu);
+  image.copyTo(state_->image);  // reuses the buffer the display thread handed back
+  state_->fresh = true;
+}
+
+int Window::key() {
+  std::lock_guard lk(state_->mu);
+  if (state_->keys.empty()) return -1;
+  const int k = state_->keys.front();
+  state_->keys.pop_front();
+  return k;
+}
+
+}  // namespace moodflow::output
