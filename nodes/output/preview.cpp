@@ -3,12 +3,22 @@
 // turned by the head pose), and a panel with live bars for α per expression, the strongest channels and the head pose. Emits the
 // composite as frames (to video_writer: an MP4 in replay) and/or shows it in a window (`window = true`, highgui; for
 // live mode). Each output frame is stamped with its primary input's time: the first connected of frames, channels.
+// Live, with the composite going nowhere but the window, it is drawn on the node's own thread at the idle priority
+// (the newest input set; one arriving while another is drawn replaces the one waiting): the tracker and the VMC path
+// never wait for the drawing nor lose a core to it.
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+#if defined(__linux__)
+#include <pthread.h>
+#include <sched.h>
+#endif
 #include <memory>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
@@ -201,6 +211,9 @@ class Preview final : public Node {
       if ((d == nullptr || *d == 0) && (w == nullptr || *w == 0)) return unavailable(id_ + ": window = true, but there is no display (DISPLAY is not set)");
       window_ = std::make_unique<output::Window>(id_);
     }
+    // Live, with nothing downstream of the composite (a window to watch): it is drawn off the graph's path, so the
+    // tracker and the VMC path never wait for it nor lose a core to it.
+    if (ctx.mode() == RunMode::kLive && !ctx.connected(kOut)) drawer_ = std::thread([this] { drawer_loop(); });
     return Status::ok();
   }
 
@@ -208,11 +221,77 @@ class Preview final : public Node {
     const VideoFrame* f = ctx.get(kFrames);
     const RigFrame* r = ctx.get(kRig);
     if (has_frames_ ? f == nullptr : r == nullptr) return Status::ok();
-    const FaceObservation* o = ctx.get(kFace);
-    const ExpressionEstimate* e = ctx.get(kExpr);
-    const HeadPose* p = ctx.get(kPose);
+    if (drawer_.joinable()) {  // off the graph's path: the newest set replaces the one waiting
+      auto keep = [&](const auto& port) { const Packet* p = ctx.packet(port); return p != nullptr ? *p : Packet{}; };
+      {
+        std::lock_guard lk(mu_);
+        waiting_ = Set{keep(kFrames), keep(kRig), keep(kFace), keep(kExpr), keep(kPose), ctx.timestamp()};
+        has_waiting_ = true;
+      }
+      cv_.notify_one();
+      return Status::ok();
+    }
+    draw(f, r, ctx.get(kFace), ctx.get(kExpr), ctx.get(kPose), ctx.timestamp());
+    if (window_) window_->show(canvas_);
+    auto out = pool_.acquire();  // a recycled frame: its pixel buffer is reused once the pool is warm
+    assign(*out, canvas_, PixelFormat::kBgr8);
+    out->index = frames_++;
+    out->capture_ns = f != nullptr ? f->capture_ns : 0;
+    out->dropped_before = 0;
+    ctx.emit(kOut, std::move(out));
+    return Status::ok();
+  }
+
+  Status close() override {
+    if (drawer_.joinable()) {
+      {
+        std::lock_guard lk(mu_);
+        stop_ = true;
+      }
+      cv_.notify_one();
+      drawer_.join();
+    }
+    window_.reset();
+    return Status::ok();
+  }
+
+ private:
+  // An input set kept for the drawing thread (empty packets for the inputs it lacked).
+  struct Set {
+    Packet frames, rig, face, expr, pose;
+    Timestamp t = 0;
+  };
+
+  template <class T>
+  static const T* of(const Packet& p) {
+    return p.empty() ? nullptr : p.get_if<T>();
+  }
+
+  // The drawing thread, at the idle priority: it takes a core only when the graph leaves one free.
+  void drawer_loop() {
+#if defined(__linux__)
+    sched_param sp{};
+    pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
+#endif
+    std::unique_lock lk(mu_);
+    for (;;) {
+      cv_.wait(lk, [&] { return stop_ || has_waiting_; });
+      if (stop_) return;
+      Set set = std::move(waiting_);
+      waiting_ = Set{};
+      has_waiting_ = false;
+      lk.unlock();
+      draw(of<VideoFrame>(set.frames), of<RigFrame>(set.rig), of<FaceObservation>(set.face), of<ExpressionEstimate>(set.expr),
+           of<HeadPose>(set.pose), set.t);
+      if (window_) window_->show(canvas_);
+      set = Set{};  // the packets go back to their pools before the wait
+      lk.lock();
+    }
+  }
+
+  // The composite into canvas_. Layout: [input | face | panel], each h_ tall.
+  void draw(const VideoFrame* f, const RigFrame* r, const FaceObservation* o, const ExpressionEstimate* e, const HeadPose* p, Timestamp t) {
     if (r != nullptr && r->names) channels_.bind(*r);
-    // Layout: [input | face | panel], each h_ tall.
     int in_w = 0;
     double scale = 1;
     if (f != nullptr && f->height > 0) {
@@ -247,23 +326,9 @@ class Preview final : public Node {
     cv::Mat face = canvas_(cv::Rect(in_w, 0, h_, h_));
     draw_face(face, channels_, p);
     if (r != nullptr && !r->valid) cv::putText(face, "no face: holding", cv::Point(8, h_ - 10), cv::FONT_HERSHEY_SIMPLEX, h_ / 900.0, cv::Scalar(200, 200, 200), 1, cv::LINE_AA);
-    draw_panel(canvas_(cv::Rect(in_w + h_, 0, panel_w, h_)), r, e, p, ctx.timestamp());
-    if (window_) window_->show(canvas_);
-    auto out = pool_.acquire();  // a recycled frame: its pixel buffer is reused once the pool is warm
-    assign(*out, canvas_, PixelFormat::kBgr8);
-    out->index = frames_++;
-    out->capture_ns = f != nullptr ? f->capture_ns : 0;
-    out->dropped_before = 0;
-    ctx.emit(kOut, std::move(out));
-    return Status::ok();
+    draw_panel(canvas_(cv::Rect(in_w + h_, 0, panel_w, h_)), r, e, p, t);
   }
 
-  Status close() override {
-    window_.reset();
-    return Status::ok();
-  }
-
- private:
   void draw_panel(cv::Mat panel, const RigFrame* r, const ExpressionEstimate* e, const HeadPose* p, Timestamp t) {
     const double fs = h_ / 900.0;
     const int line = std::max(10, h_ / 28), x0 = 6, bar_x = panel.cols / 2, bar_w = panel.cols - bar_x - 8;
@@ -315,6 +380,12 @@ class Preview final : public Node {
   std::vector<std::size_t> order_;
   PacketPool<VideoFrame> pool_;
   std::int64_t frames_ = 0;
+  // Live with nothing downstream: the drawing thread and the set it draws next.
+  std::thread drawer_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  Set waiting_;
+  bool has_waiting_ = false, stop_ = false;
 };
 
 }  // namespace

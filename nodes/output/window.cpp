@@ -3,6 +3,9 @@
 // (waitKey, 10 ms), handing every key to every open window.
 #include "output/window.hpp"
 
+#include <spdlog/spdlog.h>
+
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -64,6 +67,17 @@ class Display {
  private:
   Display() : thread_([this] { loop(); }) {}
 
+  // A highgui call that fails (an OpenCV built without a GUI, a display gone) is said once; the window stays blank.
+  template <class F>
+  void guarded(F&& f) {
+    try {
+      f();
+    } catch (const cv::Exception& e) {
+      if (!failed_) spdlog::warn("window: {}", e.what());
+      failed_ = true;
+    }
+  }
+
   void loop() {
     bool any = false;  // a window was ever created: highgui is initialised
     std::vector<std::shared_ptr<Window::State>> open;
@@ -76,15 +90,15 @@ class Display {
       open = windows_;
       closing.swap(closing_);
       lk.unlock();
-      for (const std::string& t : closing) cv::destroyWindow(t);
-      if (!closing.empty()) cv::waitKey(1);  // the close takes effect in the events
+      for (const std::string& t : closing) guarded([&] { cv::destroyWindow(t); });
+      if (!closing.empty()) guarded([] { cv::waitKey(1); });  // the close takes effect in the events
       closing.clear();
       for (const auto& w : open) {
         bool draw = false;
         {
           std::lock_guard wl(w->mu);
           if (!w->created) {
-            cv::namedWindow(w->title, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL);
+            guarded([&] { cv::namedWindow(w->title, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL); });
             w->created = any = true;
           }
           if (w->fresh) {
@@ -93,9 +107,11 @@ class Display {
             draw = true;
           }
         }
-        if (draw) cv::imshow(w->title, shown);
+        if (draw) guarded([&] { cv::imshow(w->title, shown); });
       }
-      const int k = open.empty() ? -1 : cv::waitKey(kPumpMs);
+      int k = -1;
+      if (!open.empty()) guarded([&] { k = cv::waitKey(kPumpMs); });
+      if (failed_ && !open.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(kPumpMs));
       if (k >= 0) {
         for (const auto& w : open) {
           std::lock_guard wl(w->mu);
@@ -106,7 +122,7 @@ class Display {
       lk.lock();
     }
     lk.unlock();
-    if (any) cv::destroyAllWindows();
+    if (any) guarded([] { cv::destroyAllWindows(); });
   }
 
   std::mutex mu_;
@@ -114,6 +130,7 @@ class Display {
   std::vector<std::shared_ptr<Window::State>> windows_;
   std::vector<std::string> closing_;
   bool stop_ = false;
+  bool failed_ = false;  // the display thread's
   std::thread thread_;
 };
 
