@@ -119,6 +119,8 @@ class FaceTracker final : public Node {
     const bool async = vm == VerifyMode::kAsync || (vm == VerifyMode::kAuto && ctx.mode() == RunMode::kLive);
     o.verify_in_background = async || vm == VerifyMode::kBackground;
     o.verify_waits = !async;
+    // Live: the search runs after this node's work on its frame (release_search below), not beside it.
+    o.hold_search = o.verify_in_background && ctx.mode() == RunMode::kLive;
     o.cascade_levels = static_cast<int>(ctx.param(kCascade));
     o.min_texture = ctx.param(kTexture);
     auto d = face::LandmarkDetector::create(o);
@@ -192,6 +194,7 @@ class FaceTracker final : public Node {
     }
     if (emit_patch_) ctx.emit(kPatch, patch_frame(*f, r.found));
     ctx.emit(kFace, std::move(w));
+    detector_->release_search();
     return Status::ok();
   }
 

@@ -86,6 +86,7 @@ struct LandmarkDetector::Impl {
     std::condition_variable cv;
     bool pending = false, done = false, stop = false;
     bool discard = false;  // the running search's result is moot (a detection ran meanwhile): drop it when done
+    bool go = true;        // false: held until release_search() (DetectorOptions::hold_search)
     cv::Mat gray, small;
     dlib::frontal_face_detector hog;
     cv::CascadeClassifier haar;
@@ -116,7 +117,7 @@ struct LandmarkDetector::Impl {
     }
     std::unique_lock<std::mutex> l(bg.mu);
     for (;;) {
-      bg.cv.wait(l, [&] { return bg.stop || (bg.pending && !bg.done); });
+      bg.cv.wait(l, [&] { return bg.stop || (bg.pending && !bg.done && bg.go); });
       if (bg.stop) return;
       l.unlock();
       auto faces = detect(bg.gray, bg.roi, bg.small, bg.hog, bg.haar);
@@ -148,6 +149,15 @@ struct LandmarkDetector::Impl {
       bg.roi = roi;
       bg.pending = true;
       bg.done = false;
+      bg.go = !opt.hold_search;
+    }
+    bg.cv.notify_all();
+  }
+  void release_search() {
+    {
+      std::lock_guard<std::mutex> l(bg.mu);
+      if (!bg.pending || bg.go) return;
+      bg.go = true;
     }
     bg.cv.notify_all();
   }
@@ -156,6 +166,10 @@ struct LandmarkDetector::Impl {
   bool finish_verify() {
     std::unique_lock<std::mutex> l(bg.mu);
     if (!bg.pending) return false;
+    if (!bg.go) {
+      bg.go = true;
+      bg.cv.notify_all();
+    }
     bg.cv.wait(l, [&] { return bg.done; });
     bg.pending = false;
     return !std::exchange(bg.discard, false);
@@ -180,7 +194,7 @@ struct LandmarkDetector::Impl {
     }
     std::lock_guard<std::mutex> l(bg.mu);
     if (!bg.pending) return;
-    if (bg.done) {
+    if (bg.done || !bg.go) {  // finished, or held and not begun: nothing runs on
       bg.pending = false;
     } else {
       bg.discard = true;
@@ -529,8 +543,11 @@ void LandmarkDetector::reset() {
   impl_->since_detect = 0;
 }
 
+void LandmarkDetector::release_search() { impl_->release_search(); }
+
 LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   Impl& m = *impl_;
+  m.release_search();  // one the caller did not release
   LandmarkResult r;
   const cv::Rect2f frame(0, 0, static_cast<float>(gray.cols), static_cast<float>(gray.rows));
   bool need_detect = !m.tracking || (m.opt.redetect_every > 0 && ++m.since_detect >= m.opt.redetect_every);
@@ -547,13 +564,13 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   }
   // Every few frames while tracking, the detector looks again in the region around the face: this
   // re-anchors a shape that drifted and notices a face that is gone (a shape predictor always returns a
-  // shape, face or no face). In the background, the search runs while this frame is tracked.
+  // shape, face or no face). In the background, the search starts once this frame is tracked (below).
   // Without waiting, a search still running when the next is due is let be; the next starts once it is done.
+  bool verify_after = false;
   if (!need_detect && m.opt.verify_every > 0 && m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every &&
       (m.opt.verify_waits || !m.verify_running())) {
     m.since_verify = 0;
-    const cv::Rect roi = m.verify_region(Impl::bbox(m.last.points), gray);
-    if (roi.area() > 0) m.start_verify(gray, roi);
+    verify_after = true;
   }
   if (!need_detect && m.opt.verify_every > 0 && !m.opt.verify_in_background && ++m.since_verify >= m.opt.verify_every) {
     m.since_verify = 0;
@@ -624,6 +641,13 @@ LandmarkResult LandmarkDetector::process(const cv::Mat& gray) {
   }
   m.tracking = r.found;
   m.last = r;
+  // The background search on this frame, around the face just tracked, in the time before the next frame: not beside
+  // this frame's fit, which on a 2-core machine whose cores share their caches took twice as long with it (every
+  // fifth frame was the tracker's p99).
+  if (verify_after && r.found && !r.detected) {
+    const cv::Rect roi = m.verify_region(Impl::bbox(r.points), gray);
+    if (roi.area() > 0) m.start_verify(gray, roi);
+  }
   return r;
 }
 

@@ -35,6 +35,10 @@ struct DetectorOptions {
   // it, and its result re-anchors the first frame after it is done (live: a search slowed by a busy machine never
   // delays a frame; which frame it re-anchors then depends on timing).
   bool verify_waits = true;
+  // With verify_in_background: the search a frame asks for waits for release_search(), which the caller calls once
+  // its own work on the frame is done, so that the search runs in the time before the next frame and does not share
+  // the cores with the rest of the frame (live). The next process() releases a search still held.
+  bool hold_search = false;
   // Use only the first N levels of the shape predictor's cascade (0: all; the iBUG model has 15). Each level is 500
   // regression trees whose leaves are spread over ~100 MB: in live mode, where a frame arrives after 33 ms of other
   // work, the trees are out of cache and the predictor's time is memory time, so fewer levels cost proportionally
@@ -65,6 +69,8 @@ class LandmarkDetector {
 
   // `gray` is the frame as 8-bit gray. Picks the face nearest the last track when several are found.
   LandmarkResult process(const cv::Mat& gray);
+  // Starts the background search the last process() asked for, when DetectorOptions::hold_search holds it.
+  void release_search();
   void reset();
 
  private:
