@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test suite under the sanitizers (issue #8): the whole suite with ASan + UBSan (the `asan` preset), then the
-# engine and node tests with ThreadSanitizer (the `tsan` preset). Each failure is a sanitizer report in the test's
+# engine and node tests with ThreadSanitizer (the `tsan` preset), then live graphs with their windows under it
+# (scripts/tsan-live.sh). Each failure is a sanitizer report in the test's
 # output. Takes a while on 2 cores (two more full builds); CI runs the release suite and the fuzz corpus replays.
 # Writes a summary to bench/results/sanitize_PRESET.md. Usage: scripts/sanitize.sh [asan|tsan]   (default both)
 set -uo pipefail
@@ -24,5 +25,8 @@ if [ "$which" = both ] || [ "$which" = tsan ]; then
   start=$(date +%s)
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp ctest --preset tsan -j "$jobs" -L 'engine|io|tracking|bilinear|retarget|headmotion|retime|output' --timeout 1800 > build/tsan_tests.log 2>&1 || rc=1
   summary tsan "the engine and node tests" "$start" build/tsan_tests.log
+  # The live threads the unit tests do not reach (windows on Xvfb, the preview's drawer, the held verify search).
+  bash scripts/tsan-live.sh build/tsan/apps/moodflow > build/tsan_live.log 2>&1 || rc=1
+  { echo; echo "Live graphs with their windows on Xvfb (scripts/tsan-live.sh):"; echo; sed 's/^/    /' build/tsan_live.log | head -40; } >> bench/results/sanitize_tsan.md
 fi
 exit $rc
