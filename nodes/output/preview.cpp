@@ -243,17 +243,12 @@ class Preview final : public Node {
   }
 
   Status close() override {
-    if (drawer_.joinable()) {
-      {
-        std::lock_guard lk(mu_);
-        stop_ = true;
-      }
-      cv_.notify_one();
-      drawer_.join();
-    }
+    stop_drawer();
     window_.reset();
     return Status::ok();
   }
+
+  ~Preview() override { stop_drawer(); }
 
  private:
   // An input set kept for the drawing thread (empty packets for the inputs it lacked).
@@ -261,6 +256,16 @@ class Preview final : public Node {
     Packet frames, rig, face, expr, pose;
     Timestamp t = 0;
   };
+
+  void stop_drawer() {
+    if (!drawer_.joinable()) return;
+    {
+      std::lock_guard lk(mu_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    drawer_.join();
+  }
 
   template <class T>
   static const T* of(const Packet& p) {
