@@ -81,7 +81,7 @@ struct Session {
   std::string expression, sentence;
   int index = 0, count = 0;
   bool scripted = false;
-  std::unique_ptr<output::Window> window;  // the enrolment's window, open across its takes, or null
+  output::Window* window = nullptr;  // the enrolment's window, open across its takes (cmd_enroll owns it), or null
   double max_s = 20;
   double planned_stop_s = -1;  // scripted: the take's end, from its audio file (−1: the file's end)
   std::string snapshots;       // a folder for PNGs of the window (the README's screenshots), or empty
@@ -503,6 +503,7 @@ int cmd_enroll(const EnrollArgs& a) {
     for (std::size_t j = 0; j < i; ++j)
       if (expressions[i] == expressions[j]) return fail(2, fmt::format("--expressions names '{}' twice", expressions[i]));
   const bool files = !a.camera_files.empty() || !a.mic_files.empty();
+  const bool replay = files && a.scripted;  // the files as a replay; with the window they play live
   if (files && (a.camera_files.size() != expressions.size() || a.mic_files.size() != expressions.size())) {
     return fail(2, fmt::format("--camera-file and --mic-file need one file each per expression ({}: {})", expressions.size(), a.expressions));
   }
@@ -523,9 +524,10 @@ int cmd_enroll(const EnrollArgs& a) {
   s.sentence = a.sentence;
   s.count = static_cast<int>(expressions.size());
   s.scripted = a.scripted;
-  if (window) s.window = std::make_unique<output::Window>("moodflow enroll");
-  // Closed on every way out (before the display thread itself ends, with the process's statics).
-  const std::unique_ptr<Session, void (*)(Session*)> close_window(&s, [](Session* p) { p->window.reset(); });
+  // Closed on every way out of this function, before the display thread ends with the process's statics.
+  std::unique_ptr<output::Window> window_owner;
+  if (window) window_owner = std::make_unique<output::Window>("moodflow enroll");
+  s.window = window_owner.get();
   s.max_s = a.duration > 0 ? a.duration : 20;
   s.snapshots = a.snapshots;
   g_take_stop = &s.stop;
@@ -543,7 +545,7 @@ int cmd_enroll(const EnrollArgs& a) {
     s.reset_take();
     s.expression = expressions[i];
     s.index = static_cast<int>(i);
-    s.planned_stop_s = files && a.scripted ? planned_stop(a.mic_files[i], s.max_s) : -1;
+    s.planned_stop_s = replay ? planned_stop(a.mic_files[i], s.max_s) : -1;
     const fs::path dir = takes_dir / expressions[i];
     fs::remove_all(dir, ec);
     Diagnostics d;
@@ -552,7 +554,7 @@ int cmd_enroll(const EnrollArgs& a) {
     RunOptions opt;
     opt.interrupt = &s.stop;
     fmt::print("take {} of {}: {}{}\n", i + 1, expressions.size(), expressions[i],
-               files && a.scripted ? fmt::format(" ({}, until {:.2f} s)", a.camera_files[i], s.planned_stop_s) : " (space to start)");
+               replay ? fmt::format(" ({}, until {:.2f} s)", a.camera_files[i], s.planned_stop_s) : " (space to start)");
     const RunReport rep = run_graph(*g, opt);
     if (!report_run(rep)) return fail(1, fmt::format("take {} ({}) failed", i + 1, expressions[i]));
     if (g_interrupt.load()) return fail(128 + g_signal.load(), "interrupted; the takes so far are in " + takes_dir.string());
@@ -580,7 +582,8 @@ int cmd_enroll(const EnrollArgs& a) {
   }
   install_signal_handlers();
   g_take_stop = nullptr;
-  s.window.reset();  // the takes are done: training and the verdict are in the terminal
+  s.window = nullptr;  // the takes are done: training and the verdict are in the terminal
+  window_owner.reset();
 
   // The training file, then training.
   const fs::path training = takes_dir / "training.toml";

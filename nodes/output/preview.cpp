@@ -21,6 +21,7 @@
 #endif
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 
 #include "common/frame_mat.hpp"
@@ -226,7 +227,6 @@ class Preview final : public Node {
       {
         std::lock_guard lk(mu_);
         waiting_ = Set{keep(kFrames), keep(kRig), keep(kFace), keep(kExpr), keep(kPose), ctx.timestamp()};
-        has_waiting_ = true;
       }
       cv_.notify_one();
       return Status::ok();
@@ -267,11 +267,6 @@ class Preview final : public Node {
     drawer_.join();
   }
 
-  template <class T>
-  static const T* of(const Packet& p) {
-    return p.empty() ? nullptr : p.get_if<T>();
-  }
-
   // The drawing thread, at the idle priority: it takes a core only when the graph leaves one free.
   void drawer_loop() {
 #if defined(__linux__)
@@ -280,14 +275,13 @@ class Preview final : public Node {
 #endif
     std::unique_lock lk(mu_);
     for (;;) {
-      cv_.wait(lk, [&] { return stop_ || has_waiting_; });
+      cv_.wait(lk, [&] { return stop_ || waiting_.has_value(); });
       if (stop_) return;
-      Set set = std::move(waiting_);
-      waiting_ = Set{};
-      has_waiting_ = false;
+      Set set = std::move(*waiting_);
+      waiting_.reset();
       lk.unlock();
-      draw(of<VideoFrame>(set.frames), of<RigFrame>(set.rig), of<FaceObservation>(set.face), of<ExpressionEstimate>(set.expr),
-           of<HeadPose>(set.pose), set.t);
+      draw(set.frames.get_if<VideoFrame>(), set.rig.get_if<RigFrame>(), set.face.get_if<FaceObservation>(),
+           set.expr.get_if<ExpressionEstimate>(), set.pose.get_if<HeadPose>(), set.t);
       if (window_) window_->show(canvas_);
       set = Set{};  // the packets go back to their pools before the wait
       lk.lock();
@@ -389,8 +383,8 @@ class Preview final : public Node {
   std::thread drawer_;
   std::mutex mu_;
   std::condition_variable cv_;
-  Set waiting_;
-  bool has_waiting_ = false, stop_ = false;
+  std::optional<Set> waiting_;
+  bool stop_ = false;
 };
 
 }  // namespace
