@@ -6,7 +6,6 @@
 // a payload is never written after it has been emitted.
 #pragma once
 
-#include <concurrentqueue/concurrentqueue.h>
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -80,19 +79,26 @@ class Payload final : public detail::PayloadBase {
   T value;
 
  private:
+  friend class PoolCore<T>;
   void recycle() noexcept override;
   PoolCore<T>* pool_;
+  Payload* next_free_ = nullptr;  // on its pool's free list
 };
 
-// Free list shared by a PacketPool and every payload it handed out; it lives until the last of them. Lock-free
-// (a moodycamel queue): the thread that acquires and the threads that release never wait on each other.
+// Free list shared by a PacketPool and every payload it handed out; it lives until the last of them. Lock-free and
+// wait-free for the acquirer: released payloads are pushed on a stack (one compare-and-swap, any thread); the one
+// thread that acquires takes the whole stack at once (one exchange) into a list of its own and serves from it, so a
+// steady state of one acquire per release costs two atomic operations. Only the acquirer takes from the stack, so a
+// push can never see the ABA problem of a stack with several poppers. close() swaps in a sentinel: a release that
+// finds it frees its payload itself, so every payload is freed once, by the pool's end or by its last release.
 template <class T>
 class PoolCore {
  public:
-  explicit PoolCore(std::size_t max_free) : free_(std::min<std::size_t>(max_free, 64)), max_free_(max_free) {}
+  explicit PoolCore(std::size_t max_free) : max_free_(max_free) {}
   Payload<T>* acquire() {
-    Payload<T>* p = nullptr;
-    if (free_.try_dequeue(p)) {
+    if (local_ == nullptr) take_released();
+    if (Payload<T>* p = local_) {
+      local_ = p->next_free_;
       p->reset_refs();
       return p;
     }
@@ -100,32 +106,41 @@ class PoolCore {
     return new Payload<T>(this);
   }
   void give_back(Payload<T>* p) noexcept {
-    // Once p is on the list, a racing close() may free it and, with it, the last reference to this core: hold one of
-    // our own until the check after adding is done (TSan found the read of closed_ on a freed core).
-    refs_.fetch_add(1, std::memory_order_relaxed);
-    if (!closed_.load() && free_.size_approx() < max_free_ && free_.enqueue(p)) {
-      // Raced with close(): it sets closed_ before it empties the list, this checks it after adding, so one of
-      // the two frees what was added.
-      if (closed_.load()) drop_free();
-      unref();
-      return;
-    }
-    delete_payload(p);
-    unref();
+    Payload<T>* h = head_.load(std::memory_order_relaxed);
+    do {
+      if (h == closed()) {  // the pool has ended: nobody will acquire this again
+        delete_payload(p);
+        return;
+      }
+      p->next_free_ = h;
+    } while (!head_.compare_exchange_weak(h, p, std::memory_order_release, std::memory_order_relaxed));
+    // Not touched after the push: once on the stack, close() may free p and, with it, this core.
   }
   void close() noexcept {
-    closed_.store(true);
-    drop_free();
-    unref();
+    free_list(head_.exchange(closed(), std::memory_order_acq_rel));
+    free_list(std::exchange(local_, nullptr));
+    unref();  // the owning PacketPool's reference (the last one when no payload is alive)
   }
 
  private:
-  void drop_free() noexcept {
-    refs_.fetch_add(1, std::memory_order_relaxed);  // this core outlives the loop
-    Payload<T>* p = nullptr;
-    while (free_.try_dequeue(p)) delete_payload(p);
-    unref();
+  // The acquirer's list: what was released since it last looked, beyond max_free_ idle payloads freed.
+  void take_released() noexcept {
+    Payload<T>* p = head_.exchange(nullptr, std::memory_order_acquire);
+    std::size_t n = 0;
+    Payload<T>* last = nullptr;
+    for (Payload<T>* q = p; q != nullptr && n < max_free_; q = q->next_free_) last = q, ++n;
+    if (last != nullptr) {
+      free_list(std::exchange(last->next_free_, nullptr));
+    } else {
+      free_list(p);  // max_free_ is 0: keep none
+      p = nullptr;
+    }
+    local_ = p;
   }
+  void free_list(Payload<T>* p) noexcept {
+    while (p != nullptr) delete_payload(std::exchange(p, p->next_free_));
+  }
+  static Payload<T>* closed() noexcept { return reinterpret_cast<Payload<T>*>(&kClosedTag); }
   void delete_payload(Payload<T>* p) noexcept {
     delete p;
     unref();
@@ -133,9 +148,10 @@ class PoolCore {
   void unref() noexcept {
     if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
   }
-  moodycamel::ConcurrentQueue<Payload<T>*> free_;
+  static inline char kClosedTag = 0;
+  std::atomic<Payload<T>*> head_{nullptr};  // released payloads, newest first; closed() once the pool has ended
+  Payload<T>* local_ = nullptr;             // the acquirer's own: taken from head_, not yet handed out
   std::size_t max_free_;
-  std::atomic<bool> closed_{false};
   std::atomic<std::size_t> refs_{1};  // the owning PacketPool + every payload alive
 };
 
@@ -267,7 +283,8 @@ class Writable {
 // Recycles payloads of type T. acquire() allocates only when no recycled payload is free (so not in
 // steady state, once as many payloads exist as are ever in flight at once); a recycled payload keeps its
 // previous contents (and their capacity) for the writer to overwrite. At most `max_free` idle payloads
-// are kept. acquire() is called by one thread at a time; payloads may be released on any thread.
+// are kept (the rest are freed when acquire() next takes back the released ones). acquire() is called by one thread
+// at a time; payloads may be released on any thread.
 template <class T>
 class PacketPool {
  public:

@@ -104,6 +104,24 @@ MOODFLOW_PACKET_TYPE(moodflow::Counted, "Counted");
 namespace moodflow {
 namespace {
 
+// At most max_free idle payloads are kept: ten released to a pool of max_free 2, and the next acquire frees eight of
+// them (counted by the payloads' own destructors) and hands out one of the two it keeps.
+TEST(PacketPool, KeepsAtMostMaxFreeIdlePayloads) {
+  {
+    PacketPool<Counted> pool(2);
+    std::vector<Packet> held;
+    for (int i = 0; i < 10; ++i) held.push_back(pool.acquire().to_packet(i));
+    ASSERT_EQ(Counted::alive.load(), 10);
+    held.clear();
+    auto w = pool.acquire();
+    EXPECT_EQ(Counted::alive.load(), 2);
+    auto w2 = pool.acquire();
+    auto w3 = pool.acquire();  // the third is new
+    EXPECT_EQ(Counted::alive.load(), 3);
+  }
+  EXPECT_EQ(Counted::alive.load(), 0);
+}
+
 // The lock-free free list under a race: packets released on two threads while the pool that made them is destroyed
 // on a third. Every payload is freed exactly once, whichever side sees the other (none leaks: the count returns to
 // zero; ASan and TSan runs also check the memory and the ordering), and a live pool hands out recycled payloads.
