@@ -14,6 +14,8 @@
 #include <cstdlib>
 #include <fmt/format.h>
 #include <new>
+#include <sched.h>
+#include <unistd.h>
 #if defined(__x86_64__)
 #include <x86intrin.h>
 #endif
@@ -181,6 +183,15 @@ std::pair<double, double> clock_read_ns() {
   return {static_cast<double>(t1 - t0) / kReads, static_cast<double>(t2 - t1) / kReads};
 }
 
+// Pins the calling thread to CPU 0 (on) or lets it run on every CPU again (off); false when it could not.
+bool pin_to_cpu0(bool on) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  const long n = on ? 1 : sysconf(_SC_NPROCESSORS_ONLN);
+  for (long i = 0; i < n; ++i) CPU_SET(static_cast<int>(i), &set);
+  return sched_setaffinity(0, sizeof(set), &set) == 0;
+}
+
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -265,8 +276,12 @@ int main(int argc, char** argv) {
     for (int k = 0; k < 7; ++k) {
       on_b.push_back(burst_pps(chain, packets, true, threads));
       off_b.push_back(burst_pps(chain, packets, false, threads));
+      // The inline runs on one core (the graph's source thread inherits this thread's affinity): a VM's two vCPUs
+      // can differ in speed by a third, which would decide the comparison by where each run landed.
+      const bool pinned = pin_to_cpu0(true);
       on_i.push_back(inline_ns(chain, packets, true));
       off_i.push_back(inline_ns(chain, packets, false));
+      if (pinned) pin_to_cpu0(false);
     }
     const auto [tsc_ns, clock_ns] = clock_read_ns();
     print("stats_overhead", chain, packets, nan, nan, nan, nan, nan,

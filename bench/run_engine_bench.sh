@@ -14,12 +14,16 @@ cmake --build --preset release -j "$(nproc)" --target bench_engine bench_peer_tb
 b=build/release/bench
 out=bench/results/engine.jsonl
 : > "$out"
+# The inline runs are single-threaded: every system's on the same core, since the two vCPUs of a VM can differ in
+# speed by a third (seen here). The threaded runs are not pinned.
 for mode in inline hop burst; do
+  pin=()
+  [ "$mode" = inline ] && command -v taskset > /dev/null && pin=(taskset -c 0)
   for chain in 1 4 16; do
     for r in $(seq "$reps"); do
-      "$b/bench_engine" --mode "$mode" --chain "$chain" >> "$out"
-      "$b/peers/bench_peer_tbb" --mode "$mode" --chain "$chain" >> "$out"
-      "$b/peers/bench_peer_gst" --mode "$mode" --chain "$chain" >> "$out"
+      "${pin[@]}" "$b/bench_engine" --mode "$mode" --chain "$chain" >> "$out"
+      "${pin[@]}" "$b/peers/bench_peer_tbb" --mode "$mode" --chain "$chain" >> "$out"
+      "${pin[@]}" "$b/peers/bench_peer_gst" --mode "$mode" --chain "$chain" >> "$out"
       [ "$mode" = inline ] || "$b/bench_engine" --mode "$mode" --chain "$chain" --run-to-completion 0 >> "$out"
     done
   done

@@ -25,8 +25,7 @@ void ProcessContext::emit_packet(int output, Packet&& p) noexcept {
     return;
   }
   o.bound = t + 1;
-  p.stamp(entry_ns_ != 0 ? entry_ns_ : p.entry_ns(), o.seq++);
-  p.set_restart(restart_);
+  p.stamp(entry_ns_ != 0 ? entry_ns_ : p.entry_ns(), o.seq++, restart_);
   emitted_++;
   sink_.deliver(output, std::move(p));
 }

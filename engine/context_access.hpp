@@ -31,7 +31,7 @@ struct ContextAccess {
 
 // Runs `f` (a node method returning Status) with exceptions turned into the node's error.
 template <class F>
-Status guarded(F&& f) noexcept {
+[[gnu::always_inline]] inline Status guarded(F&& f) noexcept {
   try {
     return f();
   } catch (const std::exception& e) {

@@ -23,15 +23,15 @@ class Ring {
   bool empty() const noexcept { return size_ == 0; }
   std::size_t size() const noexcept { return size_; }
   T& front() noexcept { return buf_[head_]; }
-  T& back() noexcept { return buf_[(head_ + size_ - 1) & (buf_.size() - 1)]; }
-  void push_back(T&& v) {
-    if (size_ == buf_.size()) grow();
-    buf_[(head_ + size_) & (buf_.size() - 1)] = std::move(v);
+  T& back() noexcept { return buf_[(head_ + size_ - 1) & mask_]; }
+  [[gnu::always_inline]] void push_back(T&& v) {
+    if (size_ == cap_) [[unlikely]] grow();
+    buf_[(head_ + size_) & mask_] = std::move(v);
     size_++;
   }
-  void pop_front() noexcept {
+  [[gnu::always_inline]] void pop_front() noexcept {
     buf_[head_] = T{};
-    head_ = (head_ + 1) & (buf_.size() - 1);
+    head_ = (head_ + 1) & mask_;
     size_--;
   }
   void clear() noexcept {
@@ -40,13 +40,16 @@ class Ring {
 
  private:
   void grow() {
-    std::vector<T> n(std::max<std::size_t>(8, buf_.size() * 2));
-    for (std::size_t i = 0; i < size_; ++i) n[i] = std::move(buf_[(head_ + i) & (buf_.size() - 1)]);
+    std::vector<T> n(std::max<std::size_t>(8, cap_ * 2));
+    for (std::size_t i = 0; i < size_; ++i) n[i] = std::move(buf_[(head_ + i) & mask_]);
     buf_.swap(n);
     head_ = 0;
+    cap_ = buf_.size();
+    mask_ = cap_ - 1;
   }
   std::vector<T> buf_;
   std::size_t head_ = 0, size_ = 0;
+  std::size_t cap_ = 0, mask_ = 0;  // buf_.size() (a power of two), kept: no division by sizeof(T) per push
 };
 
 struct SyncInput {

@@ -264,7 +264,7 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   Status st = call_node(*c->node, c->ctx, false);
   const std::int64_t t1 = timed ? now() : 0;
   record(c, t0, t1, t);
-  for (auto& p : c->set) p = Packet{};
+  for (auto& p : c->set) p.reset();
   if (!st.is_ok()) handle_error(c, std::move(st), t, "process");
   if (!c->finished && !c->gn.spec->traits.holds_back) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);

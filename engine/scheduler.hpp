@@ -44,7 +44,7 @@ constexpr int kMaxPublishBatch = 8;
 // Calls shorter than this many ticks (~1.5-2 µs of TSC ticks; 4 µs where ticks are ns) are timed one in
 // kCheapSampleEvery (every call is still counted).
 constexpr std::int64_t kCheapTicks = 4096;
-constexpr std::uint64_t kCheapSampleEvery = 16;
+constexpr std::uint64_t kCheapSampleEvery = 64;
 // Inline runs nest (a cheap consumer of a cheap consumer ...) at most this deep; deeper ones are queued.
 constexpr int kMaxInlineDepth = 64;
 // A paced source sleeps in slices of this length, so a stop request is seen within it.
@@ -81,7 +81,7 @@ struct Stream {
   EdgePolicy policy;
   NodeRt* consumer = nullptr;
   int input = -1;
-  std::uint64_t offered = 0;  // packets handed to this stream (its producer's thread only): stamp sampling
+  std::int64_t until_stamp = 1;  // packets to hand to this stream until the next is stamped (its producer's thread)
 };
 
 struct NodeRt final : EmitSink {
@@ -120,6 +120,7 @@ struct NodeRt final : EmitSink {
   // The last timed call was short: time one call in kCheapSampleEvery, and stamp one packet in kCheapSampleEvery
   // for its queue wait. Written by the thread that runs the node, read by its producers (a hint).
   std::atomic<bool> cheap_calls{false};
+  std::int64_t until_timed = 1;  // calls until the next timed one (the thread that runs the node)
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
   // Sources.
@@ -178,16 +179,22 @@ class Runtime {
   bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
   bool collect() const noexcept { return opt_.stats || tracing_; }
   // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all
-  // counted); longer ones every time; with --trace, every call.
-  bool timed_call(const NodeRt* c) const noexcept {
-    return collect() &&
-           (tracing_ || !c->cheap_calls.load(std::memory_order_relaxed) || (c->stats.calls % kCheapSampleEvery) == 0);
+  // counted); longer ones every time; with --trace, every call. A countdown per node (by the thread running it): one
+  // decrement per call between timed ones.
+  bool timed_call(NodeRt* c) const noexcept {
+    if (!collect()) return false;
+    if (--c->until_timed > 0 && !tracing_) return false;
+    c->until_timed = c->cheap_calls.load(std::memory_order_relaxed) ? kCheapSampleEvery : 1;
+    return true;
   }
   // Whether the packet a producer hands to `s` is stamped for its queue wait: every one for a consumer whose calls
-  // are timed every time, one in kCheapSampleEvery for a cheap one (a clock read per hop is most of a cheap hop).
+  // are timed every time, one in kCheapSampleEvery for a cheap one (a clock read per hop is most of a cheap hop). A
+  // countdown per stream (by its producer's thread).
   bool stamp_wait(Stream* s, const NodeRt* c) const noexcept {
-    return opt_.stats && (tracing_ || !c->cheap_calls.load(std::memory_order_relaxed) ||
-                          (++s->offered % kCheapSampleEvery) == 0);
+    if (!opt_.stats) return false;
+    if (--s->until_stamp > 0 && !tracing_) return false;
+    s->until_stamp = c->cheap_calls.load(std::memory_order_relaxed) ? kCheapSampleEvery : 1;
+    return true;
   }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return ticks(); }

@@ -26,8 +26,6 @@ std::string number_text(double v) {
 }
 }  // namespace
 
-int NodeSpec::input_index(const void* key) const noexcept { return index_of(inputs, key); }
-int NodeSpec::output_index(const void* key) const noexcept { return index_of(outputs, key); }
 int NodeSpec::param_index(const void* key) const noexcept { return index_of(params, key); }
 int NodeSpec::find_input(std::string_view name) const noexcept { return index_of(inputs, name); }
 int NodeSpec::find_output(std::string_view name) const noexcept { return index_of(outputs, name); }

@@ -21,9 +21,12 @@ inline std::uint64_t rdtsc() noexcept {
 #endif
 }
 
+// Decided at static initialisation, so a read needs no guard (a function-local static's check kept ticks() out of
+// line on the hot path).
+inline const bool kTscUsable = tsc_usable();
+
 inline std::int64_t ticks() noexcept {
-  static const bool tsc = tsc_usable();
-  return tsc ? static_cast<std::int64_t>(rdtsc()) : monotonic_now_ns();
+  return kTscUsable ? static_cast<std::int64_t>(rdtsc()) : monotonic_now_ns();
 }
 
 }  // namespace moodflow::detail

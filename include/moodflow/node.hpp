@@ -92,12 +92,21 @@ struct NodeSpec {
 
   bool is_source() const noexcept { return inputs.empty(); }
   // By the address of the static In/Out/Param object (what the contexts use); -1 when absent.
-  int input_index(const void* key) const noexcept;
-  int output_index(const void* key) const noexcept;
+  // (Inline: every emit and input read looks its port up; a node has a few ports.)
+  int input_index(const void* key) const noexcept { return port_index(inputs, key); }
+  int output_index(const void* key) const noexcept { return port_index(outputs, key); }
   int param_index(const void* key) const noexcept;
   int find_input(std::string_view name) const noexcept;   // by name; -1 when absent
   int find_output(std::string_view name) const noexcept;
   int find_param(std::string_view name) const noexcept;
+
+ private:
+  static int port_index(const std::vector<PortSpec>& v, const void* key) noexcept {
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (v[i].key == key) return static_cast<int>(i);
+    }
+    return -1;
+  }
 };
 
 class SpecBuilder {

@@ -184,8 +184,13 @@ class Packet {
     return *this;
   }
   Packet& operator=(Packet&& o) noexcept {
-    Packet tmp(std::move(o));
-    swap(tmp);
+    if (this != &o) {
+      detail::PayloadBase* old = std::exchange(p_, std::exchange(o.p_, nullptr));
+      ts_ = o.ts_;
+      entry_ns_ = o.entry_ns_;
+      seq_ = o.seq_;
+      if (old) old->release();  // last: releasing may run code that reads this packet's old payload only
+    }
     return *this;
   }
   ~Packet() {
@@ -199,6 +204,10 @@ class Packet {
   }
 
   bool empty() const noexcept { return p_ == nullptr; }
+  // Drops the payload reference (the packet becomes empty), without the stores of assigning Packet{}.
+  void reset() noexcept {
+    if (p_) std::exchange(p_, nullptr)->release();
+  }
   template <class T>
   bool holds() const noexcept {
     return p_ != nullptr && p_->tag() == &kPacketTypeTag<T>;
@@ -228,9 +237,13 @@ class Packet {
     return p;
   }
   // Engine use: stamp the time the packet entered the graph and its sequence number (the restart bit stays).
-  void stamp(std::int64_t entry_ns, std::uint64_t seq) noexcept {
-    entry_ns_ = entry_ns;
-    seq_ = (seq & ~kRestartBit) | (seq_ & kRestartBit);
+  void stamp(std::int64_t entry_ns, std::uint64_t seq) noexcept { stamp(entry_ns, seq, restart()); }
+  // ... and set the restart bit to `restart`. The entry time is stored only when it changes: a node's emit keeps its
+  // input's, and a store into the middle of a packet just moved in stalls the copy that follows (its wide load cannot
+  // be forwarded from two stores).
+  void stamp(std::int64_t entry_ns, std::uint64_t seq, bool restart) noexcept {
+    if (entry_ns_ != entry_ns) entry_ns_ = entry_ns;
+    seq_ = (seq & ~kRestartBit) | (restart ? kRestartBit : 0);
   }
   // Engine use, and tests: set the restart bit (a node's emits take their context's, ProcessContext::restart()).
   void set_restart(bool on) noexcept { seq_ = (seq_ & ~kRestartBit) | (on ? kRestartBit : 0); }
