@@ -2,7 +2,7 @@
 # The engine benchmark, side by side in one run: moodflow, oneTBB flow::graph and GStreamer on chains of
 # 1, 4 and 16 passthrough stages (inline hop cost, cross-thread hop latency at a paced 1 kHz, burst
 # throughput), plus moodflow's steady-state allocations per packet and the cost of its always-on
-# statistics, and moodflow without run-to-completion (its old scheduling, every worker hop through a queue). Each figure is the median of 3 runs, systems interleaved. Writes bench/results/engine.md.
+# statistics, and moodflow without run-to-completion (its old scheduling, every worker hop through a queue). Each figure is the median of 3 runs (9 for the inline hop), systems interleaved. Writes bench/results/engine.md.
 # Usage: bench/run_engine_bench.sh [--quick]   (run as root the first time: it installs the peers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,8 +19,10 @@ out=bench/results/engine.jsonl
 for mode in inline hop burst; do
   pin=()
   [ "$mode" = inline ] && command -v taskset > /dev/null && pin=(taskset -c 0)
+  n=$reps
+  [ "$mode" = inline ] && n=$((reps * 3))  # short runs, on a VM whose speed moves from minute to minute: more of them
   for chain in 1 4 16; do
-    for r in $(seq "$reps"); do
+    for r in $(seq "$n"); do
       "${pin[@]}" "$b/bench_engine" --mode "$mode" --chain "$chain" >> "$out"
       "${pin[@]}" "$b/peers/bench_peer_tbb" --mode "$mode" --chain "$chain" >> "$out"
       "${pin[@]}" "$b/peers/bench_peer_gst" --mode "$mode" --chain "$chain" >> "$out"
