@@ -18,7 +18,7 @@ struct ContextAccess {
   static void begin(ProcessContext& c, Timestamp t, Packet* inputs, std::int64_t entry_ns) noexcept {
     c.begin(t, inputs, entry_ns);
   }
-  static void set_stop_flag(ProcessContext& c, const std::atomic<bool>* stop) noexcept { c.stop_ = stop; }
+  static void set_stop_flag(ProcessContext& c, std::atomic<bool>* stop) noexcept { c.stop_ = stop; }
   static bool has_error(const ProcessContext& c) noexcept { return !c.error_.is_ok(); }
   static Status take_error(ProcessContext& c) noexcept { return std::exchange(c.error_, Status::ok()); }
   static void set_connected(OpenContext& c, std::vector<bool> inputs, std::vector<bool> outputs) {

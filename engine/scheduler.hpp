@@ -44,7 +44,7 @@ constexpr int kMaxPublishBatch = 8;
 // Calls shorter than this many ticks (~1.5-2 µs of TSC ticks; 4 µs where ticks are ns) are timed one in
 // kCheapSampleEvery (every call is still counted).
 constexpr std::int64_t kCheapTicks = 4096;
-constexpr std::uint64_t kCheapSampleEvery = 64;
+constexpr std::int64_t kCheapSampleEvery = 64;
 // Inline runs nest (a cheap consumer of a cheap consumer ...) at most this deep; deeper ones are queued.
 constexpr int kMaxInlineDepth = 64;
 // A paced source sleeps in slices of this length, so a stop request is seen within it.

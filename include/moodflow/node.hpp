@@ -276,6 +276,11 @@ class ProcessContext {
   void mark_restart(bool on = true) noexcept { restart_ = on; }
   RunMode mode() const noexcept { return mode_; }
   bool stop_requested() const noexcept { return stop_ != nullptr && stop_->load(std::memory_order_relaxed); }
+  // Ends the run as an interrupt does, without an error: the sources stop, what is in flight drains, every node
+  // finishes and closes (outputs flushed). For a user's quit, such as q in a window. (A test harness ignores it.)
+  void request_stop() noexcept {
+    if (stop_ != nullptr) stop_->store(true, std::memory_order_relaxed);
+  }
   const NodeLog& log() const noexcept { return log_; }
 
   template <class T>
@@ -381,7 +386,7 @@ class ProcessContext {
   Packet* inputs_ = nullptr;
   std::int64_t entry_ns_ = 0;
   bool restart_ = false;
-  const std::atomic<bool>* stop_ = nullptr;
+  std::atomic<bool>* stop_ = nullptr;
   mutable Status error_;
   std::size_t emitted_ = 0;
   NodeLog log_;

@@ -265,6 +265,36 @@ TEST(Runtime, InterruptDrainsAndClosesWithNoGaps) {
   EXPECT_EQ(TestStore::get().close_count("rec"), 1);
 }
 
+// A node's request_stop() (a window's q) ends the run as an interrupt does, without an error: everything emitted
+// reaches the sink, every node closes, and the run is not reported interrupted.
+TEST(Runtime, ANodesStopRequestDrainsAndClosesWithoutAnError) {
+  TestStore::get().clear();
+  Graph g = load(kFailGraph, {{"src.count", "0"}, {"f.how", "stop"}, {"f.fail_at", "0.05"}, {"rec.cost_us", "20"}});
+  // The source has no end: only the stop request ends this run, or the interrupt 10 s later (a failure).
+  std::atomic<bool> backstop{false};
+  RunOptions o;
+  o.interrupt = &backstop;
+  std::thread timer([&] {
+    for (int i = 0; i < 1000 && !backstop.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    backstop = true;
+  });
+  RunReport rep = run_graph(g, o);
+  backstop = true;
+  timer.join();
+  EXPECT_FALSE(rep.interrupted) << "the stop request did not end the run";
+  EXPECT_TRUE(rep.errors.empty());
+  auto r = TestStore::get().records("rec");
+  ASSERT_GT(r.size(), 50u);
+  for (std::size_t i = 0; i < r.size(); ++i) ASSERT_EQ(r[i].ts, static_cast<Timestamp>(i) * 1000);
+  std::uint64_t emitted = 0;
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == "src") emitted = n.emitted;
+  }
+  EXPECT_EQ(r.size(), emitted);
+  EXPECT_EQ(TestStore::get().close_count("f"), 1);
+  EXPECT_EQ(TestStore::get().close_count("rec"), 1);
+}
+
 const char* kOverloadGraph = R"(
 mode = "paced"
 [[node]]

@@ -235,10 +235,15 @@ class TestFail final : public Node {
   static constexpr In<AnyPacket> kIn{"in", "any"};
   static constexpr Out<AnyPacket> kOut{"out", "the same", "in"};
   static constexpr Param<double> kAt{"fail_at", 0.0, Range{0, 1e9}, "fail from this timestamp on (s)"};
-  enum class How { kStatus, kThrow, kOpen, kEos };
-  static constexpr ChoiceParam kHow{
-      "how", How::kStatus, {{"status", How::kStatus}, {"throw", How::kThrow}, {"open", How::kOpen}, {"eos", How::kEos}},
-      "how to fail"};
+  enum class How { kStatus, kThrow, kOpen, kEos, kStop };
+  static constexpr ChoiceParam kHow{"how",
+                                    How::kStatus,
+                                    {{"status", How::kStatus},
+                                     {"throw", How::kThrow},
+                                     {"open", How::kOpen},
+                                     {"eos", How::kEos},
+                                     {"stop", How::kStop}},
+                                    "how to fail (stop: ask the run to stop, and go on forwarding)"};
   static constexpr Param<std::string> kKey{"key", "fail", "TestStore key for open/close counts"};
   MOODFLOW_NODE_SPEC(kIn, kOut, kAt, kHow, kKey);
   Status open(OpenContext& ctx) override {
@@ -250,7 +255,9 @@ class TestFail final : public Node {
     return Status::ok();
   }
   Status process(ProcessContext& ctx) override {
-    if (ctx.timestamp() >= at_) {
+    if (how_ == How::kStop) {
+      if (ctx.timestamp() >= at_) ctx.request_stop();
+    } else if (ctx.timestamp() >= at_) {
       if (how_ == How::kThrow) throw std::runtime_error("library exploded");
       if (how_ == How::kEos) return Status::end_of_stream();
       return data_loss("frame is corrupt");

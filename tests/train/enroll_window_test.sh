@@ -8,7 +8,8 @@
 #     space; Enter accepts; a take with no voice in it is refused and asked again; the three takes are trained and
 #     recognised (the verdict);
 #   - Esc stops the enrolment, and the takes so far stay;
-#   - the preview node's window (webcam_puppet.toml) shows its canvas too.
+#   - the preview node's window (webcam_puppet.toml) shows its canvas too, and q in it ends the run (exit 0, the CSV
+#     whole).
 # Skips (77) without Xvfb or xdotool (scripts/install-deps.sh installs both). MOODFLOW_SHOTS=DIR keeps the
 # screenshots (docs/enroll.png is made from them: scripts/enroll-screenshots.sh).
 set -euo pipefail
@@ -173,7 +174,7 @@ echo "Esc: exit 1, '$(grep -o 'stopped (Esc).*' "$tmp/enroll.log")'"
 
 # The preview window of the live graph.
 "$mf" run graphs/webcam_puppet.toml --set cam.type=video_file --set "cam.path=$fx/crema1001_hap.mp4" --set cam.width=0 \
-  --set cam.height=0 --set cam.loop=true --set cam.duration=8 --set mic.type=audio_file --set "mic.path=$tmp/hap.wav" \
+  --set cam.height=0 --set cam.loop=true --set cam.duration=60 --set mic.type=audio_file --set "mic.path=$tmp/hap.wav" \
   --set vmc.port=$((39600 + RANDOM % 300)) --set monitor.port=0 --set "csv.path=$tmp/p.csv" --set preview.height=360 > "$tmp/preview.log" 2>&1 &
 run_pid=$!
 pid=$(window_id preview)
@@ -186,7 +187,22 @@ shot "$pid" "$tmp/shot_preview.png"
 s=$(spread "$tmp/shot_preview.png")
 echo "preview window: $want on the screen, gray spread $s"
 python3 -c "import sys; sys.exit(not $s > 20)" || fail "the preview window is blank (spread $s)"
-wait "$run_pid" || { cat "$tmp/preview.log"; fail "webcam_puppet.toml with the preview window"; }
+# q in the preview window ends the run (its camera would loop for 60 s) as Ctrl-C does: exit 0, the CSV flushed whole.
+xdotool windowfocus --sync "$pid" key q
+running() { [ -r "/proc/$1/stat" ] && [ "$(awk '{print $3}' "/proc/$1/stat" 2> /dev/null)" != Z ]; }  # not yet exited
+for _ in $(seq 100); do running "$run_pid" || break; sleep 0.1; done
+if running "$run_pid"; then cat "$tmp/preview.log"; fail "q in the preview window: the run still goes 10 s later"; fi
+rc=0
+wait "$run_pid" || rc=$?
+[ $rc = 0 ] || { cat "$tmp/preview.log"; fail "q in the preview window: exit $rc, not 0"; }
+grep -q "q in the window: stopping the run" "$tmp/preview.log" || { cat "$tmp/preview.log"; fail "q: the run did not say why it stopped"; }
+python3 - "$tmp/p.csv" <<'EOF' || fail "q: the CSV is not whole"
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+assert len(rows) > 30, f"{len(rows) - 1} rows"
+assert all(len(r) == len(rows[0]) for r in rows), "a row is cut short"
+print(f"q in the preview window: exit 0 within 10 s, {len(rows) - 1} CSV rows, every one whole")
+EOF
 
 if [ -n "${MOODFLOW_SHOTS:-}" ]; then
   mkdir -p "$MOODFLOW_SHOTS"
