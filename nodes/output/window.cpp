@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cstdint>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -33,9 +34,11 @@ constexpr std::size_t kMaxKeys = 64;
 
 class Display {
  public:
+  // Never destroyed: at the process's end the display thread is left waiting (every window's close has been done,
+  // close() waits for it), so exit() neither joins it nor tears highgui down under it (it crashed there).
   static Display& get() {
-    static Display d;
-    return d;
+    static Display* d = new Display;
+    return *d;
   }
 
   void open(std::shared_ptr<Window::State> w) {
@@ -46,13 +49,15 @@ class Display {
     cv_.notify_one();
   }
 
+  // Returns once the display thread has destroyed the window (1 s at most): a window closed just before the process
+  // exits must be gone before exit() destroys highgui's statics under the display thread (it crashed there).
   void close(const std::shared_ptr<Window::State>& w) {
-    {
-      std::lock_guard lk(mu_);
-      std::erase(windows_, w);
-      closing_.push_back(w->title);
-    }
+    std::unique_lock lk(mu_);
+    std::erase(windows_, w);
+    closing_.push_back(w->title);
+    const std::uint64_t ticket = ++closes_asked_;
     cv_.notify_one();
+    closed_cv_.wait_for(lk, std::chrono::seconds(1), [&] { return closes_done_ >= ticket; });
   }
 
   ~Display() {
@@ -89,9 +94,15 @@ class Display {
       if (stop_) break;
       open = windows_;
       closing.swap(closing_);
+      const std::uint64_t closes = closes_asked_;
       lk.unlock();
       for (const std::string& t : closing) guarded([&] { cv::destroyWindow(t); });
       if (!closing.empty()) guarded([] { cv::waitKey(1); });  // the close takes effect in the events
+      if (!closing.empty()) {
+        std::lock_guard dl(mu_);
+        closes_done_ = closes;
+        closed_cv_.notify_all();
+      }
       closing.clear();
       for (const auto& w : open) {
         bool draw = false;
@@ -121,12 +132,17 @@ class Display {
       open.clear();
       lk.lock();
     }
+    const bool left_open = !windows_.empty();
     lk.unlock();
-    if (any) guarded([] { cv::destroyAllWindows(); });
+    // Only for a window still open at the process's end: a closed one is already gone, and highgui's own statics may
+    // be gone by now too.
+    if (any && left_open) guarded([] { cv::destroyAllWindows(); });
   }
 
   std::mutex mu_;
   std::condition_variable cv_;
+  std::condition_variable closed_cv_;        // closes_done_ moved on
+  std::uint64_t closes_asked_ = 0, closes_done_ = 0;
   std::vector<std::shared_ptr<Window::State>> windows_;
   std::vector<std::string> closing_;
   bool stop_ = false;
