@@ -60,15 +60,6 @@ class Display {
     closed_cv_.wait_for(lk, std::chrono::seconds(1), [&] { return closes_done_ >= ticket; });
   }
 
-  ~Display() {
-    {
-      std::lock_guard lk(mu_);
-      stop_ = true;
-    }
-    cv_.notify_one();
-    if (thread_.joinable()) thread_.join();
-  }
-
  private:
   Display() : thread_([this] { loop(); }) {}
 
@@ -84,14 +75,12 @@ class Display {
   }
 
   void loop() {
-    bool any = false;  // a window was ever created: highgui is initialised
     std::vector<std::shared_ptr<Window::State>> open;
     std::vector<std::string> closing;
     cv::Mat shown;
     std::unique_lock lk(mu_);
     for (;;) {
-      cv_.wait(lk, [&] { return stop_ || !windows_.empty() || !closing_.empty(); });
-      if (stop_) break;
+      cv_.wait(lk, [&] { return !windows_.empty() || !closing_.empty(); });
       open = windows_;
       closing.swap(closing_);
       const std::uint64_t closes = closes_asked_;
@@ -110,7 +99,7 @@ class Display {
           std::lock_guard wl(w->mu);
           if (!w->created) {
             guarded([&] { cv::namedWindow(w->title, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL); });
-            w->created = any = true;
+            w->created = true;
           }
           if (w->fresh) {
             std::swap(shown, w->image);
@@ -132,11 +121,6 @@ class Display {
       open.clear();
       lk.lock();
     }
-    const bool left_open = !windows_.empty();
-    lk.unlock();
-    // Only for a window still open at the process's end: a closed one is already gone, and highgui's own statics may
-    // be gone by now too.
-    if (any && left_open) guarded([] { cv::destroyAllWindows(); });
   }
 
   std::mutex mu_;
@@ -145,7 +129,6 @@ class Display {
   std::uint64_t closes_asked_ = 0, closes_done_ = 0;
   std::vector<std::shared_ptr<Window::State>> windows_;
   std::vector<std::string> closing_;
-  bool stop_ = false;
   bool failed_ = false;  // the display thread's
   std::thread thread_;
 };

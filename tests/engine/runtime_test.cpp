@@ -240,6 +240,14 @@ TEST(Runtime, OpenFailureClosesWhatWasOpenedAndRunsNothing) {
   EXPECT_TRUE(TestStore::get().records("rec").empty());
 }
 
+// The packets node `id` emitted in a run (its statistics).
+std::uint64_t emitted_by(const RunReport& rep, std::string_view id) {
+  for (const auto& n : rep.stats.nodes) {
+    if (n.id == id) return n.emitted;
+  }
+  return 0;
+}
+
 TEST(Runtime, InterruptDrainsAndClosesWithNoGaps) {
   TestStore::get().clear();
   std::atomic<bool> stop{false};
@@ -257,11 +265,7 @@ TEST(Runtime, InterruptDrainsAndClosesWithNoGaps) {
   auto r = TestStore::get().records("rec");
   ASSERT_GT(r.size(), 10u);
   for (std::size_t i = 0; i < r.size(); ++i) ASSERT_EQ(r[i].ts, static_cast<Timestamp>(i) * 1000);
-  std::uint64_t emitted = 0;
-  for (const auto& n : rep.stats.nodes) {
-    if (n.id == "src") emitted = n.emitted;
-  }
-  EXPECT_EQ(r.size(), emitted);  // everything emitted before the stop reached the sink
+  EXPECT_EQ(r.size(), emitted_by(rep, "src"));  // everything emitted before the stop reached the sink
   EXPECT_EQ(TestStore::get().close_count("rec"), 1);
 }
 
@@ -286,11 +290,7 @@ TEST(Runtime, ANodesStopRequestDrainsAndClosesWithoutAnError) {
   auto r = TestStore::get().records("rec");
   ASSERT_GT(r.size(), 50u);
   for (std::size_t i = 0; i < r.size(); ++i) ASSERT_EQ(r[i].ts, static_cast<Timestamp>(i) * 1000);
-  std::uint64_t emitted = 0;
-  for (const auto& n : rep.stats.nodes) {
-    if (n.id == "src") emitted = n.emitted;
-  }
-  EXPECT_EQ(r.size(), emitted);
+  EXPECT_EQ(r.size(), emitted_by(rep, "src"));
   EXPECT_EQ(TestStore::get().close_count("f"), 1);
   EXPECT_EQ(TestStore::get().close_count("rec"), 1);
 }
