@@ -9,6 +9,8 @@
 // normalised shape-free texture) and y = [B_s b_s ; b_g] (Eq. 3), and optionally the shape-free patch as video.
 // Allocates nothing per frame once warm (dlib's and solvePnP's own scratch aside).
 #include <fmt/format.h>
+#include <array>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "common/frame_mat.hpp"
@@ -81,6 +83,12 @@ class FaceTracker final : public Node {
                                        "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
   static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100},
                                           "One Euro cutoff of the speed estimate (Hz)"};
+  static constexpr Param<double> kFastBeta{
+      "fast_beta", 20.0, Range{0, 1000},
+      "the lids' and lips' own One Euro speed coefficient, in Hz per eye distance per second: a blink lasts 2-4 "
+      "frames at 25 fps and a syllable about 5, so their cutoff must open within a frame (docs/tracking.md#smoothing)"};
+  static constexpr Param<double> kFastDCutoff{"fast_d_cutoff", 10.0, Range{0.01, 100},
+                                              "cutoff of the lids' and lips' speed estimate (Hz)"};
   static constexpr Param<double> kFocal{"focal", 0.0, Range{0, 1e6},
                                         "camera focal length in pixels for the head pose (0: the frame width)"};
   static constexpr Param<bool> kGaze{"gaze", true, "find each pupil's centre (face.pupils; docs/tracking.md#gaze)"};
@@ -104,7 +112,7 @@ class FaceTracker final : public Node {
       "performer's (docs/tracking.md: measured residuals)"};
 
   MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify,
-                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFocal, kGaze, kClosedBelow, kPerformer,
+                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFastBeta, kFastDCutoff, kFocal, kGaze, kClosedBelow, kPerformer,
                      kMismatch, kMismatchResidual);
 
   Status open(OpenContext& ctx) override {
@@ -132,6 +140,9 @@ class FaceTracker final : public Node {
     fp.beta = ctx.param(kBeta);
     fp.d_cutoff_hz = ctx.param(kDCutoff);
     filter_.set_params(fp);
+    fast_params_ = fp;
+    fast_params_.d_cutoff_hz = ctx.param(kFastDCutoff);
+    fast_beta_ = ctx.param(kFastBeta);
     focal_ = ctx.param(kFocal);
     gaze_on_ = ctx.param(kGaze);
     face::PupilOptions po;
@@ -214,6 +225,25 @@ class FaceTracker final : public Node {
       for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = w.landmarks[static_cast<std::size_t>(i)];
       const Eigen::VectorXd& sm = filter_.filter(ts::to_seconds(t), raw_);
       for (int i = 0; i < 2 * kLandmarks; ++i) w.landmarks[static_cast<std::size_t>(i)] = static_cast<float>(sm[i]);
+      // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable:
+      // the landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030
+      // angry, frame 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. Its
+      // speed is in eye distances per second, so the same motion opens it at any face size.
+      const double eyes = std::hypot(sm[2 * 42] + sm[2 * 45] - sm[2 * 36] - sm[2 * 39],
+                                     sm[2 * 42 + 1] + sm[2 * 45 + 1] - sm[2 * 36 + 1] - sm[2 * 39 + 1]) / 2;
+      if (eyes > 1) {
+        for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
+          fast_raw_[2 * k] = raw_[2 * kFastPoints[k]];
+          fast_raw_[2 * k + 1] = raw_[2 * kFastPoints[k] + 1];
+        }
+        fast_params_.beta = fast_beta_ / eyes;
+        fast_filter_.set_params(fast_params_);
+        const Eigen::VectorXd& fast = fast_filter_.filter(ts::to_seconds(t), fast_raw_);
+        for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
+          w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k])] = static_cast<float>(fast[2 * k]);
+          w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k] + 1)] = static_cast<float>(fast[2 * k + 1]);
+        }
+      }
     }
     if (f.width != width_ || f.height != height_) {
       width_ = f.width;
@@ -300,6 +330,7 @@ class FaceTracker final : public Node {
   // The per-face state that must not carry over to the next face seen (lost and found again, or a new pass).
   void forget_face() {
     filter_.reset();
+    fast_filter_.reset();
     pose_.reset();
     check_.reset();
   }
@@ -315,6 +346,14 @@ class FaceTracker final : public Node {
   face::OneEuroFilter filter_;
   face::HeadPoseEstimator pose_;
   bool filter_on_ = true;
+  // The points of the 68-point layout that move fastest: the upper and lower lids (the eyes' corners, 36 39 42 45,
+  // stay in the landmarks' filter) and the lips, outer and inner (48-67).
+  static constexpr std::array<int, 28> kFastPoints = {37, 38, 40, 41, 43, 44, 46, 47, 48, 49, 50, 51, 52, 53,
+                                                      54, 55, 56, 57, 58, 59, 60, 61, 62, 63, 64, 65, 66, 67};
+  face::OneEuroFilter fast_filter_;
+  face::OneEuroParams fast_params_;
+  double fast_beta_ = 20;
+  Eigen::VectorXd fast_raw_ = Eigen::VectorXd::Zero(2 * kFastPoints.size());
   bool gaze_on_ = true;
   face::PupilLocator pupils_;
   double focal_ = 0;

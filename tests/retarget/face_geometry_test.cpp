@@ -260,6 +260,53 @@ TEST_F(FaceGeometry, BeforeTheRestPoseOnlyChannelsWithAPopulationDefaultMove) {
   EXPECT_FALSE(g.calibrated());
 }
 
+// Each lid point moved toward its eye's corner line, to `s` of its distance: the eye's ratio scales by about s.
+Face narrowed(const Face& f, double s) {
+  Face n = f;
+  for (int first : {36, 42}) {
+    const double ax = f.l[2 * first], ay = f.l[2 * first + 1], bx = f.l[2 * (first + 3)], by = f.l[2 * (first + 3) + 1];
+    const double w = std::hypot(bx - ax, by - ay), ux = (bx - ax) / w, uy = (by - ay) / w;
+    for (int i : {first + 1, first + 2, first + 4, first + 5}) {
+      const double px = f.l[static_cast<std::size_t>(2 * i)] - ax, py = f.l[static_cast<std::size_t>(2 * i + 1)] - ay;
+      const double along = px * ux + py * uy;
+      n.l[static_cast<std::size_t>(2 * i)] = static_cast<float>(ax + along * ux + s * (px - along * ux));
+      n.l[static_cast<std::size_t>(2 * i + 1)] = static_cast<float>(ay + along * uy + s * (py - along * uy));
+    }
+  }
+  return n;
+}
+
+// Before the rest pose is taken (here never: the head keeps turning), the eyes' rest opening is the median of the
+// openings seen so far, with the population's 0.28 counted as 8 frames: an eye narrower than the population's reads
+// open within a few frames, where the population's value alone reads it as closing; and a face that starts in a
+// blink still blinks.
+TEST_F(FaceGeometry, BeforeTheRestPoseTheEyesRestIsTheOpeningSeenSoFar) {
+  const double own = measure_face(face_.l.data(), face_.pupils).v[FaceMeasures::kEyeOpenL];
+  const Face narrow = narrowed(face_, 0.2 / own);  // an eye ratio of 0.20
+  ASSERT_NEAR(measure_face(narrow.l.data(), narrow.pupils).v[FaceMeasures::kEyeOpenL], 0.20, 0.01);
+  std::vector<float> out;
+  auto blink = [&](GeometricChannels& g, const Face& f, int k) {
+    g.update(k / 25.0, measure_face(f.l.data(), f.pupils), 0, k % 2 ? 20 : 0, 0, out);  // never steady
+    return out[0];  // eyeBlinkLeft
+  };
+  GeometricChannels g;  // auto
+  float last = 1;
+  for (int k = 0; k < 20; ++k) last = blink(g, narrow, k);
+  EXPECT_FALSE(g.calibrated());
+  EXPECT_LT(last, 0.02f);
+  GeometricOptions off;
+  off.calibrate = GeometricOptions::Calibrate::kOff;
+  GeometricChannels population(off);
+  for (int k = 0; k < 20; ++k) last = blink(population, narrow, k);
+  EXPECT_GT(last, 0.3f);  // (0.28 - 0.20) / (0.7 x 0.28) = 0.41
+  // Starting in a blink: open, then two frames at 0.3 of the opening.
+  GeometricChannels starts;
+  blink(starts, face_, 0);
+  const Face shut = narrowed(face_, 0.3);
+  blink(starts, shut, 1);
+  EXPECT_GT(blink(starts, shut, 2), 0.8f);
+}
+
 TEST(FaceGeometryInput, NonFiniteOrDegenerateLandmarksGiveNoFace) {
   std::array<float, 136> l{};
   EXPECT_FALSE(measure_face(l.data(), {kNaN, kNaN, kNaN, kNaN}).valid);  // every point at one place

@@ -17,9 +17,8 @@ issue's targets are pupil mean <= 0.10 and r >= 0.8 for blink and jaw; where the
 asserted is what docs/tracking.md#compared-with-mediapipe states:
   pupil:  mean <= 0.10 and p95 <= 0.15 on every clip; a pupil on >= 95% of the eye-frames;
   blink:  judged only where the peer's eyes close (its closure spans kClosing or more in both eyes): r >= 0.8 on all
-          but at most one of those clips, r >= 0.4 on every one (the same channel in both modes: the geometry's);
-  jaw:    geometric: r >= 0.75 on every clip and >= 0.8 on all but at most two; trained (the keymorphs' jaw):
-          r >= 0.3 on every clip.
+          but at most one of those clips, r >= 0.6 on every one (the same channel in both modes: the geometry's);
+  jaw:    geometric: r >= 0.8 on every clip; trained (the keymorphs' jaw): r >= 0.5 on every clip.
 Standard library only.
 """
 import csv
@@ -162,7 +161,7 @@ def main(argv):
     lines = ["| clip | frames | pupil error mean | p95 | pupil found | r blink | r jaw |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     failed = []
-    blink_judged, blink_low, jaw_low = 0, [], []
+    blink_judged, blink_low = 0, []
     for name, mf, mp in items:
         r = compare(mf, mp)
         judged = "" if r["closure_range"] >= kClosing else " (no closing)"
@@ -178,17 +177,13 @@ def main(argv):
             blink_judged += 1
             if not (r["r_blink"] >= 0.8):
                 blink_low.append(name)
-            if not (r["r_blink"] >= 0.4):
-                failed.append(f"{name}: blink r {fmt(r['r_blink'], '.2f')} < 0.4")
-        if not (r["r_jaw"] >= 0.8):
-            jaw_low.append(name)
-        floor = 0.75 if check != "trained" else 0.3
+            if not (r["r_blink"] >= 0.6):
+                failed.append(f"{name}: blink r {fmt(r['r_blink'], '.2f')} < 0.6")
+        floor = 0.8 if check != "trained" else 0.5
         if not (r["r_jaw"] >= floor):
             failed.append(f"{name}: jaw r {fmt(r['r_jaw'], '.2f')} < {floor}")
     if len(blink_low) > 1:
         failed.append(f"blink r < 0.8 on {len(blink_low)} of {blink_judged} judged clips (at most 1): {', '.join(blink_low)}")
-    if check == "geometric" and len(jaw_low) > 2:
-        failed.append(f"jaw r < 0.8 on {len(jaw_low)} clips (at most 2): {', '.join(jaw_low)}")
     text = "\n".join(lines)
     print(text)
     if md:

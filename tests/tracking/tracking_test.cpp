@@ -198,6 +198,51 @@ TEST(FaceTracker, LosesAMaskedFaceAndReacquiresItWithinAFrame) {
   EXPECT_TRUE(faces[20].get<FaceObservation>().detected);  // found again by the detector at once
 }
 
+// The eye aspect ratio of eye `first` (36: the subject's right, 42: left) in an observation: the lids' distance over
+// the corners'.
+double eye_ratio(const FaceObservation& o, int first) {
+  auto pt = [&](int i) { return cv::Point2d(o.landmarks[static_cast<std::size_t>(2 * i)], o.landmarks[static_cast<std::size_t>(2 * i + 1)]); };
+  const double w = cv::norm(pt(first) - pt(first + 3));
+  return (cv::norm(pt(first + 1) - pt(first + 5)) + cv::norm(pt(first + 2) - pt(first + 4))) / (2 * w);
+}
+
+// How far each eye closes at frame `at` of a tracked clip, as a share of its median opening over the clip.
+std::array<double, 2> closing_at(const std::vector<Packet>& faces, std::size_t at) {
+  std::array<double, 2> c{};
+  for (int e = 0; e < 2; ++e) {
+    std::vector<double> r;
+    for (const auto& p : faces) {
+      if (p.get<FaceObservation>().success) r.push_back(eye_ratio(p.get<FaceObservation>(), e == 0 ? 36 : 42));
+    }
+    std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+    const double rest = r[r.size() / 2];
+    c[static_cast<std::size_t>(e)] = 1 - eye_ratio(faces[at].get<FaceObservation>(), e == 0 ? 36 : 42) / rest;
+  }
+  return c;
+}
+
+// A blink of one frame (MEAD M030 angry, frame 92 at 25 fps: both eyes shut in the image, MediaPipe's lid ratio
+// closes 0.79 and 0.53) must reach the tracker's output: the lids' and lips' own filter opens within the frame and passes at
+// least 3/4 of the raw lids' closing. A fixed 3 Hz low-pass on the lids (the landmarks' filter at rest) passes under
+// half of it, so the check can fail.
+TEST(FaceTracker, AOneFrameBlinkReachesTheLandmarks) {
+  const fs::path clip = test::shared_data_dir() / "mead/M030/video/M030_front_angry_level3_001.mp4";
+  if (!fs::exists(clip)) GTEST_SKIP() << "../shared/data/mead not here: not checked";
+  const auto frames = decode(clip);
+  ASSERT_GT(frames.size(), 95u);
+  const auto raw = closing_at(track(frames, "filter = false"), 92);
+  const auto lids = closing_at(track(frames), 92);
+  const auto smoothed = closing_at(track(frames, "fast_beta = 0\nfast_d_cutoff = 1"), 92);
+  for (int e = 0; e < 2; ++e) {
+    const auto i = static_cast<std::size_t>(e);
+    std::printf("eye %d at frame 92: closing %.2f raw, %.2f in the lids and lips filter, %.2f at a fixed 3 Hz\n", e,
+                raw[i], lids[i], smoothed[i]);
+    EXPECT_GT(raw[i], 0.4) << "eye " << e;  // the raw lids do close there
+    EXPECT_GE(lids[i], 0.75 * raw[i]) << "eye " << e;
+    EXPECT_LT(smoothed[i], 0.5 * raw[i]) << "eye " << e;
+  }
+}
+
 // The live default: the verify search in the background with no frame waiting for it (`verify = "async"`). Replayed
 // back to back, every search is still running when the next frames arrive, which is harder than live: the accuracy
 // against the independent reference must still hold on every CREMA-D clip (searching on every frame), and a masked

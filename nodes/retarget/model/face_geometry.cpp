@@ -36,6 +36,9 @@ constexpr std::array<std::pair<int, double>, 7> kDefaults = {{{FaceMeasures::kEy
                                                               {FaceMeasures::kGazeXR, 0.0},
                                                               {FaceMeasures::kGazeYR, 0.12}}};
 
+// Before the rest pose, the population's eye opening weighs as much as this many frames of the performer's.
+constexpr std::size_t kPriorFrames = 8;
+
 }  // namespace
 
 FaceMeasures measure_face(const float* l, const std::array<float, 4>& pupils) {
@@ -102,7 +105,11 @@ const std::vector<std::string>& geometric_channel_names() {
   return names;
 }
 
-GeometricChannels::GeometricChannels(GeometricOptions options) : options_(options) { reset(); }
+GeometricChannels::GeometricChannels(GeometricOptions options) : options_(options) {
+  for (auto& s : seen_open_) s.reserve(kSeenMax);
+  scratch_.reserve(kSeenMax + 16);
+  reset();
+}
 
 void GeometricChannels::reset() {
   rest_ = FaceMeasures{};
@@ -112,6 +119,7 @@ void GeometricChannels::reset() {
   calibrated_at_ = 0;
   window_.clear();
   last_gaze_.fill(0);
+  for (auto& s : seen_open_) s.clear();
 }
 
 void GeometricChannels::face_lost() { window_.clear(); }
@@ -158,6 +166,23 @@ void GeometricChannels::update(double t, const FaceMeasures& m, double pitch, do
       set_rest(window_);
       calibrated_at_ = window_start_;
       window_.clear();
+    }
+  }
+  // Until the rest pose is taken, each eye's rest opening is the median of those seen so far: the population's
+  // 0.28 read a narrower eye as a third closed (MEAD M030 angry's first second).
+  if (!calibrated_ && options_.calibrate != GeometricOptions::Calibrate::kOff) {
+    for (int e = 0; e < 2; ++e) {
+      const int k = e == 0 ? FaceMeasures::kEyeOpenL : FaceMeasures::kEyeOpenR;
+      auto& seen = seen_open_[static_cast<std::size_t>(e)];
+      const double x = m.v[static_cast<std::size_t>(k)];
+      if (std::isfinite(x) && x > 0 && seen.size() < kSeenMax) seen.push_back(x);
+      if (seen.empty()) continue;
+      // The population's opening counts as kPriorFrames frames, so a clip that starts in a blink keeps it.
+      scratch_.assign(kPriorFrames, kDefaults[static_cast<std::size_t>(e)].second);
+      scratch_.insert(scratch_.end(), seen.begin(), seen.end());
+      const auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(scratch_.size() / 2);
+      std::nth_element(scratch_.begin(), mid, scratch_.end());
+      rest_.v[static_cast<std::size_t>(k)] = *mid;
     }
   }
   const auto& v = m.v;

@@ -3,7 +3,8 @@
 // channels from the pupils, each measured in the face's own frame (the eye line horizontal, the eye centres one
 // unit apart, so a head tilt, a step back or another camera changes nothing) and relative to the performer's rest
 // pose: the medians over the first steady second of the face (the 5th percentile for the mouth, which may be
-// talking), or population defaults until then. Engine-free; not thread-safe (one per stream).
+// talking). Until then the eyes' rest opening is the median of the openings seen so far (blinks are rare), the
+// mouth's and the pupils' population defaults. Engine-free; not thread-safe (one per stream).
 #pragma once
 
 #include <array>
@@ -76,6 +77,10 @@ class GeometricChannels {
   double window_start_ = 0;
   std::array<double, 3> window_pose_{};
   std::array<double, 4> last_gaze_{};  // the last open eyes' gaze offsets from rest: xL, yL, xR, yR
+  // Before the rest pose: the eye openings seen so far (the first kSeenMax frames), and scratch for their median.
+  static constexpr std::size_t kSeenMax = 256;
+  std::array<std::vector<double>, 2> seen_open_;
+  std::vector<double> scratch_;
 };
 
 }  // namespace moodflow::retarget
