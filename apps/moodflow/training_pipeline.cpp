@@ -47,7 +47,8 @@ Audio decode_audio(const std::string& path, int rate) {
 }
 
 Result<TrackedClip> track(const std::string& expression, const std::vector<Packet>& frames, const Tick& tick) {
-  auto h = testing::NodeHarness::create("face_tracker", "");
+  // The landmarks the facial configuration is made from at run time: the lids and lips without their faster filter.
+  auto h = testing::NodeHarness::create("face_tracker", "fast_lids_lips = false");
   if (!h) return h.status();
   if (Status st = (*h)->open(); !st.is_ok()) return Status(st.code(), "the face tracker does not open (is libdlib-data installed?): " + st.message());
   TrackedClip t;

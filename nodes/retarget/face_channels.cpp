@@ -47,8 +47,9 @@ class FaceChannels final : public Node {
   static constexpr Param<double> kCalibrateS{"calibrate_s", 1.0, Range{0.1, 60},
                                              "length of the rest window (s)"};
   static constexpr Param<std::string> kGeometric{
-      "geometric", "eyeBlink*, eyeLook*",
-      "with `trained`: the channels taken from the geometry (comma-separated names, '*' ends a prefix)"};
+      "geometric", "eyeBlink*, eyeLook*, jawOpen",
+      "with `trained`: the channels taken from the geometry (comma-separated names, '*' ends a prefix; the default: "
+      "what keyshapes miss or follow less closely, docs/retargeting.md#geometric-channels)"};
   MOODFLOW_NODE_SPEC(kFace, kTrained, kRig, kRigName, kCalibrate, kCalibrateS, kGeometric);
 
   Status open(OpenContext& ctx) override {

@@ -83,6 +83,10 @@ class FaceTracker final : public Node {
                                        "One Euro speed coefficient (cutoff rises by beta x speed in px/s)"};
   static constexpr Param<double> kDCutoff{"d_cutoff", 1.0, Range{0.01, 100},
                                           "One Euro cutoff of the speed estimate (Hz)"};
+  static constexpr Param<bool> kFastLidsLips{
+      "fast_lids_lips", true,
+      "the lids and the lips in face.landmarks from a faster filter of their own (false: from the landmarks' filter, "
+      "as the head pose and the facial configuration y always are)"};
   static constexpr Param<double> kFastBeta{
       "fast_beta", 20.0, Range{0, 1000},
       "the lids' and lips' own One Euro speed coefficient, in Hz per eye distance per second: a blink lasts 2-4 "
@@ -112,7 +116,7 @@ class FaceTracker final : public Node {
       "performer's (docs/tracking.md: measured residuals)"};
 
   MOODFLOW_NODE_SPEC(kFrames, kFace, kPose, kPatch, kBackend, kModel, kDetector, kScale, kRedetect, kLost, kVerify,
-                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFastBeta, kFastDCutoff, kFocal, kGaze, kClosedBelow, kPerformer,
+                     kVerifyMode, kCascade, kTexture, kFilter, kMinCutoff, kBeta, kDCutoff, kFastLidsLips, kFastBeta, kFastDCutoff, kFocal, kGaze, kClosedBelow, kPerformer,
                      kMismatch, kMismatchResidual);
 
   Status open(OpenContext& ctx) override {
@@ -143,6 +147,7 @@ class FaceTracker final : public Node {
     fast_params_ = fp;
     fast_params_.d_cutoff_hz = ctx.param(kFastDCutoff);
     fast_beta_ = ctx.param(kFastBeta);
+    fast_on_ = ctx.param(kFastLidsLips);
     focal_ = ctx.param(kFocal);
     gaze_on_ = ctx.param(kGaze);
     face::PupilOptions po;
@@ -219,19 +224,27 @@ class FaceTracker final : public Node {
     }
   }
 
-  // The One Euro filter over the landmarks (when on), then the head pose from them.
+  // The One Euro filter over the landmarks (when on), then the head pose from them. The head pose and the facial
+  // configuration (pts_) take every point from the landmarks' filter; the observation's lids and lips come from
+  // their own, faster one.
   void smooth_and_pose(const VideoFrame& f, Timestamp t, FaceObservation& w) {
     if (filter_on_) {
       for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = w.landmarks[static_cast<std::size_t>(i)];
       const Eigen::VectorXd& sm = filter_.filter(ts::to_seconds(t), raw_);
       for (int i = 0; i < 2 * kLandmarks; ++i) w.landmarks[static_cast<std::size_t>(i)] = static_cast<float>(sm[i]);
+      for (int i = 0; i < kLandmarks; ++i) {
+        pts_(i, 0) = sm[2 * i];
+        pts_(i, 1) = sm[2 * i + 1];
+      }
       // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable:
       // the landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030
       // angry, frame 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. Its
-      // speed is in eye distances per second, so the same motion opens it at any face size.
+      // speed is in eye distances per second, so the same motion opens it at any face size. The expression model
+      // does not get them (nor does `moodflow train`, with fast_lids_lips = false): fed the faster lips, it took
+      // CREMA-D 1001's neutral and sad for each other.
       const double eyes = std::hypot(sm[2 * 42] + sm[2 * 45] - sm[2 * 36] - sm[2 * 39],
                                      sm[2 * 42 + 1] + sm[2 * 45 + 1] - sm[2 * 36 + 1] - sm[2 * 39 + 1]) / 2;
-      if (eyes > 1) {
+      if (fast_on_ && eyes > 1) {
         for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
           fast_raw_[2 * k] = raw_[2 * kFastPoints[k]];
           fast_raw_[2 * k + 1] = raw_[2 * kFastPoints[k] + 1];
@@ -253,9 +266,11 @@ class FaceTracker final : public Node {
       pose_.set_intrinsics(in);
       pose_.reset();
     }
-    for (int i = 0; i < kLandmarks; ++i) {
-      pts_(i, 0) = w.landmarks[static_cast<std::size_t>(2 * i)];
-      pts_(i, 1) = w.landmarks[static_cast<std::size_t>(2 * i + 1)];
+    if (!filter_on_) {
+      for (int i = 0; i < kLandmarks; ++i) {
+        pts_(i, 0) = w.landmarks[static_cast<std::size_t>(2 * i)];
+        pts_(i, 1) = w.landmarks[static_cast<std::size_t>(2 * i + 1)];
+      }
     }
     if (auto p = pose_.estimate(pts_)) {
       w.pose = HeadPose{true,
@@ -353,6 +368,7 @@ class FaceTracker final : public Node {
   face::OneEuroFilter fast_filter_;
   face::OneEuroParams fast_params_;
   double fast_beta_ = 20;
+  bool fast_on_ = true;
   Eigen::VectorXd fast_raw_ = Eigen::VectorXd::Zero(2 * kFastPoints.size());
   bool gaze_on_ = true;
   face::PupilLocator pupils_;

@@ -18,7 +18,7 @@ asserted is what docs/tracking.md#compared-with-mediapipe states:
   pupil:  mean <= 0.10 and p95 <= 0.15 on every clip; a pupil on >= 95% of the eye-frames;
   blink:  judged only where the peer's eyes close (its closure spans kClosing or more in both eyes): r >= 0.8 on all
           but at most one of those clips, r >= 0.6 on every one (the same channel in both modes: the geometry's);
-  jaw:    geometric: r >= 0.8 on every clip; trained (the keymorphs' jaw): r >= 0.5 on every clip.
+  jaw:    r >= 0.8 on every clip, in both modes (trained: face_channels' default takes jawOpen from the geometry).
 Standard library only.
 """
 import csv
@@ -179,9 +179,8 @@ def main(argv):
                 blink_low.append(name)
             if not (r["r_blink"] >= 0.6):
                 failed.append(f"{name}: blink r {fmt(r['r_blink'], '.2f')} < 0.6")
-        floor = 0.8 if check != "trained" else 0.5
-        if not (r["r_jaw"] >= floor):
-            failed.append(f"{name}: jaw r {fmt(r['r_jaw'], '.2f')} < {floor}")
+        if not (r["r_jaw"] >= 0.8):
+            failed.append(f"{name}: jaw r {fmt(r['r_jaw'], '.2f')} < 0.8")
     if len(blink_low) > 1:
         failed.append(f"blink r < 0.8 on {len(blink_low)} of {blink_judged} judged clips (at most 1): {', '.join(blink_low)}")
     text = "\n".join(lines)

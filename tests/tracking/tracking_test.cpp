@@ -223,8 +223,8 @@ std::array<double, 2> closing_at(const std::vector<Packet>& faces, std::size_t a
 
 // A blink of one frame (MEAD M030 angry, frame 92 at 25 fps: both eyes shut in the image, MediaPipe's lid ratio
 // closes 0.79 and 0.53) must reach the tracker's output: the lids' and lips' own filter opens within the frame and passes at
-// least 3/4 of the raw lids' closing. A fixed 3 Hz low-pass on the lids (the landmarks' filter at rest) passes under
-// half of it, so the check can fail.
+// least 3/4 of the raw lids' closing. The landmarks' filter (fast_lids_lips = false, 3 Hz at rest) passes under half of
+// it, so the check can fail.
 TEST(FaceTracker, AOneFrameBlinkReachesTheLandmarks) {
   const fs::path clip = test::shared_data_dir() / "mead/M030/video/M030_front_angry_level3_001.mp4";
   if (!fs::exists(clip)) GTEST_SKIP() << "../shared/data/mead not here: not checked";
@@ -232,10 +232,10 @@ TEST(FaceTracker, AOneFrameBlinkReachesTheLandmarks) {
   ASSERT_GT(frames.size(), 95u);
   const auto raw = closing_at(track(frames, "filter = false"), 92);
   const auto lids = closing_at(track(frames), 92);
-  const auto smoothed = closing_at(track(frames, "fast_beta = 0\nfast_d_cutoff = 1"), 92);
+  const auto smoothed = closing_at(track(frames, "fast_lids_lips = false"), 92);
   for (int e = 0; e < 2; ++e) {
     const auto i = static_cast<std::size_t>(e);
-    std::printf("eye %d at frame 92: closing %.2f raw, %.2f in the lids and lips filter, %.2f at a fixed 3 Hz\n", e,
+    std::printf("eye %d at frame 92: closing %.2f raw, %.2f in the lids and lips filter, %.2f in the landmarks' filter\n", e,
                 raw[i], lids[i], smoothed[i]);
     EXPECT_GT(raw[i], 0.4) << "eye " << e;  // the raw lids do close there
     EXPECT_GE(lids[i], 0.75 * raw[i]) << "eye " << e;
