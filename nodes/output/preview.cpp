@@ -5,7 +5,7 @@
 // live mode). Each output frame is stamped with its primary input's time: the first connected of frames, channels.
 // Live, with the composite going nowhere but the window, it is drawn on the node's own thread at the idle priority
 // (the newest input set; one arriving while another is drawn replaces the one waiting): the tracker and the VMC path
-// never wait for the drawing nor lose a core to it. q or Esc in the window ends the run, as Ctrl-C does.
+// never wait for the drawing nor lose a core to it. q or Esc in the window, or closing it, ends the run, as Ctrl-C does.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -198,7 +198,7 @@ class Preview final : public Node {
   static constexpr In<HeadPose> kPose{"pose", "head pose (turns the face)", PortFlags::kOptional};
   static constexpr Out<VideoFrame> kOut{"preview", "the composite frame"};
   static constexpr Param<std::int64_t> kHeight{"height", 360, Range{120, 2160}, "output height in pixels (width follows)"};
-  static constexpr Param<bool> kWindow{"window", false, "also show it in a window (needs a display; q or Esc there ends the run)"};
+  static constexpr Param<bool> kWindow{"window", false, "also show it in a window (needs a display; q or Esc there, or closing it, ends the run)"};
   MOODFLOW_NODE_SPEC(kFrames, kRig, kFace, kExpr, kPose, kOut, kHeight, kWindow);
 
   Status open(OpenContext& ctx) override {
@@ -258,12 +258,17 @@ class Preview final : public Node {
     Timestamp t = 0;
   };
 
-  // q or Esc in the window ends the run as Ctrl-C does (every output flushed), and without an error.
+  // q or Esc in the window, or closing it, ends the run as Ctrl-C does (every output flushed), and without an error.
   void quit_on_key(ProcessContext& ctx) {
     for (int k = window_->key(); k >= 0; k = window_->key()) {
       if (quit_ || (k != 'q' && k != 'Q' && k != 27)) continue;
       quit_ = true;
       ctx.log().info(fmt::format("{} in the window: stopping the run", k == 27 ? "Esc" : "q"));
+      ctx.request_stop();
+    }
+    if (!quit_ && window_->closed()) {
+      quit_ = true;
+      ctx.log().info("the window was closed: stopping the run");
       ctx.request_stop();
     }
   }
@@ -390,7 +395,7 @@ class Preview final : public Node {
   std::vector<std::size_t> order_;
   PacketPool<VideoFrame> pool_;
   std::int64_t frames_ = 0;
-  bool quit_ = false;  // q or Esc was pressed: the run is stopping
+  bool quit_ = false;  // q or Esc was pressed, or the window closed: the run is stopping
   // Live with nothing downstream: the drawing thread and the set it draws next.
   std::thread drawer_;
   std::mutex mu_;

@@ -1,6 +1,6 @@
 // The display thread behind output::Window (see window.hpp): it alone calls highgui. It sleeps while no window is
 // open; while one is, it creates and closes windows as asked, draws each window's newest image and pumps the events
-// (waitKey, 10 ms), handing every key to every open window.
+// (waitKey, 10 ms), handing every key to every open window, and notices a window closed on the screen.
 #include "output/window.hpp"
 
 #include <spdlog/spdlog.h>
@@ -24,6 +24,7 @@ struct Window::State {
   cv::Mat image;  // the newest image, not yet drawn
   bool fresh = false;
   bool created = false;  // by the display thread
+  bool closed = false;   // closed on the screen (the display thread saw it gone): not drawn again
   std::deque<int> keys;
 };
 
@@ -101,7 +102,7 @@ class Display {
             guarded([&] { cv::namedWindow(w->title, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL); });
             w->created = true;
           }
-          if (w->fresh) {
+          if (w->fresh && !w->closed) {  // imshow would open a closed window again
             std::swap(shown, w->image);
             w->fresh = false;
             draw = true;
@@ -116,6 +117,22 @@ class Display {
         for (const auto& w : open) {
           std::lock_guard wl(w->mu);
           if (w->keys.size() < kMaxKeys) w->keys.push_back(k & 0xFF);
+        }
+      }
+      // A window closed on the screen: highgui no longer shows it (its visible property below 1, or no such window).
+      if (!failed_) {
+        for (const auto& w : open) {
+          if (!w->created || w->closed) continue;
+          double visible = 1;
+          try {
+            visible = cv::getWindowProperty(w->title, cv::WND_PROP_VISIBLE);
+          } catch (const cv::Exception&) {
+            visible = -1;
+          }
+          if (visible < 1) {
+            std::lock_guard wl(w->mu);
+            w->closed = true;
+          }
         }
       }
       open.clear();
@@ -146,6 +163,11 @@ void Window::show(const cv::Mat& image) {
   std::lock_guard lk(state_->mu);
   image.copyTo(state_->image);  // reuses the buffer the display thread handed back
   state_->fresh = true;
+}
+
+bool Window::closed() {
+  std::lock_guard lk(state_->mu);
+  return state_->closed;
 }
 
 int Window::key() {

@@ -2,7 +2,8 @@
 // back end, must be driven from one thread, and that thread must pump the window's events. A node runs on whichever
 // worker takes it, and the main thread waits in run_graph, so neither can: every highgui call in the process is made
 // by one display thread, started with the first window and kept to the process's end. show() hands it a copy of the
-// image (it shows the newest); key() takes the keys pressed since. Thread-safe.
+// image (it shows the newest); key() takes the keys pressed since; closed() says the window was closed on the
+// screen. Thread-safe.
 #pragma once
 
 #include <memory>
@@ -25,6 +26,9 @@ class Window {
   // The oldest key pressed while this window was open and not yet taken (highgui's code: 27 Esc, 13 Enter, ' '), or
   // -1. At most 64 are kept.
   int key();
+  // The window was closed on the screen (its close button: the window manager's WM_DELETE_WINDOW). It is not drawn
+  // again; the owner decides what that means (the preview ends the run, enroll stops, as with Esc).
+  bool closed();
 
   struct State;
 

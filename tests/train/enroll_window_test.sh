@@ -7,9 +7,11 @@
 #   - space starts the countdown, then the take; R retakes; a take ends by itself 0.8 s after the voice ends, or on
 #     space; Enter accepts; a take with no voice in it is refused and asked again; the three takes are trained and
 #     recognised (the verdict);
-#   - Esc stops the enrolment, and the takes so far stay;
-#   - the preview node's window (webcam_puppet.toml) shows its canvas too, and q in it ends the run (exit 0, the CSV
-#     whole).
+#   - Esc stops the enrolment, and the takes so far stay; so does closing its window;
+#   - the preview node's window (webcam_puppet.toml) shows its canvas too, and q in it, or closing it, ends the run
+#     (exit 0, the CSV whole).
+# A window is closed as a window manager's close button does it (WM_DELETE_WINDOW: tests/train/wm_close.py), since
+# the Xvfb display has no window manager.
 # Skips (77) without Xvfb or xdotool (scripts/install-deps.sh installs both). MOODFLOW_SHOTS=DIR keeps the
 # screenshots (docs/enroll.png is made from them: scripts/enroll-screenshots.sh).
 set -euo pipefail
@@ -172,14 +174,55 @@ grep -q "stopped (Esc)" "$tmp/enroll.log" || fail "Esc: '$(tail -1 "$tmp/enroll.
 [ -s "$tmp/esc/takes/neutral/video.mkv" ] || fail "Esc: the accepted take is gone"
 echo "Esc: exit 1, '$(grep -o 'stopped (Esc).*' "$tmp/enroll.log")'"
 
-# The preview window of the live graph.
-"$mf" run graphs/webcam_puppet.toml --set cam.type=video_file --set "cam.path=$fx/crema1001_hap.mp4" --set cam.width=0 \
-  --set cam.height=0 --set cam.loop=true --set cam.duration=60 --set mic.type=audio_file --set "mic.path=$tmp/hap.wav" \
-  --set vmc.port=$((39600 + RANDOM % 300)) --set monitor.port=0 --set "csv.path=$tmp/p.csv" --set preview.height=360 > "$tmp/preview.log" 2>&1 &
-run_pid=$!
-pid=$(window_id preview)
-[ -n "$pid" ] || { cat "$tmp/preview.log"; fail "the preview window did not open"; }
-sleep 2
+# Closing the enrolment window stops it as Esc does.
+"$mf" enroll --out "$tmp/closed" --expressions neutral,happy --camera-file "$fx/crema1001_neu.mp4,$fx/crema1001_hap.mp4" \
+  --mic-file "$tmp/neu_live.wav,$tmp/hap_live.wav" > "$tmp/enroll.log" 2>&1 &
+enroll_pid=$!
+wait_log "take 1 of 2: neutral (space to start)" 10
+id=$(window_id "moodflow enroll")
+[ -n "$id" ] || fail "no enrolment window to close"
+python3 tests/train/wm_close.py "$id"
+rc=0
+wait "$enroll_pid" || rc=$?
+enroll_pid=""
+grep -q "stopped (the window was closed)" "$tmp/enroll.log" || fail "closing the window: '$(tail -1 "$tmp/enroll.log")'"
+[ $rc = 1 ] || fail "closing the window: exit $rc, not 1"
+echo "closing the enrolment window: exit 1, '$(grep -o 'stopped (the window was closed)' "$tmp/enroll.log")'"
+
+# The preview window of the live graph: puppet CSV starts webcam_puppet.toml with its camera looped for 60 s, and
+# ends_cleanly CSV WHAT LOGLINE requires that what was done to its window ended the run as Ctrl-C does: exit 0
+# within 10 s, the reason in the log, the CSV flushed whole.
+puppet() {
+  "$mf" run graphs/webcam_puppet.toml --set cam.type=video_file --set "cam.path=$fx/crema1001_hap.mp4" --set cam.width=0 \
+    --set cam.height=0 --set cam.loop=true --set cam.duration=60 --set mic.type=audio_file --set "mic.path=$tmp/hap.wav" \
+    --set vmc.port=$((39600 + RANDOM % 300)) --set monitor.port=0 --set "csv.path=$1" --set preview.height=360 > "$tmp/preview.log" 2>&1 &
+  run_pid=$!
+  pid=$(window_id preview)
+  [ -n "$pid" ] || { cat "$tmp/preview.log"; fail "the preview window did not open"; }
+  sleep 2
+}
+running() { [ -r "/proc/$1/stat" ] && [ "$(awk '{print $3}' "/proc/$1/stat" 2> /dev/null)" != Z ]; }  # not yet exited
+ends_cleanly() {
+  for _ in $(seq 100); do running "$run_pid" || break; sleep 0.1; done
+  if running "$run_pid"; then
+    cat "$tmp/preview.log"
+    # Where it is stuck, for the report (gdb when installed).
+    command -v gdb > /dev/null && gdb -p "$run_pid" -batch -ex "thread apply all bt" 2> /dev/null | grep -E "^Thread|^#" | head -80
+    fail "$2: the run still goes 10 s later"
+  fi
+  local rc=0
+  wait "$run_pid" || rc=$?
+  [ $rc = 0 ] || { cat "$tmp/preview.log"; fail "$2: exit $rc, not 0"; }
+  grep -qF "$3" "$tmp/preview.log" || { cat "$tmp/preview.log"; fail "$2: the run did not say why it stopped"; }
+  python3 - "$1" "$2" <<'EOF' || fail "$2: the CSV is not whole"
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+assert len(rows) > 30, f"{len(rows) - 1} rows"
+assert all(len(r) == len(rows[0]) for r in rows), "a row is cut short"
+print(f"{sys.argv[2]}: exit 0 within 10 s, {len(rows) - 1} CSV rows, every one whole")
+EOF
+}
+puppet "$tmp/p.csv"
 # The preview's canvas: the camera's image scaled to 360 rows, then the face and the panel, 360 square each.
 want="$((w_video * 360 / h_video / 2 * 2 + 720))x360"
 [ "$(size "$pid")" = "$want" ] || fail "the preview window is $(size "$pid"), its canvas $want"
@@ -187,22 +230,12 @@ shot "$pid" "$tmp/shot_preview.png"
 s=$(spread "$tmp/shot_preview.png")
 echo "preview window: $want on the screen, gray spread $s"
 python3 -c "import sys; sys.exit(not $s > 20)" || fail "the preview window is blank (spread $s)"
-# q in the preview window ends the run (its camera would loop for 60 s) as Ctrl-C does: exit 0, the CSV flushed whole.
 xdotool windowfocus --sync "$pid" key q
-running() { [ -r "/proc/$1/stat" ] && [ "$(awk '{print $3}' "/proc/$1/stat" 2> /dev/null)" != Z ]; }  # not yet exited
-for _ in $(seq 100); do running "$run_pid" || break; sleep 0.1; done
-if running "$run_pid"; then cat "$tmp/preview.log"; fail "q in the preview window: the run still goes 10 s later"; fi
-rc=0
-wait "$run_pid" || rc=$?
-[ $rc = 0 ] || { cat "$tmp/preview.log"; fail "q in the preview window: exit $rc, not 0"; }
-grep -q "q in the window: stopping the run" "$tmp/preview.log" || { cat "$tmp/preview.log"; fail "q: the run did not say why it stopped"; }
-python3 - "$tmp/p.csv" <<'EOF' || fail "q: the CSV is not whole"
-import csv, sys
-rows = list(csv.reader(open(sys.argv[1])))
-assert len(rows) > 30, f"{len(rows) - 1} rows"
-assert all(len(r) == len(rows[0]) for r in rows), "a row is cut short"
-print(f"q in the preview window: exit 0 within 10 s, {len(rows) - 1} CSV rows, every one whole")
-EOF
+ends_cleanly "$tmp/p.csv" "q in the preview window" "q in the window: stopping the run"
+# Closed (highgui would otherwise draw it again on the next frame).
+puppet "$tmp/c.csv"
+python3 tests/train/wm_close.py "$pid"
+ends_cleanly "$tmp/c.csv" "closing the preview window" "the window was closed: stopping the run"
 
 if [ -n "${MOODFLOW_SHOTS:-}" ]; then
   mkdir -p "$MOODFLOW_SHOTS"
