@@ -110,7 +110,9 @@ struct LandmarkDetector::Impl {
   void worker_loop() {
     // When no frame waits for it, the search takes only the time the frames leave over: at the idle priority it never
     // takes a core from the tracker or the rest of a live graph (on 2 cores it did, and the frames it overlapped
-    // took twice as long).
+    // took twice as long). Not nice 19, tried: a woken tracker preempts a SCHED_IDLE thread at once, a nice-19 one not
+    // always, and one bench/latency.sh run with it gave a glass-to-VMC p99 of 7.1-14.3 ms (5.2-7.8 ms with this). Under
+    // load the search can take seconds, so no frame or restart waits for it (reset() drops it); only the close joins.
     if (!opt.verify_waits) {
       sched_param sp{};
       pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
@@ -538,7 +540,9 @@ Result<std::unique_ptr<LandmarkDetector>> LandmarkDetector::create(const Detecto
 }
 
 void LandmarkDetector::reset() {
-  impl_->finish_verify();
+  // A search still running is moot: dropped, not waited for. One that no frame waits for runs at the idle priority,
+  // and under load a tracker waiting on it at every loop of a file stalled for seconds (the run's stop with it).
+  impl_->drop_verify();
   impl_->tracking = false;
   impl_->since_detect = 0;
 }
