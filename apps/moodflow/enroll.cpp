@@ -515,8 +515,9 @@ int cmd_enroll(const EnrollArgs& a) {
   for (const auto& f : a.camera_files) if (!inputs_exist("enroll", {{"--camera-file", f}})) return 2;
   for (const auto& f : a.mic_files) if (!inputs_exist("enroll", {{"--mic-file", f}})) return 2;
   const bool window = !a.scripted || a.window;
-  if (window && std::getenv("DISPLAY") == nullptr && std::getenv("WAYLAND_DISPLAY") == nullptr) {
-    return fail(2, "no display for the enrolment window: run it in a desktop session, or use --auto with --camera-file and --mic-file");
+  if (const std::string why = window ? output::display_problem() : ""; !why.empty()) {
+    return fail(2, fmt::format("no display for the enrolment window ({}): run it in a desktop session, or use --auto with "
+                               "--camera-file and --mic-file", why));
   }
   const fs::path bundle(a.out);
   const fs::path takes_dir = bundle / "takes";

@@ -207,9 +207,7 @@ class Preview final : public Node {
     has_frames_ = ctx.connected(kFrames);
     if (!has_frames_ && !ctx.connected(kRig)) return invalid_argument(id_ + ": connect 'frames' or 'channels'");
     if (ctx.param(kWindow)) {
-      const char* d = std::getenv("DISPLAY");
-      const char* w = std::getenv("WAYLAND_DISPLAY");
-      if ((d == nullptr || *d == 0) && (w == nullptr || *w == 0)) return unavailable(id_ + ": window = true, but there is no display (DISPLAY is not set)");
+      if (const std::string why = output::display_problem(); !why.empty()) return unavailable(id_ + ": window = true, but " + why);
       window_ = std::make_unique<output::Window>(id_);
     }
     // Live, with nothing downstream of the composite (a window to watch): it is drawn off the graph's path, so the

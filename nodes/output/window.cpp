@@ -16,6 +16,14 @@
 
 #include <opencv2/highgui.hpp>
 
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <cstddef>
+#include <cstring>
+
 namespace moodflow::output {
 
 struct Window::State {
@@ -151,6 +159,28 @@ class Display {
 };
 
 }  // namespace
+
+std::string display_problem() {
+  const char* wayland = std::getenv("WAYLAND_DISPLAY");
+  if (wayland != nullptr && *wayland != 0) return "";
+  const char* d = std::getenv("DISPLAY");
+  if (d == nullptr || *d == 0) return "there is no display (DISPLAY is not set)";
+  if (d[0] != ':') return "";  // a display over the network: Qt is left to reach it
+  // A local display ":N" or ":N.S": its X server's socket must take a connection (the file, then Linux's abstract one).
+  const std::string path = "/tmp/.X11-unix/X" + std::to_string(std::atoi(d + 1));
+  for (const bool abstract : {false, true}) {
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::memcpy(a.sun_path + (abstract ? 1 : 0), path.c_str(), path.size());
+    const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+    if (fd < 0) return "";
+    const auto len = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + (abstract ? 1 : 0) + path.size());
+    const bool ok = connect(fd, reinterpret_cast<const sockaddr*>(&a), len) == 0;
+    close(fd);
+    if (ok) return "";
+  }
+  return fmt::format("no X server answers on DISPLAY={} ({})", d, path);
+}
 
 Window::Window(std::string title) : state_(std::make_shared<State>()) {
   state_->title = std::move(title);

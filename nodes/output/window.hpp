@@ -13,6 +13,10 @@
 
 namespace moodflow::output {
 
+// Why no window can open in this process: no DISPLAY or WAYLAND_DISPLAY, or no X server answering on a local DISPLAY
+// (":N"); "" when one can. Qt aborts the whole process when it cannot connect, so a window's owner asks first.
+std::string display_problem();
+
 class Window {
  public:
   // Opens a window titled `title` (its image appears with the first show()).

@@ -12,6 +12,8 @@
 #include <fstream>
 #include <mutex>
 #include <numbers>
+#include <optional>
+#include <cstdlib>
 #include <thread>
 
 #include <fmt/format.h>
@@ -322,6 +324,36 @@ TEST(FileSinks, MakeTheFoldersTheirFileGoesIn) {
   ASSERT_FALSE(s.is_ok());
   EXPECT_NE(s.message().find("cannot create its folder " + (root / "plain/sub").string()), std::string::npos) << s.message();
   std::filesystem::remove_all(root);
+}
+
+// The preview's window without a display to show it on is a clear error at open, naming why, not the abort Qt makes of
+// a failed connection (exit 134, every output lost): DISPLAY unset, and DISPLAY naming a local display with no X
+// server behind it.
+TEST(Preview, AWindowWithNoDisplayIsAClearErrorAtOpen) {
+  auto env = [](const char* k) { const char* v = std::getenv(k); return v != nullptr ? std::optional<std::string>(v) : std::nullopt; };
+  const auto display = env("DISPLAY"), wayland = env("WAYLAND_DISPLAY");
+  unsetenv("WAYLAND_DISPLAY");
+  int free_display = 977;
+  while (std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(free_display))) ++free_display;
+  const std::string dead = ":" + std::to_string(free_display);
+  auto open_with = [](const char* d) {
+    if (d != nullptr) {
+      setenv("DISPLAY", d, 1);
+    } else {
+      unsetenv("DISPLAY");
+    }
+    auto h = testing::NodeHarness::create("preview", "window = true", RunMode::kLive, {"frames", "face", "expression", "pose"});
+    EXPECT_TRUE(h) << h.status().message();
+    return h ? (*h)->open() : Status::ok();
+  };
+  const Status unset = open_with(nullptr);
+  const Status nobody = open_with(dead.c_str());
+  if (display) setenv("DISPLAY", display->c_str(), 1); else unsetenv("DISPLAY");
+  if (wayland) setenv("WAYLAND_DISPLAY", wayland->c_str(), 1);
+  EXPECT_FALSE(unset.is_ok());
+  EXPECT_NE(unset.message().find("DISPLAY is not set"), std::string::npos) << unset.message();
+  EXPECT_FALSE(nobody.is_ok());
+  EXPECT_NE(nobody.message().find("no X server answers on DISPLAY=" + dead), std::string::npos) << nobody.message();
 }
 
 }  // namespace
