@@ -225,39 +225,19 @@ class FaceTracker final : public Node {
   }
 
   // The One Euro filter over the landmarks (when on), then the head pose from them. The head pose and the facial
-  // configuration (pts_) take every point from the landmarks' filter; the observation's lids and lips come from
+  // configuration (pts_) take every point from the landmarks' filter; the observation's lids and lips then come from
   // their own, faster one.
   void smooth_and_pose(const VideoFrame& f, Timestamp t, FaceObservation& w) {
     if (filter_on_) {
       for (int i = 0; i < 2 * kLandmarks; ++i) raw_[i] = w.landmarks[static_cast<std::size_t>(i)];
       const Eigen::VectorXd& sm = filter_.filter(ts::to_seconds(t), raw_);
       for (int i = 0; i < 2 * kLandmarks; ++i) w.landmarks[static_cast<std::size_t>(i)] = static_cast<float>(sm[i]);
-      for (int i = 0; i < kLandmarks; ++i) {
-        pts_(i, 0) = sm[2 * i];
-        pts_(i, 1) = sm[2 * i + 1];
-      }
-      // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable:
-      // the landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030
-      // angry, frame 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. Its
-      // speed is in eye distances per second, so the same motion opens it at any face size. The expression model
-      // does not get them (nor does `moodflow train`, with fast_lids_lips = false): fed the faster lips, it took
-      // CREMA-D 1001's neutral and sad for each other.
-      const double eyes = std::hypot(sm[2 * 42] + sm[2 * 45] - sm[2 * 36] - sm[2 * 39],
-                                     sm[2 * 42 + 1] + sm[2 * 45 + 1] - sm[2 * 36 + 1] - sm[2 * 39 + 1]) / 2;
-      if (fast_on_ && eyes > 1) {
-        for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
-          fast_raw_[2 * k] = raw_[2 * kFastPoints[k]];
-          fast_raw_[2 * k + 1] = raw_[2 * kFastPoints[k] + 1];
-        }
-        fast_params_.beta = fast_beta_ / eyes;
-        fast_filter_.set_params(fast_params_);
-        const Eigen::VectorXd& fast = fast_filter_.filter(ts::to_seconds(t), fast_raw_);
-        for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
-          w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k])] = static_cast<float>(fast[2 * k]);
-          w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k] + 1)] = static_cast<float>(fast[2 * k + 1]);
-        }
-      }
     }
+    for (int i = 0; i < kLandmarks; ++i) {
+      pts_(i, 0) = w.landmarks[static_cast<std::size_t>(2 * i)];
+      pts_(i, 1) = w.landmarks[static_cast<std::size_t>(2 * i + 1)];
+    }
+    if (filter_on_ && fast_on_) fast_lids_lips(t, w);
     if (f.width != width_ || f.height != height_) {
       width_ = f.width;
       height_ = f.height;
@@ -265,12 +245,6 @@ class FaceTracker final : public Node {
       if (focal_ > 0) in.fx = in.fy = focal_;
       pose_.set_intrinsics(in);
       pose_.reset();
-    }
-    if (!filter_on_) {
-      for (int i = 0; i < kLandmarks; ++i) {
-        pts_(i, 0) = w.landmarks[static_cast<std::size_t>(2 * i)];
-        pts_(i, 1) = w.landmarks[static_cast<std::size_t>(2 * i + 1)];
-      }
     }
     if (auto p = pose_.estimate(pts_)) {
       w.pose = HeadPose{true,
@@ -280,6 +254,28 @@ class FaceTracker final : public Node {
                         p->translation_mm.x(),
                         p->translation_mm.y(),
                         p->translation_mm.z()};
+    }
+  }
+
+  // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable: the
+  // landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030 angry, frame
+  // 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. Its speed is in eye
+  // distances per second (the smoothed corners'), so the same motion opens it at any face size. The expression model
+  // does not get them (nor does `moodflow train`, with fast_lids_lips = false): fed the faster lips, it took CREMA-D
+  // 1001's neutral and sad for each other.
+  void fast_lids_lips(Timestamp t, FaceObservation& w) {
+    const double eyes = ((pts_.row(42) + pts_.row(45)) - (pts_.row(36) + pts_.row(39))).norm() / 2;
+    if (!(eyes > 1)) return;
+    for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
+      fast_raw_[2 * k] = raw_[2 * kFastPoints[k]];
+      fast_raw_[2 * k + 1] = raw_[2 * kFastPoints[k] + 1];
+    }
+    fast_params_.beta = fast_beta_ / eyes;
+    fast_filter_.set_params(fast_params_);
+    const Eigen::VectorXd& fast = fast_filter_.filter(ts::to_seconds(t), fast_raw_);
+    for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
+      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k])] = static_cast<float>(fast[2 * k]);
+      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k] + 1)] = static_cast<float>(fast[2 * k + 1]);
     }
   }
 
