@@ -10,7 +10,7 @@ fx=tests/fixtures/performer
 tmp=$(mktemp -d)
 command -v Xvfb > /dev/null || { echo "tsan-live: Xvfb is not installed (scripts/install-deps.sh)"; exit 1; }
 n=90; while [ -e "/tmp/.X11-unix/X$n" ] || [ -e "/tmp/.X$n-lock" ]; do n=$((n + 1)); done
-Xvfb :$n -screen 0 1280x800x24 -nolisten tcp > /dev/null 2>&1 &
+Xvfb :$n -screen 0 1280x800x24 -nolisten tcp -noreset > /dev/null 2>&1 &
 x=$!
 sleep 1
 export DISPLAY=:$n

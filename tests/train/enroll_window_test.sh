@@ -31,10 +31,12 @@ cleanup() {
 trap cleanup EXIT
 fail() { echo "FAIL: $*"; [ -f "$tmp/enroll.log" ] && sed 's/^/  enroll: /' "$tmp/enroll.log"; exit 1; }
 
-# A free display.
+# A free display. -noreset: an X server with no client left resets itself, and a client that connects in that
+# moment is dropped (Qt then aborts the run: "could not connect to display"); between two runs here, only the
+# short-lived xdotool calls are connected.
 n=90
 while [ -e "/tmp/.X11-unix/X$n" ] || [ -e "/tmp/.X$n-lock" ]; do n=$((n + 1)); done
-Xvfb ":$n" -screen 0 1280x800x24 -nolisten tcp > "$tmp/xvfb.log" 2>&1 &
+Xvfb ":$n" -screen 0 1280x800x24 -nolisten tcp -noreset > "$tmp/xvfb.log" 2>&1 &
 xvfb=$!
 export DISPLAY=":$n"
 for _ in $(seq 100); do xdotool getdisplaygeometry > /dev/null 2>&1 && break; sleep 0.1; done
@@ -198,7 +200,7 @@ puppet() {
     --set vmc.port=$((39600 + RANDOM % 300)) --set monitor.port=0 --set "csv.path=$1" --set preview.height=360 > "$tmp/preview.log" 2>&1 &
   run_pid=$!
   pid=$(window_id preview)
-  [ -n "$pid" ] || { cat "$tmp/preview.log"; fail "the preview window did not open"; }
+  [ -n "$pid" ] || { cat "$tmp/preview.log" "$tmp/xvfb.log"; fail "the preview window did not open"; }
   sleep 2
 }
 running() { [ -r "/proc/$1/stat" ] && [ "$(awk '{print $3}' "/proc/$1/stat" 2> /dev/null)" != Z ]; }  # not yet exited
