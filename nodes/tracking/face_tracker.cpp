@@ -22,6 +22,7 @@
 #include "tracking/model/one_euro.hpp"
 #include "tracking/model/performer.hpp"
 #include "tracking/model/performer_check.hpp"
+#include "tracking/model/procrustes.hpp"
 
 namespace moodflow {
 namespace {
@@ -259,23 +260,41 @@ class FaceTracker final : public Node {
 
   // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable: the
   // landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030 angry, frame
-  // 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. Its speed is in eye
-  // distances per second (the smoothed corners'), so the same motion opens it at any face size. The expression model
+  // 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. It filters them in the
+  // face's own frame, so that only their motion on the face opens it, not the head's: the raw points are mapped onto
+  // the track's first frame by the similarity that aligns the raw anchors (the nose and the eyes' corners) with it,
+  // filtered there, and mapped back by the smoothed anchors' similarity, so they ride on the smoothed head. (Filtered in
+  // the image, a nod opened the cutoff and passed the lids' jitter: M030 angry's eyes read up to 0.4 closed while it
+  // spoke.) Its speed is in eye distances per second, so the same motion opens it at any face size. The expression model
   // does not get them (nor does `moodflow train`, with fast_lids_lips = false): fed the faster lips, it took CREMA-D
   // 1001's neutral and sad for each other.
   void fast_lids_lips(Timestamp t, FaceObservation& w) {
-    const double eyes = ((pts_.row(42) + pts_.row(45)) - (pts_.row(36) + pts_.row(39))).norm() / 2;
-    if (!(eyes > 1)) return;
-    for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
-      fast_raw_[2 * k] = raw_[2 * kFastPoints[k]];
-      fast_raw_[2 * k + 1] = raw_[2 * kFastPoints[k] + 1];
+    for (std::size_t k = 0; k < kAnchors.size(); ++k) {
+      anchors_raw_(static_cast<Eigen::Index>(k), 0) = raw_[2 * kAnchors[k]];
+      anchors_raw_(static_cast<Eigen::Index>(k), 1) = raw_[2 * kAnchors[k] + 1];
+      anchors_smooth_.row(static_cast<Eigen::Index>(k)) = pts_.row(kAnchors[k]);
     }
-    fast_params_.beta = fast_beta_ / eyes;
+    if (!fast_filter_.primed()) {
+      anchors_face_ = anchors_smooth_;
+      // The eye distance in that frame: the corners (the anchors' last four: 36, 39, 42, 45).
+      const Eigen::Index c = static_cast<Eigen::Index>(kAnchors.size()) - 4;
+      face_eyes_ = ((anchors_face_.row(c + 2) + anchors_face_.row(c + 3)) - (anchors_face_.row(c) + anchors_face_.row(c + 1))).norm() / 2;
+    }
+    if (!(face_eyes_ > 1)) return;
+    const face::Similarity to_face = face::align_similarity(anchors_raw_, anchors_face_);
+    const face::Similarity to_image = face::align_similarity(anchors_smooth_, anchors_face_).inverse();
+    for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
+      const Eigen::Vector2d q = to_face.apply(Eigen::Vector2d(raw_[2 * kFastPoints[k]], raw_[2 * kFastPoints[k] + 1]));
+      fast_raw_[2 * k] = q.x();
+      fast_raw_[2 * k + 1] = q.y();
+    }
+    fast_params_.beta = fast_beta_ / face_eyes_;
     fast_filter_.set_params(fast_params_);
     const Eigen::VectorXd& fast = fast_filter_.filter(ts::to_seconds(t), fast_raw_);
     for (std::size_t k = 0; k < kFastPoints.size(); ++k) {
-      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k])] = static_cast<float>(fast[2 * k]);
-      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k] + 1)] = static_cast<float>(fast[2 * k + 1]);
+      const Eigen::Vector2d q = to_image.apply(Eigen::Vector2d(fast[2 * k], fast[2 * k + 1]));
+      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k])] = static_cast<float>(q.x());
+      w.landmarks[static_cast<std::size_t>(2 * kFastPoints[k] + 1)] = static_cast<float>(q.y());
     }
   }
 
@@ -366,6 +385,13 @@ class FaceTracker final : public Node {
   double fast_beta_ = 20;
   bool fast_on_ = true;
   Eigen::VectorXd fast_raw_ = Eigen::VectorXd::Zero(2 * kFastPoints.size());
+  // The points the face's frame is taken from, which neither the lids nor the lips move: the nose (27-35) and the
+  // eyes' corners (36 39 42 45, last).
+  static constexpr std::array<int, 13> kAnchors = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
+  face::Points2 anchors_raw_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
+  face::Points2 anchors_smooth_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
+  face::Points2 anchors_face_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);  // in the track's first frame
+  double face_eyes_ = 0;
   bool gaze_on_ = true;
   face::PupilLocator pupils_;
   double focal_ = 0;

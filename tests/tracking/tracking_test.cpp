@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <numbers>
 #include <tuple>
 #include <fstream>
 
@@ -241,6 +242,59 @@ TEST(FaceTracker, AOneFrameBlinkReachesTheLandmarks) {
     EXPECT_GE(lids[i], 0.75 * raw[i]) << "eye " << e;
     EXPECT_LT(smoothed[i], 0.5 * raw[i]) << "eye " << e;
   }
+}
+
+// The clip nodding: each frame shifted up and down by 16 px at 2 Hz (whole pixels: no resampling), black above or
+// below.
+std::vector<Packet> nodding(const std::vector<Packet>& frames) {
+  std::vector<Packet> out;
+  for (const auto& p : frames) {
+    const cv::Mat src = as_mat(p.get<VideoFrame>());
+    const double t = ts::to_seconds(p.timestamp());
+    const int dy = static_cast<int>(std::lround(16 * std::sin(2 * std::numbers::pi * 2 * t)));
+    cv::Mat moved(src.size(), src.type(), cv::Scalar::all(0));
+    const int from = std::max(0, -dy), to = std::max(0, dy), rows = src.rows - std::abs(dy);
+    src.rowRange(from, from + rows).copyTo(moved.rowRange(to, to + rows));
+    VideoFrame vf = p.get<VideoFrame>();
+    assign(vf, moved, vf.format);
+    out.push_back(Packet::make<VideoFrame>(p.timestamp(), std::move(vf)));
+  }
+  return out;
+}
+
+// The lids' frame-to-frame jitter: the mean change of each eye's opening from frame to frame, over its median.
+double lid_jitter(const std::vector<Packet>& faces) {
+  double sum = 0;
+  int n = 0;
+  for (const int first : {36, 42}) {
+    std::vector<double> r;
+    for (const auto& p : faces) {
+      if (p.get<FaceObservation>().success) r.push_back(eye_ratio(p.get<FaceObservation>(), first));
+    }
+    if (r.size() < 2) continue;
+    std::vector<double> sorted = r;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    for (std::size_t i = 1; i < r.size(); ++i, ++n) sum += std::fabs(r[i] - r[i - 1]) / median;
+  }
+  return n > 0 ? sum / n : 0;
+}
+
+// The lids' and lips' filter opens with their motion on the face, not the head's: the shipped CREMA-D takes, nodding
+// fast (16 px at 2 Hz, about 4 eye distances per second at the peaks), must not jitter more than the same takes held
+// still (at most 10% more). Filtered in the image, the nod opened its cutoff and passed the lids' jitter: 19% more.
+TEST(FaceTracker, ANodDoesNotOpenTheLidsFilter) {
+  double still = 0, nod = 0;
+  for (const char* take : {"neu", "hap", "ang"}) {
+    const auto frames = decode(test::fixture(std::string("performer/crema1001_") + take + ".mp4"));
+    ASSERT_GT(frames.size(), 50u);
+    const double s = lid_jitter(track(frames)), m = lid_jitter(track(nodding(frames)));
+    std::printf("%s: lid jitter %.4f held still, %.4f nodding\n", take, s, m);
+    still += s;
+    nod += m;
+  }
+  EXPECT_GT(still, 0);
+  EXPECT_LE(nod, 1.1 * still);
 }
 
 // The live default: the verify search in the background with no frame waiting for it (`verify = "async"`). Replayed
