@@ -259,15 +259,15 @@ class FaceTracker final : public Node {
   }
 
   // The lids and the lips have a filter of their own, whose cutoff opens within a frame of a blink or a syllable: the
-  // landmarks' one (3 Hz at rest) closed a one-frame blink a third as far as the raw lids did (MEAD M030 angry, frame
-  // 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. It filters them in the
-  // face's own frame, so that only their motion on the face opens it, not the head's: the raw points are mapped onto
-  // the track's first frame by the similarity that aligns the raw anchors (the nose and the eyes' corners) with it,
-  // filtered there, and mapped back by the smoothed anchors' similarity, so they ride on the smoothed head. (Filtered in
-  // the image, a nod opened the cutoff and passed the lids' jitter: M030 angry's eyes read up to 0.4 closed while it
-  // spoke.) Its speed is in eye distances per second, so the same motion opens it at any face size. The expression model
-  // does not get them (nor does `moodflow train`, with fast_lids_lips = false): fed the faster lips, it took CREMA-D
-  // 1001's neutral and sad for each other.
+  // landmarks' one (3 Hz at rest) closed a one-frame blink under half as far as the raw lids did (MEAD M030 angry,
+  // frame 92), and followed MediaPipe's mouth opening at r 0.78-0.91 where this gives 0.84-0.97. It filters them in
+  // the face's own frame, so that only their motion on the face opens it, not the head's: the raw points are mapped
+  // onto the track's first frame by the similarity that aligns the raw anchors (the nose and the eyes' corners) with
+  // it, filtered there, and mapped back by the smoothed anchors' similarity, so they ride on the smoothed head.
+  // (Filtered in the image, a nod opened the cutoff and passed the lids' jitter: 19% more on the shipped takes nodding
+  // at 2 Hz than held still, FaceTracker.ANodDoesNotOpenTheLidsFilter.) Its speed is in eye distances per second, so
+  // the same motion opens it at any face size. The expression model does not get them (nor does `moodflow train`,
+  // with fast_lids_lips = false): fed the faster lips, it took CREMA-D 1001's neutral and sad for each other.
   void fast_lids_lips(Timestamp t, FaceObservation& w) {
     for (std::size_t k = 0; k < kAnchors.size(); ++k) {
       anchors_raw_(static_cast<Eigen::Index>(k), 0) = raw_[2 * kAnchors[k]];
@@ -278,7 +278,8 @@ class FaceTracker final : public Node {
       anchors_face_ = anchors_smooth_;
       // The eye distance in that frame: the corners (the anchors' last four: 36, 39, 42, 45).
       const Eigen::Index c = static_cast<Eigen::Index>(kAnchors.size()) - 4;
-      face_eyes_ = ((anchors_face_.row(c + 2) + anchors_face_.row(c + 3)) - (anchors_face_.row(c) + anchors_face_.row(c + 1))).norm() / 2;
+      const auto& a = anchors_face_;
+      face_eyes_ = ((a.row(c + 2) + a.row(c + 3)) - (a.row(c) + a.row(c + 1))).norm() / 2;
     }
     if (!(face_eyes_ > 1)) return;
     const face::Similarity to_face = face::align_similarity(anchors_raw_, anchors_face_);
@@ -390,7 +391,8 @@ class FaceTracker final : public Node {
   static constexpr std::array<int, 13> kAnchors = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
   face::Points2 anchors_raw_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
   face::Points2 anchors_smooth_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
-  face::Points2 anchors_face_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);  // in the track's first frame
+  // The anchors in the track's first frame: the face's frame.
+  face::Points2 anchors_face_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
   double face_eyes_ = 0;
   bool gaze_on_ = true;
   face::PupilLocator pupils_;
