@@ -73,7 +73,8 @@ struct VoiceDetector {
   }
 };
 
-enum class TakeResult { kNone, kAccepted, kRetake, kQuit };
+// kQuit: Esc or q in the window; kClosed: the window closed on the screen. Both stop the enrolment.
+enum class TakeResult { kNone, kAccepted, kRetake, kQuit, kClosed };
 
 // What the command and the take's two nodes share (one take at a time).
 struct Session {
@@ -82,7 +83,6 @@ struct Session {
   int index = 0, count = 0;
   bool scripted = false;
   output::Window* window = nullptr;  // the enrolment's window, open across its takes (cmd_enroll owns it), or null
-  bool window_closed = false;         // the window was closed on the screen (the run stops as on Esc)
   double max_s = 20;
   double planned_stop_s = -1;  // scripted: the take's end, from its audio file (−1: the file's end)
   std::string snapshots;       // a folder for PNGs of the window (the README's screenshots), or empty
@@ -204,10 +204,7 @@ class EnrollView final : public Node {
       key = s.window->key();
     }
     if (key == 27 || key == 'q') return finish_take(TakeResult::kQuit, t);
-    if (s.window && s.window->closed()) {
-      s.window_closed = true;
-      return finish_take(TakeResult::kQuit, t);
-    }
+    if (s.window && s.window->closed()) return finish_take(TakeResult::kClosed, t);
     switch (state_) {
       case State::kWaiting:
         if (key == ' ') state_ = State::kCountdown, since_ = t;
@@ -564,9 +561,9 @@ int cmd_enroll(const EnrollArgs& a) {
     const RunReport rep = run_graph(*g, opt);
     if (!report_run(rep)) return fail(1, fmt::format("take {} ({}) failed", i + 1, expressions[i]));
     if (g_interrupt.load()) return fail(128 + g_signal.load(), "interrupted; the takes so far are in " + takes_dir.string());
-    if (s.result == TakeResult::kQuit) {
-      return fail(1, fmt::format("stopped ({}); the takes so far are in {}", s.window_closed ? "the window was closed" : "Esc",
-                                 takes_dir.string()));
+    if (s.result == TakeResult::kQuit || s.result == TakeResult::kClosed) {
+      return fail(1, fmt::format("stopped ({}); the takes so far are in {}",
+                                 s.result == TakeResult::kClosed ? "the window was closed" : "Esc", takes_dir.string()));
     }
     if (s.result == TakeResult::kRetake || s.result == TakeResult::kNone) {
       fmt::print("  retake\n");

@@ -217,7 +217,7 @@ class Preview final : public Node {
   }
 
   Status process(ProcessContext& ctx) override {
-    if (window_) quit_on_key(ctx);
+    if (window_) quit_on_window(ctx);
     const VideoFrame* f = ctx.get(kFrames);
     const RigFrame* r = ctx.get(kRig);
     if (has_frames_ ? f == nullptr : r == nullptr) return Status::ok();
@@ -257,7 +257,7 @@ class Preview final : public Node {
   };
 
   // q or Esc in the window, or closing it, ends the run as Ctrl-C does (every output flushed), and without an error.
-  void quit_on_key(ProcessContext& ctx) {
+  void quit_on_window(ProcessContext& ctx) {
     for (int k = window_->key(); k >= 0; k = window_->key()) {
       if (quit_ || (k != 'q' && k != 'Q' && k != 27)) continue;
       quit_ = true;

@@ -274,12 +274,9 @@ class FaceTracker final : public Node {
       anchors_raw_(static_cast<Eigen::Index>(k), 1) = raw_[2 * kAnchors[k] + 1];
       anchors_smooth_.row(static_cast<Eigen::Index>(k)) = pts_.row(kAnchors[k]);
     }
-    if (!fast_filter_.primed()) {
+    if (!fast_filter_.primed()) {  // the track's first frame: the face's frame, and its eye distance
       anchors_face_ = anchors_smooth_;
-      // The eye distance in that frame: the corners (the anchors' last four: 36, 39, 42, 45).
-      const Eigen::Index c = static_cast<Eigen::Index>(kAnchors.size()) - 4;
-      const auto& a = anchors_face_;
-      face_eyes_ = ((a.row(c + 2) + a.row(c + 3)) - (a.row(c) + a.row(c + 1))).norm() / 2;
+      face_eyes_ = ((pts_.row(42) + pts_.row(45)) - (pts_.row(36) + pts_.row(39))).norm() / 2;
     }
     if (!(face_eyes_ > 1)) return;
     const face::Similarity to_face = face::align_similarity(anchors_raw_, anchors_face_);
@@ -387,7 +384,7 @@ class FaceTracker final : public Node {
   bool fast_on_ = true;
   Eigen::VectorXd fast_raw_ = Eigen::VectorXd::Zero(2 * kFastPoints.size());
   // The points the face's frame is taken from, which neither the lids nor the lips move: the nose (27-35) and the
-  // eyes' corners (36 39 42 45, last).
+  // eyes' corners (36 39 42 45).
   static constexpr std::array<int, 13> kAnchors = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
   face::Points2 anchors_raw_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);
   face::Points2 anchors_smooth_ = face::Points2::Zero(static_cast<Eigen::Index>(kAnchors.size()), 2);

@@ -168,11 +168,15 @@ key Return
 wait_log "take 2 of 2: happy" 10
 sleep 0.5
 key Escape
-rc=0
-wait "$enroll_pid" || rc=$?
-enroll_pid=""
-grep -q "stopped (Esc)" "$tmp/enroll.log" || fail "Esc: '$(tail -1 "$tmp/enroll.log")'"
-[ $rc = 1 ] || fail "Esc: exit $rc, not 1"
+# stopped WHAT REASON: enroll ended with exit 1, saying "stopped (REASON)".
+stopped() {
+  local rc=0
+  wait "$enroll_pid" || rc=$?
+  enroll_pid=""
+  grep -qF "stopped ($2)" "$tmp/enroll.log" || fail "$1: '$(tail -1 "$tmp/enroll.log")'"
+  [ $rc = 1 ] || fail "$1: exit $rc, not 1"
+}
+stopped Esc Esc
 [ -s "$tmp/esc/takes/neutral/video.mkv" ] || fail "Esc: the accepted take is gone"
 echo "Esc: exit 1, '$(grep -o 'stopped (Esc).*' "$tmp/enroll.log")'"
 
@@ -184,11 +188,7 @@ wait_log "take 1 of 2: neutral (space to start)" 10
 id=$(window_id "moodflow enroll")
 [ -n "$id" ] || fail "no enrolment window to close"
 python3 tests/train/wm_close.py "$id"
-rc=0
-wait "$enroll_pid" || rc=$?
-enroll_pid=""
-grep -q "stopped (the window was closed)" "$tmp/enroll.log" || fail "closing the window: '$(tail -1 "$tmp/enroll.log")'"
-[ $rc = 1 ] || fail "closing the window: exit $rc, not 1"
+stopped "closing the window" "the window was closed"
 echo "closing the enrolment window: exit 1, '$(grep -o 'stopped (the window was closed)' "$tmp/enroll.log")'"
 
 # The preview window of the live graph: puppet CSV starts webcam_puppet.toml with its camera looped for 60 s, and
