@@ -9,8 +9,6 @@
 
 namespace moodflow::detail {
 
-bool tsc_usable() noexcept;  // decided once per process
-
 inline std::uint64_t rdtsc() noexcept {
 #if defined(__x86_64__)
   std::uint32_t lo, hi;
@@ -21,12 +19,10 @@ inline std::uint64_t rdtsc() noexcept {
 #endif
 }
 
-// Decided at static initialisation, so a read needs no guard (a function-local static's check kept ticks() out of
-// line on the hot path).
-inline const bool kTscUsable = tsc_usable();
-
+// kInvariantTsc (clock.hpp) is decided at static initialisation, so a read needs no guard (a function-local static's
+// check kept ticks() out of line on the hot path).
 inline std::int64_t ticks() noexcept {
-  return kTscUsable ? static_cast<std::int64_t>(rdtsc()) : monotonic_now_ns();
+  return kInvariantTsc ? static_cast<std::int64_t>(rdtsc()) : monotonic_now_ns();
 }
 
 }  // namespace moodflow::detail

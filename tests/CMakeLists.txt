@@ -16,6 +16,7 @@ add_executable(engine_tests
   engine/test_nodes.cpp
   engine/packet_test.cpp
   engine/histogram_test.cpp
+  engine/clock_test.cpp
   engine/graph_validation_test.cpp
   engine/input_sync_test.cpp
   engine/runtime_test.cpp
