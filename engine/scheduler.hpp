@@ -120,7 +120,7 @@ struct NodeRt final : EmitSink {
   // The last timed call was short: time one call in kCheapSampleEvery, and stamp one packet in kCheapSampleEvery
   // for its queue wait. Written by the thread that runs the node, read by its producers (a hint).
   std::atomic<bool> cheap_calls{false};
-  std::int64_t until_timed = 1;  // calls until the next timed one (the thread that runs the node)
+  std::int64_t until_timed = 1;  // a source: calls until the next timed one (its thread)
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
   // Sources.
@@ -178,18 +178,21 @@ class Runtime {
 
   bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
   bool collect() const noexcept { return opt_.stats || tracing_; }
-  // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all
-  // counted); longer ones every time; with --trace, every call. A countdown per node (by the thread running it): one
-  // decrement per call between timed ones.
+  // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all counted);
+  // longer ones every time; with --trace, every call. For a node with inputs the packets decide: its producers stamp
+  // the packets they hand it for their queue wait (stamp_wait), and a call is timed when its set holds a stamped one,
+  // so its wait and its compute start at the same clock read. A source, which has no inputs, counts down its calls
+  // (by its thread).
+  bool timed_set(const NodeRt* c) const noexcept { return c->popped != 0 || tracing_; }
   bool timed_call(NodeRt* c) const noexcept {
     if (!collect()) return false;
     if (--c->until_timed > 0 && !tracing_) return false;
     c->until_timed = c->cheap_calls.load(std::memory_order_relaxed) ? kCheapSampleEvery : 1;
     return true;
   }
-  // Whether the packet a producer hands to `s` is stamped for its queue wait: every one for a consumer whose calls
-  // are timed every time, one in kCheapSampleEvery for a cheap one (a clock read per hop is most of a cheap hop). A
-  // countdown per stream (by its producer's thread).
+  // Whether the packet a producer hands to `s` is stamped for its queue wait (and so times the consumer's call that
+  // takes it): every one for a consumer whose calls are long, one in kCheapSampleEvery for a cheap one (a clock read
+  // per hop is most of a cheap hop). A countdown per stream (by its producer's thread).
   bool stamp_wait(Stream* s, const NodeRt* c) const noexcept {
     if (!opt_.stats) return false;
     if (--s->until_stamp > 0 && !tracing_) return false;

@@ -51,8 +51,11 @@ class PayloadBase {
   PayloadBase(const PayloadBase&) = delete;
   PayloadBase& operator=(const PayloadBase&) = delete;
   void add_ref() noexcept { refs_.fetch_add(1, std::memory_order_relaxed); }
+  // The sole owner (most packets: a chain moves its packet on) recycles without the atomic decrement: no one else
+  // holds a reference to copy, so the count cannot rise under it; the acquire load orders the other owners' earlier
+  // releases before the recycle. (libstdc++'s shared_ptr release does the same.)
   void release() noexcept {
-    if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) recycle();
+    if (refs_.load(std::memory_order_acquire) == 1 || refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) recycle();
   }
   const void* tag() const noexcept { return tag_; }
   std::uint32_t refs() const noexcept { return refs_.load(std::memory_order_acquire); }
