@@ -91,7 +91,10 @@ void Runtime::run_node(NodeRt* c, bool counted) {
 
 bool Runtime::try_hold(NodeRt* producer, NodeRt* c) {
   if (std::find(producer->held.begin(), producer->held.end(), c) != producer->held.end()) return true;
-  if (live_ && !can_inline(c)) return false;  // live: a worker-run consumer is woken through its queue
+  // Live: a worker-run consumer is held only by a worker that runs successors (run-to-completion), where it runs
+  // next on this worker as it would from its queue; a source's thread never runs it, and without run-to-completion
+  // it is woken through its queue.
+  if (live_ && !can_inline(c) && !(tls_worker && opt_.run_to_completion)) return false;
   RunState expected = RunState::kIdle;
   if (!c->state.compare_exchange_strong(expected, RunState::kScheduled, std::memory_order_acq_rel)) return false;
   drain(c);
@@ -120,6 +123,7 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
         // Straight into the held consumer's inputs: it runs after this call; its wait is measured from here too.
         s->give(1);
         c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), rt.stamp_wait(s, c) ? ticks() : 0});
+        if (rt.live()) rt.keep_to_policy(c, static_cast<std::size_t>(s->input), s);
       }
       continue;
     }
@@ -175,20 +179,32 @@ void Runtime::drain(NodeRt* c) {
       space_available();
       continue;
     }
-    if (live_ && s->policy != EdgePolicy::kBlock) {
-      const std::size_t keep = s->policy == EdgePolicy::kLatest ? 1 : static_cast<std::size_t>(s->capacity.load());
-      std::int64_t dropped = 0;
-      while (in.queue.size() > keep) {
-        in.queue.pop_front();
-        dropped++;
-      }
-      if (dropped) {
-        c->stats.dropped += static_cast<std::uint64_t>(dropped);
-        s->take(dropped);
-      }
+    if (live_) {
+      keep_to_policy(c, i, s);
+    } else {
+      c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
     }
-    c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
   }
+}
+
+// Live: an input's queued packets beyond what its edge's policy keeps (latest: one; drop-oldest: its capacity) are
+// dropped, oldest first; run as packets reach the input set, from its queue (drain) or straight from a producer
+// that holds the consumer.
+void Runtime::keep_to_policy(NodeRt* c, std::size_t i, Stream* s) {
+  SyncInput& in = c->sync[i];
+  if (s->policy != EdgePolicy::kBlock) {
+    const std::size_t keep = s->policy == EdgePolicy::kLatest ? 1 : static_cast<std::size_t>(s->capacity.load());
+    std::int64_t dropped = 0;
+    while (in.queue.size() > keep) {
+      in.queue.pop_front();
+      dropped++;
+    }
+    if (dropped) {
+      c->stats.dropped += static_cast<std::uint64_t>(dropped);
+      s->take(dropped);
+    }
+  }
+  c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
 }
 
 void Runtime::work(NodeRt* c) {

@@ -147,6 +147,8 @@ class Runtime {
   // Called while emitting: takes ownership of an idle consumer so the packet can go straight into its input set
   // (no queue); it is dispatched when the producer publishes. Anything already queued for it is drained first.
   [[gnu::always_inline]] inline bool try_hold(NodeRt* producer, NodeRt* c);  // deliver()'s, in scheduler.cpp
+  bool live() const noexcept { return live_; }
+  void keep_to_policy(NodeRt* c, std::size_t i, Stream* s);
   void publish(NodeRt* c);
   void record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, bool is_call = true);
   // Live statistics (a node asked for them at open): the figures of `c`, on the thread that runs it.

@@ -315,13 +315,21 @@ key = "sink"
 in = { in = "slow.out" }
 )";
 
+// The slow node fed by the source's thread (through its queue), then by a worker (which, under run-to-completion,
+// hands packets straight into the slow node's input set when it holds it): the policy keeps to its bound both ways.
 TEST(Runtime, LiveDropPoliciesCountEveryDrop) {
+  for (const bool via_worker : {false, true})
   for (const char* policy : {"latest", "drop_oldest"}) {
     TestStore::get().clear();
     std::string text = kOverloadGraph;
     if (std::string(policy) == "drop_oldest") {
       text.replace(text.find("policy = \"latest\""), 17, "policy = \"drop_oldest\", capacity = 3");
     }
+    if (via_worker) {
+      text.replace(text.find("from = \"src.out\""), 16, "from = \"fwd.out\"");
+      text += "[[node]]\nid = \"fwd\"\ntype = \"passthrough\"\nin = { in = \"src.out\" }\n";
+    }
+    SCOPED_TRACE(via_worker ? "fed by a worker" : "fed by the source");
     RunReport rep = run_graph(load(text), {});
     ASSERT_TRUE(rep.errors.empty());
     const NodeStats* slow = nullptr;
