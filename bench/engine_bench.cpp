@@ -270,17 +270,16 @@ int main(int argc, char** argv) {
       (void)r;
     }
   } else if (mode == "stats") {
-    // Always-on statistics: on vs off, alternated seven times, medians.
+    // Always-on statistics: on vs off, alternated 21 times, each pair in the other order than the last (short runs
+    // on a VM whose speed moves: the medians of seven in one order moved by ±3%), medians.
     if (packets < 0) packets = 200000;
     std::vector<double> on_b, off_b, on_i, off_i;
-    for (int k = 0; k < 7; ++k) {
-      on_b.push_back(burst_pps(chain, packets, true, threads));
-      off_b.push_back(burst_pps(chain, packets, false, threads));
+    for (int k = 0; k < 21; ++k) {
+      for (const bool on : {k % 2 == 0, k % 2 != 0}) (on ? on_b : off_b).push_back(burst_pps(chain, packets, on, threads));
       // The inline runs on one core (the graph's source thread inherits this thread's affinity): a VM's two vCPUs
       // can differ in speed by a third, which would decide the comparison by where each run landed.
       const bool pinned = pin_to_cpu0(true);
-      on_i.push_back(inline_ns(chain, packets, true));
-      off_i.push_back(inline_ns(chain, packets, false));
+      for (const bool on : {k % 2 == 0, k % 2 != 0}) (on ? on_i : off_i).push_back(inline_ns(chain, packets, on));
       if (pinned) pin_to_cpu0(false);
     }
     const auto [tsc_ns, clock_ns] = clock_read_ns();

@@ -86,7 +86,7 @@ for r in rows:
     if r["mode"].startswith("allocs"):
         print(allocs_line(r))
     if r["mode"] == "stats_overhead":
-        print(f"- Always-on statistics, on vs off (chain of {r['chain']}, medians of 7 alternated runs): inline hop "
+        print(f"- Always-on statistics, on vs off (chain of {r['chain']}, medians of 21 alternated runs): inline hop "
               f"{r['inline_ns_on']:.1f} vs {r['inline_ns_off']:.1f} ns (**{r['inline_overhead_pct']:+.1f}%**), burst "
               f"{r['burst_pps_on']:,} vs {r['burst_pps_off']:,} packets/s (**{r['burst_overhead_pct']:+.1f}%**)"
               + (f"; a clock read costs {r['tsc_read_ns']:.1f} ns (TSC) and {r['clock_read_ns']:.1f} ns (CLOCK_MONOTONIC) "

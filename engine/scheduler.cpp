@@ -122,13 +122,14 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
       if (!c->finished) {
         // Straight into the held consumer's inputs: it runs after this call; its wait is measured from here too.
         s->give(1);
-        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), rt.stamp_wait(s, c) ? ticks() : 0});
+        const bool stamp = rt.stamp_wait(c, pk.seq());
+        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), stamp ? ticks() : 0});
         if (rt.live()) rt.keep_to_policy(c, static_cast<std::size_t>(s->input), s);
       }
       continue;
     }
     s->give(1);
-    const bool stamp = rt.stamp_wait(s, c);
+    const bool stamp = rt.stamp_wait(c, pk.seq());
     if (stamp && enq == 0) enq = ticks();
     s->q.enqueue(s->tok, QEntry{std::move(pk), stamp ? enq : 0});
     if (std::find(pending.begin(), pending.end(), c) == pending.end()) pending.push_back(c);
@@ -240,7 +241,7 @@ void Runtime::record(NodeRt* c, std::int64_t t0, std::int64_t t1, Timestamp t, b
   if (is_call) {
     c->stats.calls++;
     if (opt_.stats && t1 != 0) c->stats.compute_ns.record(t1 - t0);
-    if (t1 != 0) c->cheap_calls.store(t1 - t0 < kCheapTicks, std::memory_order_relaxed);
+    if (t1 != 0) resample(c, t1 - t0);
   }
   if (tracing_ && tls_trace != nullptr && t1 != 0)
     tls_trace->add({is_call ? c->index : -(c->index + 1), t0, t1 - t0, t});
@@ -285,8 +286,7 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
     for (auto& o : c->outs) o.bound = std::max(o.bound, t + 1);
   }
   // A sink's latency: in live and paced runs on every call (it is what they are judged by); in replay, where it is
-  // only queueing, on its timed calls (one in kCheapSampleEvery for a sink cheaper than ~2 µs, whose clock read
-  // would cost as much as the call).
+  // only queueing, on its timed calls (sample_every: a cheap sink's clock read would cost as much as the call).
   if ((timed || live_) && opt_.stats && c->outs.empty() && entry != 0) {
     c->stats.latency_ns.record(monotonic_now_ns() - entry);
   }

@@ -20,6 +20,7 @@
 #include <concurrentqueue/concurrentqueue.h>
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <condition_variable>
 #include <memory>
 #include <mutex>
@@ -41,10 +42,15 @@ class Runtime;
 constexpr std::size_t kQueueSlack = 64;
 // Replay: a node publishes its bounds every this many input sets at most (fewer hand-offs).
 constexpr int kMaxPublishBatch = 8;
-// Calls shorter than this many ticks (~1.5-2 µs of TSC ticks; 4 µs where ticks are ns) are timed one in
-// kCheapSampleEvery (every call is still counted).
-constexpr std::int64_t kCheapTicks = 4096;
-constexpr std::int64_t kCheapSampleEvery = 64;
+// Statistics' sampling (every call and packet is still counted): a node's calls are timed, and the packets queued
+// for it stamped for their wait, one in `sample_every`, sized from its last timed call so that the sampling costs
+// about 1% of its compute: kSampleCostTicks (a timed call's and a stamped packet's three clock reads and two
+// histogram records, ~60 ns of TSC ticks) × 100 over the call's ticks, rounded down to a power of two, at most
+// kMaxSampleEvery in replay (throughput) and kLiveSampleEvery in live and paced runs (a cheap node at 30 fps is
+// still timed every two seconds). A call of 6 µs or more is timed every time.
+constexpr std::int64_t kSampleCostTicks = 128;
+constexpr std::int64_t kMaxSampleEvery = 256;
+constexpr std::int64_t kLiveSampleEvery = 64;
 // Inline runs nest (a cheap consumer of a cheap consumer ...) at most this deep; deeper ones are queued.
 constexpr int kMaxInlineDepth = 64;
 // A paced source sleeps in slices of this length, so a stop request is seen within it.
@@ -81,7 +87,6 @@ struct Stream {
   EdgePolicy policy;
   NodeRt* consumer = nullptr;
   int input = -1;
-  std::int64_t until_stamp = 1;  // packets to hand to this stream until the next is stamped (its producer's thread)
 };
 
 struct NodeRt final : EmitSink {
@@ -117,9 +122,9 @@ struct NodeRt final : EmitSink {
   std::vector<NodeRt*> held;     // inline consumers this node acquired while emitting: run after the call
   int unpublished = 0;           // replay: input sets handled since the last publish()
   int publish_batch = 1;         // replay: publish every this many sets (a quarter of the smallest queue, <= 8)
-  // The last timed call was short: time one call in kCheapSampleEvery, and stamp one packet in kCheapSampleEvery
-  // for its queue wait. Written by the thread that runs the node, read by its producers (a hint).
-  std::atomic<bool> cheap_calls{false};
+  // Time one call in this many, and stamp one packet in this many for its queue wait (kSampleCostTicks). Written by
+  // the thread that runs the node, when it changes; read by its producers (a hint).
+  std::atomic<std::int32_t> sample_every{1};
   std::int64_t until_timed = 1;  // a source: calls until the next timed one (its thread)
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
@@ -180,26 +185,31 @@ class Runtime {
 
   bool stop_requested() const noexcept { return stop_.load(std::memory_order_relaxed); }
   bool collect() const noexcept { return opt_.stats || tracing_; }
-  // Calls that last about as long as two clock reads are timed one in kCheapSampleEvery (they are all counted);
-  // longer ones every time; with --trace, every call. For a node with inputs the packets decide: its producers stamp
-  // the packets they hand it for their queue wait (stamp_wait), and a call is timed when its set holds a stamped one,
-  // so its wait and its compute start at the same clock read. A source, which has no inputs, counts down its calls
-  // (by its thread).
+  // A node's calls are timed one in its sample_every; with --trace, every call. For a node with inputs the packets
+  // decide: its producers stamp the packets they hand it for their queue wait (stamp_wait), and a call is timed when
+  // its set holds a stamped one, so its wait and its compute start at the same clock read. A source, which has no
+  // inputs, counts down its calls (by its thread).
   bool timed_set(const NodeRt* c) const noexcept { return c->popped != 0 || tracing_; }
   bool timed_call(NodeRt* c) const noexcept {
     if (!collect()) return false;
     if (--c->until_timed > 0 && !tracing_) return false;
-    c->until_timed = c->cheap_calls.load(std::memory_order_relaxed) ? kCheapSampleEvery : 1;
+    c->until_timed = c->sample_every.load(std::memory_order_relaxed);
     return true;
   }
-  // Whether the packet a producer hands to `s` is stamped for its queue wait (and so times the consumer's call that
-  // takes it): every one for a consumer whose calls are long, one in kCheapSampleEvery for a cheap one (a clock read
-  // per hop is most of a cheap hop). A countdown per stream (by its producer's thread).
-  bool stamp_wait(Stream* s, const NodeRt* c) const noexcept {
+  // Whether a packet a producer hands to `c` is stamped for its queue wait (and so times the call that takes it):
+  // one in c's sample_every, by the packet's sequence number on its output (consecutive), so no state is kept per
+  // stream and the consumers of one packet are sampled together.
+  bool stamp_wait(const NodeRt* c, std::uint64_t seq) const noexcept {
     if (!opt_.stats) return false;
-    if (--s->until_stamp > 0 && !tracing_) return false;
-    s->until_stamp = c->cheap_calls.load(std::memory_order_relaxed) ? kCheapSampleEvery : 1;
-    return true;
+    const auto every = static_cast<std::uint64_t>(c->sample_every.load(std::memory_order_relaxed));
+    return (seq & (every - 1)) == 0 || tracing_;
+  }
+  // After a timed call of `ticks`: the node's sampling period for the calls to come.
+  void resample(NodeRt* c, std::int64_t ticks) const noexcept {
+    const std::int64_t most = live_ ? kLiveSampleEvery : kMaxSampleEvery;
+    const auto every = static_cast<std::int32_t>(
+        std::bit_floor(static_cast<std::uint64_t>(std::clamp<std::int64_t>(kSampleCostTicks * 100 / std::max<std::int64_t>(1, ticks), 1, most))));
+    if (every != c->sample_every.load(std::memory_order_relaxed)) c->sample_every.store(every, std::memory_order_relaxed);
   }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return ticks(); }
