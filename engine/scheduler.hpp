@@ -123,8 +123,10 @@ struct NodeRt final : EmitSink {
   int unpublished = 0;           // replay: input sets handled since the last publish()
   int publish_batch = 1;         // replay: publish every this many sets (a quarter of the smallest queue, <= 8)
   // Time one call in this many, and stamp one packet in this many for its queue wait (kSampleCostTicks). Written by
-  // the thread that runs the node, when it changes; read by its producers (a hint).
-  std::atomic<std::int32_t> sample_every{1};
+  // the thread that runs the node, when it changes; read by its producers on every packet (a hint), so it has a
+  // cache line of its own, away from what the node's thread writes on every call.
+  alignas(64) std::atomic<std::int32_t> sample_every{1};
+  char sample_every_pad_[64 - sizeof(std::atomic<std::int32_t>)];
   std::int64_t until_timed = 1;  // a source: calls until the next timed one (its thread)
   std::uint64_t warned = 0;      // on_error = "drop" warnings said so far
 
