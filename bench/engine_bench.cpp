@@ -275,11 +275,15 @@ int main(int argc, char** argv) {
     if (packets < 0) packets = 200000;
     std::vector<double> on_b, off_b, on_i, off_i;
     for (int k = 0; k < 21; ++k) {
-      for (const bool on : {k % 2 == 0, k % 2 != 0}) (on ? on_b : off_b).push_back(burst_pps(chain, packets, on, threads));
+      for (const bool on : {k % 2 == 0, k % 2 != 0}) {
+        (on ? on_b : off_b).push_back(burst_pps(chain, packets, on, threads));
+      }
       // The inline runs on one core (the graph's source thread inherits this thread's affinity): a VM's two vCPUs
       // can differ in speed by a third, which would decide the comparison by where each run landed.
       const bool pinned = pin_to_cpu0(true);
-      for (const bool on : {k % 2 == 0, k % 2 != 0}) (on ? on_i : off_i).push_back(inline_ns(chain, packets, on));
+      for (const bool on : {k % 2 == 0, k % 2 != 0}) {
+        (on ? on_i : off_i).push_back(inline_ns(chain, packets, on));
+      }
       if (pinned) pin_to_cpu0(false);
     }
     const auto [tsc_ns, clock_ns] = clock_read_ns();

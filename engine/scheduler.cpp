@@ -274,7 +274,9 @@ void Runtime::process_set(NodeRt* c, Timestamp t, std::int64_t entry) {
   const bool timed = timed_set(c);
   const std::int64_t t0 = timed ? now() : 0;
   if (c->popped) {  // the set's stamped packets (stamp_wait): their queue wait, up to this call
-    for (std::size_t i = 0; i < c->popped; ++i) c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - c->popped_enq[i]));
+    for (std::size_t i = 0; i < c->popped; ++i) {
+      c->stats.wait_ns.record(std::max<std::int64_t>(0, t0 - c->popped_enq[i]));
+    }
     c->popped = 0;
   }
   Status st = call_node(*c->node, c->ctx, false);

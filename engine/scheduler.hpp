@@ -209,9 +209,12 @@ class Runtime {
   // After a timed call of `ticks`: the node's sampling period for the calls to come.
   void resample(NodeRt* c, std::int64_t ticks) const noexcept {
     const std::int64_t most = live_ ? kLiveSampleEvery : kMaxSampleEvery;
-    const auto every = static_cast<std::int32_t>(
-        std::bit_floor(static_cast<std::uint64_t>(std::clamp<std::int64_t>(kSampleCostTicks * 100 / std::max<std::int64_t>(1, ticks), 1, most))));
-    if (every != c->sample_every.load(std::memory_order_relaxed)) c->sample_every.store(every, std::memory_order_relaxed);
+    const std::int64_t fit = std::clamp<std::int64_t>(kSampleCostTicks * 100 / std::max<std::int64_t>(1, ticks), 1,
+                                                      most);
+    const auto every = static_cast<std::int32_t>(std::bit_floor(static_cast<std::uint64_t>(fit)));
+    if (every != c->sample_every.load(std::memory_order_relaxed)) {
+      c->sample_every.store(every, std::memory_order_relaxed);
+    }
   }
   // Durations (compute, queue wait, trace slices) in ticks; converted to ns at the end of the run.
   std::int64_t now() const noexcept { return ticks(); }

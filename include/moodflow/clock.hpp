@@ -7,8 +7,9 @@
 // read in between is the anchor plus the ticks since, at the rate measured between the last two anchors. That is a
 // TSC read and a multiply (~10 ns) where the kernel's vDSO read costs 25 ns in a VM. It stays within about a
 // microsecond of CLOCK_MONOTONIC (tests/engine/clock_test.cpp asserts 2 µs on this machine), and like the kernel's
-// clock it is one clock for every thread; it may step back by that error where it re-anchors. Elsewhere (no
-// invariant TSC, other CPUs) it is clock_gettime.
+// clock it is one clock for every thread; it may step back by that error where it re-anchors. A change in the
+// kernel's rate (NTP slewing it) is followed from the next anchor on. Elsewhere (no invariant TSC, other CPUs) it is
+// clock_gettime.
 #pragma once
 
 #include <algorithm>
@@ -48,8 +49,8 @@ inline const bool kInvariantTsc = invariant_tsc();
 
 // The TSC clock's anchor: CLOCK_MONOTONIC read `ns` at tick `tsc`; `mult` is ns per tick in 32.32 fixed point,
 // `span` the ticks the anchor serves (twice those its rate was measured over, up to kAnchorNs of them; 0 while the
-// rate is not yet measured). A sequence lock:
-// `seq` is odd while one thread re-anchors, and a read that saw it change is not used.
+// rate is not yet measured). A sequence lock: `seq` is odd while one thread re-anchors, and a read that saw it
+// change is not used.
 struct alignas(64) TscClock {
   static constexpr std::int64_t kAnchorNs = 10'000'000;   // re-anchor at least every 10 ms
   static constexpr std::int64_t kFirstRateNs = 1'000'000;  // the first rate is measured over at least 1 ms
