@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <chrono>
 #include <atomic>
+#include <bit>
 
 #include <filesystem>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include <thread>
 
 #include "moodflow/graph.hpp"
+#include "scheduler.hpp"
 #include "moodflow/runtime.hpp"
 #include "test_nodes.hpp"
 
@@ -612,6 +614,52 @@ in = { in = "p.out" }
   for (const auto& n : rep.stats.nodes) p50[n.id] = n.latency_ns.quantile(0.5);
   EXPECT_GE(p50["heavy"], 5'000'000) << "the heavy branch's own latency includes its 5 ms";
   EXPECT_LT(p50["light"], 2'000'000) << "the light branch waited for the heavy one";
+}
+
+// The statistics' sampling follows a node's cost: a 10 µs node is timed on every call and every packet queued for it
+// is stamped for its wait; a passthrough (tens of ns) is timed on far fewer (one in up to 256 in replay). Every call
+// is counted either way.
+TEST(Runtime, StatisticsTimeCostlyCallsAlwaysAndSampleCheapOnes) {
+  TestStore::get().clear();
+  RunReport rep = run_graph(load(R"(
+mode = "replay"
+[[node]]
+id = "src"
+type = "synthetic_source"
+count = 5000
+[[node]]
+id = "p"
+type = "passthrough"
+in = { in = "src.out" }
+[[node]]
+id = "slow"
+type = "busy"
+cost_us = 10
+in = { in = "p.out" }
+[[node]]
+id = "sink"
+type = "null_sink"
+in = { in = "slow.out" }
+)"));
+  ASSERT_TRUE(rep.errors.empty());
+  std::map<std::string, const NodeStats*> by;
+  for (const auto& n : rep.stats.nodes) by[n.id] = &n;
+  ASSERT_TRUE(by.count("p") && by.count("slow"));
+  EXPECT_EQ(by["p"]->calls, 5000u);
+  EXPECT_EQ(by["slow"]->calls, 5000u);
+  EXPECT_EQ(by["slow"]->compute_ns.count(), 5000u) << "a 10 µs call is timed every time";
+  EXPECT_EQ(by["slow"]->wait_ns.count(), 5000u) << "every packet queued for a 10 µs node is stamped";
+  EXPECT_GE(by["slow"]->compute_ns.quantile(0.5), 10'000);
+  EXPECT_GE(by["p"]->compute_ns.count(), 1u);
+  // Its period follows its measured cost: at most kSampleCostTicks × 100 over its ticks (a TSC of at most 5 GHz),
+  // so the slower calls under a sanitizer are sampled more often.
+  const auto p50_ns = static_cast<std::uint64_t>(std::max<std::int64_t>(1, by["p"]->compute_ns.quantile(0.5)));
+  const std::uint64_t every = std::bit_floor(std::clamp<std::uint64_t>(
+      static_cast<std::uint64_t>(detail::kSampleCostTicks) * 100 / (5 * p50_ns), 1, detail::kMaxSampleEvery));
+  EXPECT_LE(by["p"]->compute_ns.count(), 3 * 5000 / (2 * every) + 10) << "a passthrough's calls are sampled";
+  std::printf("passthrough: %llu of 5000 calls timed, p50 %lld ns\n",
+              static_cast<unsigned long long>(by["p"]->compute_ns.count()),
+              static_cast<long long>(by["p"]->compute_ns.quantile(0.5)));
 }
 
 TEST(Runtime, WritesAChromeTrace) {
