@@ -54,7 +54,7 @@ inline const bool kInvariantTsc = invariant_tsc();
 struct alignas(64) TscClock {
   static constexpr std::int64_t kAnchorNs = 10'000'000;   // re-anchor at least every 10 ms
   static constexpr std::int64_t kFirstRateNs = 1'000'000;  // the first rate is measured over at least 1 ms
-  static constexpr std::uint64_t kMaxBracket = 4000;       // ticks around a kernel read to count it as an anchor
+  static constexpr std::uint64_t kMaxBracket = 1000;       // ticks around a kernel read to count it as an anchor
   std::atomic<std::uint64_t> seq{0};
   std::atomic<std::uint64_t> tsc{0};
   std::atomic<std::int64_t> ns{0};
