@@ -118,19 +118,19 @@ void NodeRt::deliver(int output, Packet&& p) noexcept {
     Stream* s = tg[k];
     NodeRt* c = s->consumer;
     Packet pk = k + 1 < tg.size() ? Packet(p) : std::move(p);
+    // Stamped for its queue wait or not (stamp_wait); one clock read serves every consumer of this packet.
+    const bool stamp = rt.stamp_wait(c, pk.seq());
+    if (stamp && enq == 0) enq = ticks();
     if (rt.try_hold(this, c)) {
       if (!c->finished) {
         // Straight into the held consumer's inputs: it runs after this call; its wait is measured from here too.
         s->give(1);
-        const bool stamp = rt.stamp_wait(c, pk.seq());
-        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), stamp ? ticks() : 0});
+        c->sync[static_cast<std::size_t>(s->input)].push(QEntry{std::move(pk), stamp ? enq : 0});
         if (rt.live()) rt.keep_to_policy(c, static_cast<std::size_t>(s->input), s);
       }
       continue;
     }
     s->give(1);
-    const bool stamp = rt.stamp_wait(c, pk.seq());
-    if (stamp && enq == 0) enq = ticks();
     s->q.enqueue(s->tok, QEntry{std::move(pk), stamp ? enq : 0});
     if (std::find(pending.begin(), pending.end(), c) == pending.end()) pending.push_back(c);
   }
@@ -180,20 +180,16 @@ void Runtime::drain(NodeRt* c) {
       space_available();
       continue;
     }
-    if (live_) {
-      keep_to_policy(c, i, s);
-    } else {
-      c->stats.max_queue_depth = std::max(c->stats.max_queue_depth, static_cast<std::int64_t>(in.queue.size()));
-    }
+    keep_to_policy(c, i, s);
   }
 }
 
 // Live: an input's queued packets beyond what its edge's policy keeps (latest: one; drop-oldest: its capacity) are
-// dropped, oldest first; run as packets reach the input set, from its queue (drain) or straight from a producer
-// that holds the consumer.
+// dropped, oldest first; then the deepest queue seen is updated. Run as packets reach the input set: from its queue
+// (drain, every mode) or, live, straight from a producer that holds the consumer.
 void Runtime::keep_to_policy(NodeRt* c, std::size_t i, Stream* s) {
   SyncInput& in = c->sync[i];
-  if (s->policy != EdgePolicy::kBlock) {
+  if (live_ && s->policy != EdgePolicy::kBlock) {
     const std::size_t keep = s->policy == EdgePolicy::kLatest ? 1 : static_cast<std::size_t>(s->capacity.load());
     std::int64_t dropped = 0;
     while (in.queue.size() > keep) {

@@ -9,20 +9,13 @@
 
 namespace moodflow::detail {
 
-inline std::uint64_t rdtsc() noexcept {
-#if defined(__x86_64__)
-  std::uint32_t lo, hi;
-  asm volatile("rdtsc" : "=a"(lo), "=d"(hi));
-  return (static_cast<std::uint64_t>(hi) << 32) | lo;
-#else
-  return static_cast<std::uint64_t>(monotonic_now_ns());
-#endif
-}
-
-// kInvariantTsc (clock.hpp) is decided at static initialisation, so a read needs no guard (a function-local static's
-// check kept ticks() out of line on the hot path).
+// kInvariantTsc (clock.hpp, false off x86-64) is decided at static initialisation, so a read needs no guard (a
+// function-local static's check kept ticks() out of line on the hot path).
 inline std::int64_t ticks() noexcept {
-  return kInvariantTsc ? static_cast<std::int64_t>(rdtsc()) : monotonic_now_ns();
+#if defined(__x86_64__)
+  if (kInvariantTsc) return static_cast<std::int64_t>(__rdtsc());
+#endif
+  return monotonic_now_ns();
 }
 
 }  // namespace moodflow::detail
